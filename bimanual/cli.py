@@ -21,17 +21,21 @@ the same order). A contact set:
    "cone_edges": 8, "force_limits": [1.0, ...], "direction": [fx, fy, fz, tx, ty, tz]}
 
 Only "contacts" and "friction" are required. Positions in metres, normals point into the
-object, force limits in newtons (default 1: unit contact forces). Missing actuators mean one
-actuator per contact. Defaults: center_of_mass = origin; torque_scale rho = the largest
-distance from the centre of mass to a contact (give the object's radius when you know it);
-cone_edges = 8 (0 = exact circular cones). A contact may override "friction", and give
-"torsional_friction" (soft finger, metres), "force_limit" and "link".
+object, force limits in newtons (default 1): they bound each contact's normal force
+(Sundaram et al.'s realizable normal force), or its magnitude with "force_limit_kind":
+"magnitude". Missing actuators mean one actuator per contact. Defaults: center_of_mass =
+origin; torque_scale rho = the largest distance from the centre of mass to a contact (give
+the object's radius when you know it); cone_edges = 8 (0 = exact circular cones). A contact
+may override "friction", and give "torsional_friction" (soft finger, metres), "force_limit",
+"link" and "finger" (contacts of one finger make one polygon vertex; the first three fingers
+span the polygon's plane). "wrench" (an external wrench, N and N m) adds Q_C3; "object" (a
+catalogue object) adds Q-alpha - Q-alpha_OWS along "direction".
 
 Reported: force closure; Q-epsilon of GWS_S (sum of forces limited), GWS_F (each contact
 limited) and GWS_U (each actuator limited); Q-alpha along "direction" when given; the
-metrics Q_A1, Q_A2, Q_A3, Q_B1, Q_B3, Q_C1, Q_C2 (seed 001, Table 1) and their grades
-against the published thresholds (Table 7, percentiles; grades of Table 5).
-Without FILE, the bundled example grasp is analysed.
+metrics Q_A1, Q_A2, Q_A3, Q_B1, Q_B3, Q_C1, Q_C2 (seed 001, Table 1; unit force magnitudes,
+as the paper defines them) and their grades against the published thresholds (Table 7,
+percentiles; grades of Table 5). Without FILE, the bundled example grasp is analysed.
 """
 
 
@@ -56,12 +60,15 @@ def _format_table(report: dict) -> str:
         lines.append(f"grasp: {report['name']}")
     lines.append(f"contacts: {report['contacts']}, actuators: {report['actuators']}, "
                  f"torque scale rho: {report['torque_scale']:.6g} m, cone edges: "
-                 f"{report['cone_edges'] or 'exact'}")
+                 f"{report['cone_edges'] or 'exact'}, force limits bound the {report['force_limit_kind']} force")
     lines.append(f"force closure: {'yes' if report['force_closure'] else 'no'}")
     lines.append(f"{'':12}{'GWS_S':>12}{'GWS_F':>12}{'GWS_U':>12}")
     lines.append(f"{'epsilon':12}" + "".join(f"{report['epsilon'][k]:12.6g}" for k in "SFU"))
     if "q_alpha" in report:
         lines.append(f"{'Q-alpha':12}" + "".join(f"{report['q_alpha'][k]:12.6g}" for k in "SFU"))
+    if "q_alpha_relative" in report:
+        lines.append(f"{'- Q-a_OWS':12}" + "".join(f"{report['q_alpha_relative'][k]:12.6g}" for k in "SFU")
+                     + f"   (Q-alpha_OWS of {report['object']}: {report['q_alpha_ows']:.6g})")
     lines.append(f"{'metric':12}{'value':>12}  grade")
     for name, value in report["metrics"].items():
         lines.append(f"{name:12}{value:12.6g}  {report['grades'].get(name, '')}")

@@ -20,7 +20,10 @@ import numpy as np
 
 from bimanual.errors import BimanualError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+"""2: force limits bound the normal force, passive (palm, unloaded) contacts carry none,
+Q_D2 in the object frame, approach rays along the surface normal, Q_B2/Q_B3 on the fingers'
+distal contacts, Q_C3 stored. A database of another version is refused, never read."""
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -59,13 +62,20 @@ class GraspDatabase:
             self.connection = sqlite3.connect(str(self.path), timeout=30.0)
             self.connection.execute("PRAGMA journal_mode=WAL")
             self.connection.execute("PRAGMA foreign_keys=ON")
+            has_meta = self.connection.execute(
+                "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'meta'").fetchone() is not None
+            row = self.connection.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone() \
+                if has_meta else None
+            if row is not None and int(row[0]) != SCHEMA_VERSION:
+                self.connection.close()
+                raise DatabaseError(f"{self.path}: a grasp database of schema version {row[0]}, this bimanual "
+                                    f"reads version {SCHEMA_VERSION} (its grasps are computed differently); "
+                                    "rebuild it with `bimanual grasps build` into a new file")
             with self.connection:
                 self.connection.executescript(SCHEMA)
-                row = self.connection.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
                 if row is None:
-                    self.connection.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
-                elif int(row[0]) != SCHEMA_VERSION:
-                    raise DatabaseError(f"{self.path}: schema version {row[0]}, this bimanual reads {SCHEMA_VERSION}")
+                    self.connection.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
+                                            (str(SCHEMA_VERSION),))
         except sqlite3.DatabaseError as error:
             raise DatabaseError(f"{self.path}: not a grasp database ({error})") from None
 
@@ -171,8 +181,8 @@ def grasp_row(grasp, hand_name: str, object_name: str) -> dict:
     """The database row of a Grasp (see bimanual.synthesis.grasps)."""
     hypothesis = grasp.hypothesis
     contacts = [{"position": [float(v) for v in c.position], "normal": [float(v) for v in c.normal], "link": c.link,
-                 "finger": c.finger, "actuator": int(a), "force_limit": float(f)}
-                for c, a, f in zip(grasp.contacts, grasp.actuators, grasp.force_limits)]
+                 "finger": c.finger, "actuator": int(a), "force_limit": float(f), "passive": bool(p)}
+                for c, a, f, p in zip(grasp.contacts, grasp.actuators, grasp.force_limits, grasp.passive)]
     return {"hypothesis": hypothesis.index, "hand": hand_name, "object": object_name,
             "object_T_hand": json.dumps(np.asarray(grasp.object_T_hand).tolist()),
             "joints": json.dumps({k: float(v) for k, v in grasp.joints.items()}),

@@ -37,23 +37,26 @@ def test_group_b_analytic_polygons():
                          [np.cos(4 * np.pi / 3), np.sin(4 * np.pi / 3), 0]]) * 0.05
     equilateral = ContactSet.create(triangle, -triangle, 0.5, torque_scale=0.05)
     assert q_b1(equilateral) == pytest.approx(1.0)
-    assert q_b3(equilateral) == pytest.approx(1.0)
+    assert q_b3(triangle) == pytest.approx(1.0)
     assert polygon_area(grasp_polygon(triangle)) == pytest.approx(3 * np.sqrt(3) / 4 * 0.05**2)
     right = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0.0]])
     right_set = ContactSet.create(right, [[0, 0, 1.0]] * 3, 0.5, center_of_mass=[0, 0, 0.5], torque_scale=1.0)
-    assert q_b3(right_set) == pytest.approx(1 - 60 / 240)            # angles 90, 45, 45
-    assert q_b2(right_set, area_max=0.01) == pytest.approx(0.5)
+    assert q_b3(right) == pytest.approx(1 - 60 / 240)            # angles 90, 45, 45
+    assert q_b2(right, area_max=0.01) == pytest.approx(0.5)
     assert q_b1(right_set) == pytest.approx(1 - np.linalg.norm(right.mean(axis=0) - [0, 0, 0.5]))
-    line = ContactSet.create([[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]], [[0, 0, 1.0]] * 3)
-    assert q_b3(line) == 0.0
-    # a fourth contact above the plane is projected onto it: a unit square
+    assert q_b3(np.array([[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]])) == 0.0
+    # a fourth contact above the plane of the first three is projected onto it: a unit square
     square = np.array([[0, 0, 0], [1.0, 0, 0], [1.0, 1, 0], [0, 1.0, 0.3]])
-    assert polygon_area(grasp_polygon(square, (0, 1, 2))) == pytest.approx(1.0)
+    assert polygon_area(grasp_polygon(square)) == pytest.approx(1.0)
+    # the plane is the first three fingers' (seed 000: thumb, index, middle), not the largest triangle
+    tilted = np.array([[0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [3.0, 3.0, 3.0]])
+    assert polygon_area(grasp_polygon(tilted)) == pytest.approx(polygon_area(np.array([[0, 0], [1, 0], [3, 3], [0, 1.0]])))
 
 
 def test_group_c_against_qhull_and_an_analytic_lift():
-    contacts = force_closure_contacts(np.random.default_rng(5), 4)
-    explicit = GraspWrenchSpace(contacts, "S", 8).explicit_points()
+    contacts = force_closure_contacts(np.random.default_rng(5), 4, force_limits=7.0)
+    unit_magnitudes = contacts.with_force_limits(np.ones(4), limit_kind="magnitude")
+    explicit = GraspWrenchSpace(unit_magnitudes, "S", 8).explicit_points()
     assert q_c1(contacts) == pytest.approx(epsilon_qhull(explicit) / np.sqrt(2))
     assert q_c2(contacts, volume_max=2.0) == pytest.approx(ConvexHull(explicit).volume / 2.0)
     # two fingers squeeze a 193 g cylinder from the sides: friction must carry its weight
@@ -82,7 +85,10 @@ def test_group_d_postures_and_the_hand_object_jacobian(rng):
 
 
 def test_contact_set_metrics_lists_the_table_1_measures(rng):
-    metrics = contact_set_metrics(force_closure_contacts(rng, 4))
+    contacts = force_closure_contacts(rng, 4)
+    metrics = contact_set_metrics(contacts)
     assert set(metrics) == {"Q_A1", "Q_A2", "Q_A3", "Q_B1", "Q_B3", "Q_C1", "Q_C2"}
+    # Q_B3 is not defined below three fingers (a parallel gripper): absent, not a number
+    assert "Q_B3" not in contact_set_metrics(contacts, fingers=2)
     assert all(np.isfinite(v) for v in metrics.values())
     assert 0 < metrics["Q_A3"] <= 1 and 0 < metrics["Q_C1"] <= 1

@@ -35,13 +35,15 @@ def test_q_alpha_along_the_weakest_direction_is_epsilon(rng):
 
 
 def test_q_alpha_without_force_closure_one_contact_analytic():
-    """One contact under the object pushing up: a pure upward force up to L cos(atan mu)."""
-    for edges in (8, None):
-        contacts = ContactSet.create([[0, 0, -0.05]], [[0, 0, 1]], 0.5, force_limits=[4.0])
+    """One contact under the object pushing up: a pure upward force up to L when L bounds the
+    normal force, L cos(atan mu) when it bounds the magnitude."""
+    for edges, kind, expected in ((8, "normal", 4.0), (None, "normal", 4.0),
+                                  (8, "magnitude", 4.0 / np.sqrt(1.25)), (None, "magnitude", 4.0 / np.sqrt(1.25))):
+        contacts = ContactSet.create([[0, 0, -0.05]], [[0, 0, 1]], 0.5, force_limits=[4.0], limit_kind=kind)
         space = GraspWrenchSpace(contacts, "F", edges)
         up = q_alpha(space, [0, 0, 1, 0, 0, 0])
         assert up.method == "column-generation"
-        assert up.value == pytest.approx(4.0 / np.sqrt(1.25), rel=1e-7)
+        assert up.value == pytest.approx(expected, rel=1e-7)
         assert q_alpha(space, [0, 0, -1, 0, 0, 0]).value == pytest.approx(0.0, abs=1e-9)
         assert q_alpha(space, [1, 0, 0, 0, 0, 0]).value == pytest.approx(0.0, abs=1e-9)
 
@@ -135,7 +137,7 @@ def test_realizable_forces_give_q_alpha_in_newtons():
     jacobian = np.array([[[0.0], [0.0], [0.08]]])      # pushing up loads one joint, 0.08 m lever
     limits = realizable_normal_forces(contacts.normals, jacobian, [1.2])
     lifted = q_alpha(GraspWrenchSpace(contacts.with_force_limits(limits), "F", 8), [0, 0, 1, 0, 0, 0]).value
-    assert lifted == pytest.approx(15.0 / np.sqrt(1.25), rel=1e-7)
+    assert lifted == pytest.approx(15.0, rel=1e-7)       # 1.2 N m / 0.08 m of normal force
 
 
 # -- object wrench space ----------------------------------------------------------------
@@ -146,22 +148,94 @@ def sphere_samples(count, radius=0.05, seed=3):
     return directions * radius, -directions
 
 
+def unit_push_wrenches(points, normals, center, rho):
+    """(N, 6) wrenches of unit inward pushes, written out component by component here."""
+    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    r = points - np.asarray(center, float)
+    torque = np.stack([r[:, 1] * n[:, 2] - r[:, 2] * n[:, 1], r[:, 2] * n[:, 0] - r[:, 0] * n[:, 2],
+                       r[:, 0] * n[:, 1] - r[:, 1] * n[:, 0]], axis=1)
+    return np.hstack([n, torque / rho])
+
+
 def test_ows_q_alpha_matches_a_linear_program():
     points, normals = sphere_samples(300)
     points = points * [1.0, 0.6, 1.4]                 # an ellipsoid: torques do appear
-    wrenches = object_wrenches(points, normals, [0, 0, 0], 0.07)
+    center = [0.004, -0.002, 0.01]
+    wrenches = unit_push_wrenches(points, normals * 3.0, center, 0.07)     # normals not unit: rescaled
+    np.testing.assert_allclose(object_wrenches(points, normals * 3.0, center, 0.07), wrenches, atol=1e-15)
     for direction in np.random.default_rng(0).normal(size=(5, 6)):
-        value = q_alpha_ows(points, normals, direction, [0, 0, 0], 0.07).value
+        value = q_alpha_ows(points, normals, direction, center, 0.07).value
         assert value == pytest.approx(point_set_q_alpha_linear_program(wrenches, direction), rel=1e-7)
 
 
 def test_q_alpha_relative_to_the_ows():
+    """Frictionless contacts: their wrench sets are segments, so both terms are plain LPs over
+    wrenches written out here."""
     points, normals = sphere_samples(200)
-    contacts = ContactSet.create(points[:6], normals[:6], 0.5, torque_scale=0.05, force_limits=5.0)
+    points = points * [1.0, 0.7, 1.3]
+    limits = np.array([5.0, 3.0, 4.0, 6.0, 2.0, 5.0, 4.0, 3.0])
+    contacts = ContactSet.create(points[:8], normals[:8], 0.0, torque_scale=0.05, force_limits=limits)
     grasp = GraspWrenchSpace(contacts, "F", 8)
     ows = object_wrench_space(points, normals, [0, 0, 0], 0.05)
-    direction = [0, 0, 1, 0, 0, 0]
-    expected = q_alpha(grasp, direction).value - q_alpha(ows, direction).value
-    assert q_alpha_relative(grasp, ows, direction) == pytest.approx(expected)
+    columns = unit_push_wrenches(points[:8], normals[:8], [0, 0, 0], 0.05)
+    direction = columns[0] * limits[0] + columns[3] * limits[3] + 0.5 * columns[5] * limits[5]
+    count = len(columns)
+    result = linprog(np.r_[-1.0, np.zeros(count)], A_eq=np.hstack([direction[:, None] / np.linalg.norm(direction),
+                                                                    -(columns * limits[:, None]).T]),
+                     b_eq=np.zeros(6), bounds=[(0, None)] + [(0, 1)] * count, method="highs")
+    expected = result.x[0] - point_set_q_alpha_linear_program(unit_push_wrenches(points, normals, [0, 0, 0], 0.05),
+                                                              direction)
+    assert expected > 0.5
+    assert q_alpha_relative(grasp, ows, direction) == pytest.approx(expected, rel=1e-7)
     with pytest.raises(InvalidInputError):
         object_wrenches(points, np.zeros_like(points), [0, 0, 0], 0.05)
+
+
+# -- normal-force limits (Sundaram et al. III-B) ------------------------------------------
+
+def normal_force_limited_q_alpha(contacts, direction, kind, edges=256):
+    """max s with s d a sum of contact wrenches whose *normal* forces obey the limits, by an LP
+    over cone edges built here (edge n + mu (cos a u + sin a v): normal component exactly 1),
+    independent of the package's cones and support functions. Per contact the normal forces
+    sum to at most L_i (GWS_F); per actuator sum_i f_n,i / L_i <= 1 (GWS_U)."""
+    direction = np.asarray(direction, float) / np.linalg.norm(direction)
+    columns, owners = [], []
+    for index, (p, n, mu) in enumerate(zip(contacts.positions, contacts.normals, contacts.friction)):
+        u = np.cross(n, [0.3, 0.5, 0.8])
+        u /= np.linalg.norm(u)
+        v = np.cross(n, u)
+        for angle in 2 * np.pi * np.arange(edges) / edges + 0.123:
+            force = n + mu * (np.cos(angle) * u + np.sin(angle) * v)
+            columns.append(np.concatenate([force, np.cross(p - contacts.center_of_mass, force) / contacts.torque_scale]))
+            owners.append(index)
+    columns, owners = np.array(columns).T, np.array(owners)
+    groups = [[i] for i in range(contacts.count)] if kind == "F" else \
+        [list(np.flatnonzero(row)) for row in contacts.actuation_matrix > 0.5]
+    budget = np.zeros((len(groups), len(owners) + 1))
+    for row, members in enumerate(groups):
+        for i in members:
+            budget[row, 1:][owners == i] = 1.0 / contacts.force_limits[i]
+    cost = np.zeros(len(owners) + 1)
+    cost[0] = -1.0
+    result = linprog(cost, A_ub=budget, b_ub=np.ones(len(groups)), A_eq=np.hstack([direction[:, None], -columns]),
+                     b_eq=np.zeros(6), bounds=[(0, None)] * (len(owners) + 1), method="highs")
+    assert result.status == 0
+    return result.x[0]
+
+
+@pytest.mark.parametrize("kind", "FU")
+def test_force_limits_bound_the_normal_force(kind, rng):
+    contacts = force_closure_contacts(rng, 4, friction=0.45, actuators=[0, 1, 1, 2], force_limits=[3.0, 5.0, 2.0, 4.0])
+    assert contacts.limit_kind == "normal"
+    space = GraspWrenchSpace(contacts, kind, None)
+    for direction in rng.normal(size=(4, 6)):
+        exact = q_alpha(space, direction).value
+        reference = normal_force_limited_q_alpha(contacts, direction, kind)
+        assert reference <= exact + 1e-7                             # 256 edges lie inside the exact cone
+        assert exact * np.cos(np.pi / 256) <= reference + 1e-7
+    # under a magnitude limit every value is smaller by cos(atan mu) = 1 / sqrt(1 + mu^2) on one contact
+    one = ContactSet.create([[0, 0, 0.0]], [[0, 0, 1]], 0.45, force_limits=[3.0], limit_kind="magnitude")
+    tilted = [0.45, 0, 1, 0, 0, 0]          # along a cone edge, through the centre of mass: no torque
+    assert q_alpha(GraspWrenchSpace(one, kind, None), tilted).value == pytest.approx(3.0, rel=1e-7)
+    normal = one.with_force_limits([3.0], limit_kind="normal")
+    assert q_alpha(GraspWrenchSpace(normal, kind, None), tilted).value == pytest.approx(3.0 * np.sqrt(1 + 0.45**2))

@@ -14,6 +14,8 @@ import numpy as np
 
 from bimanual.errors import InvalidInputError
 
+LIMIT_KINDS = ("normal", "magnitude")
+
 
 def _finite(name: str, value, shape_tail: tuple[int, ...]) -> np.ndarray:
     array = np.asarray(value, dtype=float)
@@ -45,12 +47,15 @@ class ContactSet:
         friction: (n,) Coulomb friction coefficients mu >= 0.
         torsional_friction: (n,) soft-finger torsional coefficients gamma >= 0 (metres):
             the contact may apply a moment about its normal up to gamma * f_n. 0 = hard finger.
-        force_limits: (n,) largest contact force magnitude on the cone boundary, newtons
-            (1 = the classical unit contact force).
+        force_limits: (n,) force limit per contact, newtons: by default the largest
+            **normal** component of the contact force (seed 003 III-B: the realizable normal
+            force); with ``limit_kind="magnitude"`` the largest force magnitude (the unit-force
+            convention of seeds 000/001, "magnitudes upper-bounded to 1").
         actuators: (n,) integer label of the actuator that drives each contact.
         center_of_mass: (3,) the torque reference point c, metres.
         torque_scale: rho in metres, > 0.
         links: (n,) name of the finger link that touches, or "" when unknown.
+        limit_kind: "normal" (default) or "magnitude": what ``force_limits`` bound.
     """
 
     positions: np.ndarray
@@ -62,6 +67,7 @@ class ContactSet:
     center_of_mass: np.ndarray
     torque_scale: float
     links: tuple[str, ...] = field(default=())
+    limit_kind: str = "normal"
 
     @classmethod
     def create(
@@ -76,6 +82,7 @@ class ContactSet:
         center_of_mass=(0.0, 0.0, 0.0),
         torque_scale: float | None = None,
         links=None,
+        limit_kind: str = "normal",
     ) -> "ContactSet":
         """Validate and normalise the inputs; raise InvalidInputError saying what to fix.
 
@@ -120,8 +127,10 @@ class ContactSet:
         link_names = tuple("" for _ in range(count)) if links is None else tuple(str(name) for name in links)
         if len(link_names) != count:
             raise InvalidInputError(f"{len(link_names)} link names for {count} contacts")
+        if limit_kind not in LIMIT_KINDS:
+            raise InvalidInputError(f"force_limit_kind must be one of {', '.join(LIMIT_KINDS)}, got {limit_kind!r}")
         return cls(positions, normals, friction, torsional, limits, actuator_labels,
-                   center, torque_scale, link_names)
+                   center, torque_scale, link_names, limit_kind)
 
     @property
     def count(self) -> int:
@@ -138,13 +147,36 @@ class ContactSet:
         labels = np.unique(self.actuators)
         return (self.actuators[None, :] == labels[:, None]).astype(float)
 
-    def with_force_limits(self, force_limits) -> "ContactSet":
+    @property
+    def cone_scale(self) -> np.ndarray:
+        """(n,) factor that turns each contact's unit-length cone (|f| = 1 on its boundary)
+        into its force set, newtons: L for a magnitude limit, L sqrt(1 + mu^2) for a
+        normal-force limit (the boundary force whose normal component is L)."""
+        if self.limit_kind == "magnitude":
+            return self.force_limits
+        return self.force_limits * np.sqrt(1.0 + self.friction**2)
+
+    def with_force_limits(self, force_limits, limit_kind: str | None = None) -> "ContactSet":
         """The same contacts with other force limits (e.g. realizable forces, newtons)."""
         return ContactSet.create(
             self.positions, self.normals, self.friction,
             torsional_friction=self.torsional_friction, force_limits=force_limits,
             actuators=self.actuators, center_of_mass=self.center_of_mass,
             torque_scale=self.torque_scale, links=self.links,
+            limit_kind=self.limit_kind if limit_kind is None else limit_kind,
+        )
+
+    def subset(self, mask) -> "ContactSet":
+        """The contacts selected by a boolean mask (n,), everything else kept."""
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (self.count,) or not mask.any():
+            raise InvalidInputError(f"a subset needs a boolean mask of {self.count} with at least one contact")
+        return ContactSet.create(
+            self.positions[mask], self.normals[mask], self.friction[mask],
+            torsional_friction=self.torsional_friction[mask], force_limits=self.force_limits[mask],
+            actuators=self.actuators[mask], center_of_mass=self.center_of_mass,
+            torque_scale=self.torque_scale, links=[n for n, keep in zip(self.links, mask) if keep],
+            limit_kind=self.limit_kind,
         )
 
     def transformed(self, rotation: np.ndarray, translation: np.ndarray) -> "ContactSet":
@@ -155,7 +187,7 @@ class ContactSet:
             self.positions @ rotation.T + translation, self.normals @ rotation.T, self.friction,
             torsional_friction=self.torsional_friction, force_limits=self.force_limits,
             actuators=self.actuators, center_of_mass=rotation @ self.center_of_mass + translation,
-            torque_scale=self.torque_scale, links=self.links,
+            torque_scale=self.torque_scale, links=self.links, limit_kind=self.limit_kind,
         )
 
 

@@ -22,7 +22,11 @@ from bimanual.grasp.epsilon import epsilon_incremental, hull_volume
 from bimanual.grasp.wrench_space import GraspWrenchSpace, contact_wrench_generators
 from bimanual.spatial import skew
 
-METRIC_NAMES = ("Q_A1", "Q_A2", "Q_A3", "Q_B1", "Q_B2", "Q_B3", "Q_C1", "Q_C2", "Q_D1", "Q_D2")
+METRIC_NAMES = ("Q_A1", "Q_A2", "Q_A3", "Q_B1", "Q_B2", "Q_B3", "Q_C1", "Q_C2", "Q_C3", "Q_D1", "Q_D2")
+"""Seed 001's ten metrics and seed 000's Q_C3, in the seeds' order."""
+
+STANDARD_GRAVITY = 9.80665
+"""m/s^2, for the weight of an object."""
 
 VOLUME_MAX_SEED_000 = 0.7673
 """Volume_max of Q_C2 found by seed 000 (Appendix 2, 40 million Monte Carlo iterations)."""
@@ -68,31 +72,27 @@ def q_b1(contacts: ContactSet, distance_max: float | None = None) -> float:
     return 1.0 - distance / scale
 
 
-def grasp_polygon(positions: np.ndarray, plane_contacts: tuple[int, int, int] | None = None) -> np.ndarray:
-    """The grasp polygon in 2D, (k, 2) vertices in counter-clockwise order.
+def grasp_polygon(points: np.ndarray, plane_points: tuple[int, int, int] = (0, 1, 2)) -> np.ndarray:
+    """The grasp polygon in 2D, (k, 2) vertices in counter-clockwise order (seed 001, eq. 8).
 
-    The plane goes through three contacts (seed 000: thumb, index, middle; default: the
-    three spanning the largest triangle); the other contacts are projected onto it
-    perpendicularly and the polygon is the convex hull of all projected points.
+    Args:
+        points: (n, 3) one contact point per finger, metres.
+        plane_points: the three fingers whose points span the plane (seed 000: thumb, index,
+            middle; the callers put the hand's chosen fingers first). The other points are
+            projected onto it perpendicularly and the polygon is the convex hull of all.
+
+    Fewer than three points, or three collinear plane points, give an empty polygon.
     """
-    positions = np.asarray(positions, dtype=float)
-    if len(positions) < 3:
+    points = np.asarray(points, dtype=float)
+    if len(points) < 3:
         return np.zeros((0, 2))
-    if plane_contacts is None:
-        best, plane_contacts = -1.0, (0, 1, 2)
-        for i in range(len(positions)):
-            for j in range(i + 1, len(positions)):
-                for k in range(j + 1, len(positions)):
-                    area = np.linalg.norm(np.cross(positions[j] - positions[i], positions[k] - positions[i]))
-                    if area > best:
-                        best, plane_contacts = area, (i, j, k)
-    a, b, c = (positions[index] for index in plane_contacts)
+    a, b, c = (points[index] for index in plane_points)
     normal = np.cross(b - a, c - a)
     if np.linalg.norm(normal) < 1e-15:
         return np.zeros((0, 2))
     axis_u = (b - a) / np.linalg.norm(b - a)
     axis_v = np.cross(normal / np.linalg.norm(normal), axis_u)
-    planar = np.stack([(positions - a) @ axis_u, (positions - a) @ axis_v], axis=1)
+    planar = np.stack([(points - a) @ axis_u, (points - a) @ axis_v], axis=1)
     return _convex_hull_2d(planar)
 
 
@@ -125,20 +125,29 @@ def polygon_area(polygon: np.ndarray) -> float:
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
-def q_b2(contacts: ContactSet, area_max: float) -> float:
-    """Area(grasp polygon) / Area_max (Area_max: the open hand's polygon, m^2), eq. 9."""
+def q_b2(finger_points: np.ndarray, area_max: float) -> float:
+    """Area(grasp polygon) / Area_max, eq. 9.
+
+    Args:
+        finger_points: (n, 3) one contact point per finger (see :func:`grasp_polygon`), m.
+        area_max: the polygon of the hand opened flat at its abduction limits, m^2.
+    """
     if area_max <= 0:
         raise InvalidInputError("area_max must be > 0 (m^2)")
-    return polygon_area(grasp_polygon(contacts.positions)) / float(area_max)
+    return polygon_area(grasp_polygon(finger_points)) / float(area_max)
 
 
-def q_b3(contacts: ContactSet) -> float:
+def q_b3(finger_points: np.ndarray) -> float:
     """1 - sum |theta_i - mean theta| / theta_max over the polygon's inner angles, eqs. 11-12.
 
+    Args:
+        finger_points: (n, 3) one contact point per finger (see :func:`grasp_polygon`), m.
+
     theta_max = (n_f - 2)(180 - mean) + 2 mean, the sum for a polygon degenerated into a
-    line. A degenerate polygon (fewer than three contacts, or collinear) gives 0.
+    line. A degenerate polygon (collinear points, or fewer than three fingers touching) gives
+    0; the metric is not defined for hands of fewer than three fingers (the callers omit it).
     """
-    polygon = grasp_polygon(contacts.positions)
+    polygon = grasp_polygon(finger_points)
     count = len(polygon)
     if count < 3:
         return 0.0
@@ -152,8 +161,9 @@ def q_b3(contacts: ContactSet) -> float:
 
 
 def unit_force_contacts(contacts: ContactSet) -> ContactSet:
-    """The contacts with unit force limits, as the Group C metrics assume."""
-    return contacts.with_force_limits(np.ones(contacts.count))
+    """The contacts with unit force magnitudes, as the Group C metrics assume (seed 001,
+    Appendix A: "magnitudes upper-bounded to 1"), whatever limits the contact set carries."""
+    return contacts.with_force_limits(np.ones(contacts.count), limit_kind="magnitude")
 
 
 def unit_epsilon_s(contacts: ContactSet, edges: int = 8) -> float:
@@ -234,16 +244,26 @@ def q_d2(contacts: ContactSet, hand_jacobian) -> float:
 
 
 def contact_set_metrics(contacts: ContactSet, edges: int = 8, volume_max: float = VOLUME_MAX_SEED_000,
-                        distance_max: float | None = None, epsilon_s: float | None = None) -> dict[str, float]:
+                        distance_max: float | None = None, epsilon_s: float | None = None,
+                        finger_points: np.ndarray | None = None, fingers: int | None = None) -> dict[str, float]:
     """The metrics that a contact set alone defines: Q_A1..3, Q_B1, Q_B3, Q_C1, Q_C2.
 
-    distance_max defaults to the torque scale rho (the largest distance from c to the
-    object's surface when the contact set came with an object). epsilon_s, when the caller
-    has it, is the unit-force GWS_S epsilon of :func:`unit_epsilon_s`.
+    Args:
+        contacts: the contact set (its force limits are not used: Group C takes unit forces).
+        edges: friction cone edges.
+        volume_max: Volume_max of Q_C2 (the hand's own, or seed 000's 0.7673).
+        distance_max: of Q_B1, m; defaults to the torque scale rho (the largest distance from
+            c to the object's surface when the contact set came with an object).
+        epsilon_s: the unit-force GWS_S epsilon of :func:`unit_epsilon_s`, when the caller has it.
+        finger_points: (k, 3) one point per finger for Q_B3, plane fingers first; default the
+            contact positions (each contact a finger).
+        fingers: the hand's number of fingers; Q_B3 is left out below three (default k).
     """
     metrics = q_a_metrics(contacts)
     metrics["Q_B1"] = q_b1(contacts, distance_max)
-    metrics["Q_B3"] = q_b3(contacts)
+    points = contacts.positions if finger_points is None else np.asarray(finger_points, dtype=float)
+    if (len(points) if fingers is None else fingers) >= 3:
+        metrics["Q_B3"] = q_b3(points)
     metrics["Q_C1"] = (unit_epsilon_s(contacts, edges) if epsilon_s is None else epsilon_s) / np.sqrt(2.0)
     metrics["Q_C2"] = q_c2(contacts, edges, volume_max)
     return metrics

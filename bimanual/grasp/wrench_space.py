@@ -1,8 +1,10 @@
 """Grasp wrench spaces represented by their support functions (seed 003, section III-A).
 
 Each contact i gives a convex wrench set W_i containing the origin:
-``W_i = {(f, (r_i x f + lam n_i) / rho) : f in L_i F_i, |lam| <= gamma_i f.n_i}``
-(F_i the unit friction cone of :mod:`bimanual.grasp.cones`, r_i = p_i - c). Then
+``W_i = {(f, (r_i x f + lam n_i) / rho) : f in s_i F_i, |lam| <= gamma_i f.n_i}``
+(F_i the unit friction cone of :mod:`bimanual.grasp.cones`, r_i = p_i - c, s_i the cone
+scale: L_i sqrt(1 + mu_i^2) when L_i bounds the normal force, the default, L_i when it bounds
+the magnitude). Then
 
 * GWS_S = conv(U_i W_i)          (sum of contact forces limited)    h_S = max_i h_i
 * GWS_F = W_1 (+) ... (+) W_n    (each contact limited, eq. 1)      h_F = sum_i h_i
@@ -56,7 +58,9 @@ class PointSet:
 
 
 def contact_wrench_generators(contacts: ContactSet, edges: int) -> np.ndarray:
-    """Primitive wrenches of the linearised cones, (n, g, 6), scaled by the force limits.
+    """Primitive wrenches of the linearised cones, (n, g, 6), scaled by the force limits
+    (``ContactSet.cone_scale``: each edge's normal component is L under a normal-force limit,
+    its length is L under a magnitude limit).
 
     A hard finger has g = m generators ``L (e_k, r x e_k / rho)``; a soft finger 2m, with the
     torsional moment ``+- gamma (e_k . n) n / rho`` added to each.
@@ -69,7 +73,7 @@ def contact_wrench_generators(contacts: ContactSet, edges: int) -> np.ndarray:
         cone = np.concatenate([cone, cone], axis=1)
         torques = np.concatenate([torques + torsion, torques - torsion], axis=1)
     wrenches = np.concatenate([cone, torques / contacts.torque_scale], axis=2)
-    return wrenches * contacts.force_limits[:, None, None]
+    return wrenches * contacts.cone_scale[:, None, None]
 
 
 class GraspWrenchSpace:
@@ -125,8 +129,9 @@ class GraspWrenchSpace:
         normal_force = np.einsum("knj,nj->kn", forces, c.normals)
         moment = np.cross(c.lever_arms[None], forces) \
             + (c.torsional_friction[None, :] * normal_force * np.sign(torsion_gain))[..., None] * c.normals[None]
-        points = np.concatenate([forces, moment / rho], axis=2) * c.force_limits[None, :, None]
-        return values * c.force_limits[None, :], points
+        scale = c.cone_scale
+        points = np.concatenate([forces, moment / rho], axis=2) * scale[None, :, None]
+        return values * scale[None, :], points
 
     # -- combined ----------------------------------------------------------------------
     def support(self, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

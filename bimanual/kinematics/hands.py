@@ -5,7 +5,9 @@ its root frame (the hand frame of ``object_T_hand``), its joints (all other join
 model are locked), its fingers (links and closing joints), the actuation (which joints each
 actuator drives and with which coupling ratio: the actuation matrix M of seed 003 follows
 from it for every grasp), torque limits with their source, closing directions, the closure
-rule (seed 001 Table 3), the approach axis and palm point, and preshapes.
+rule (seed 001 Table 3), the approach axis and palm point, preshapes, the three fingers whose
+contacts span the grasp polygon's plane and the abduction joints (Q_B2, Q_B3: seed 001 A.0.5),
+and the hand's own Volume_max of Q_C2 (seed 001 A.0.8) with how it was found.
 
 Closure rules:
   stop_finger    a contact anywhere on a finger stops all of that finger's closing joints
@@ -22,6 +24,7 @@ from functools import lru_cache
 import numpy as np
 
 from bimanual.errors import InvalidInputError
+from bimanual.grasp.metrics import VOLUME_MAX_SEED_000
 from bimanual.resources import data_folder
 
 CLOSURE_RULES = ("stop_finger", "stop_proximal")
@@ -55,6 +58,10 @@ class HandSpec:
     palm_point: np.ndarray
     preshapes: dict[str, dict[str, float]]
     reference_posture: str
+    polygon_fingers: tuple[str, ...] = ()
+    abduction_joints: tuple[str, ...] = ()
+    volume_max: float = VOLUME_MAX_SEED_000
+    volume_max_source: str = "seed 000, Appendix 2 (0.7673: five contacts, human hand)"
 
     @classmethod
     def from_dict(cls, data: dict) -> "HandSpec":
@@ -70,6 +77,10 @@ class HandSpec:
                 approach_axis=np.asarray(data["approach_axis"], dtype=float),
                 palm_point=np.asarray(data["palm_point"], dtype=float), preshapes=dict(data["preshapes"]),
                 reference_posture=data.get("reference_posture", next(iter(data["preshapes"]))),
+                polygon_fingers=tuple(data.get("polygon_fingers", list(data["fingers"])[:3])),
+                abduction_joints=tuple(data.get("abduction_joints", ())),
+                **({"volume_max": float(data["volume_max"]["value"]),
+                    "volume_max_source": str(data["volume_max"]["source"])} if "volume_max" in data else {}),
             )
         except KeyError as missing:
             raise InvalidInputError(f"hand spec {data.get('name', '?')!r} lacks {missing}") from None
@@ -91,6 +102,13 @@ class HandSpec:
             raise InvalidInputError(f"hand {self.name}: give a torque limit > 0 for every joint")
         if self.reference_posture not in self.preshapes:
             raise InvalidInputError(f"hand {self.name}: the reference posture must be a preshape")
+        names = {finger.name for finger in self.fingers}
+        if not set(self.polygon_fingers) <= names or len(self.polygon_fingers) != min(3, len(names)):
+            raise InvalidInputError(f"hand {self.name}: polygon_fingers must name three of its fingers (or all, if fewer)")
+        if not set(self.abduction_joints) <= known:
+            raise InvalidInputError(f"hand {self.name}: abduction_joints must be joints of the hand")
+        if not (np.isfinite(self.volume_max) and self.volume_max > 0):
+            raise InvalidInputError(f"hand {self.name}: volume_max must be a number > 0")
 
     @property
     def closing_joints(self) -> tuple[str, ...]:

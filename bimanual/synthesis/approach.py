@@ -2,8 +2,8 @@
 
 A square grid of spacing delta on each face of the object's bounding box is projected onto
 the surface along the face's inward normal (ray casting). Each surface point gives approach
-directions: the ray itself (alpha = 0) and, for each alpha > 0, ``azimuths`` directions tilted
-by alpha around it. The hand's palm point is placed at standoff theta before the surface
+directions: the surface's inward normal there (alpha = 0) and, for each alpha > 0,
+``azimuths`` directions tilted by alpha from it. The hand's palm point is placed at standoff theta before the surface
 point along the approach direction, its approach axis along the direction, rolled about it
 by each of N_r angles, in each preshape H_J.
 """
@@ -45,7 +45,10 @@ class ApproachRay:
 
 
 def surface_grid_rays(mesh, delta: float) -> list[ApproachRay]:
-    """Rays from a delta-spaced grid on the bounding box faces onto the mesh surface."""
+    """Approach rays of a delta-spaced grid on the bounding box faces projected onto the mesh
+    surface: each ray starts at the surface point and points along the surface's inward
+    normal there (seed 001 3.4: alpha is measured from the surface normal), not along the
+    projecting face's axis."""
     if not delta > 0:
         raise InvalidInputError("the grid spacing delta must be > 0 (m)")
     lower, upper = np.asarray(mesh.bounds[0]), np.asarray(mesh.bounds[1])
@@ -64,8 +67,9 @@ def surface_grid_rays(mesh, delta: float) -> list[ApproachRay]:
             origins.append(points)
             directions.append(np.repeat(direction[None], len(points), axis=0))
     origins, directions = np.vstack(origins), np.vstack(directions)
-    hits, ray_index, _ = mesh.ray.intersects_location(origins, directions, multiple_hits=False)
-    return [ApproachRay(hit, directions[index]) for hit, index in zip(hits, ray_index)]
+    hits, _, triangles = mesh.ray.intersects_location(origins, directions, multiple_hits=False)
+    inward = -np.asarray(mesh.face_normals)[triangles]
+    return [ApproachRay(hit, normal) for hit, normal in zip(hits, inward)]
 
 
 def tilted_directions(direction: np.ndarray, alphas, azimuths: int) -> list[np.ndarray]:

@@ -44,9 +44,13 @@ def mesh_sha256(mesh) -> str:
     return digest.hexdigest()
 
 
-def _setup(hand_name: str, object_spec, parameters: dict, seed: int) -> None:
+def _setup(hand_name: str, object_spec, parameters: dict, seed: int, parent_pid: int | None = None) -> None:
     from bimanual.kinematics.hands import hand_model
     from bimanual.synthesis.grasps import open_hand_area
+    from bimanual.workers import exit_with_parent
+
+    if parent_pid is not None:
+        exit_with_parent(parent_pid)
 
     hand = hand_model(hand_name)
     target = resolve_object(object_spec)
@@ -117,7 +121,7 @@ def build_grasps(hand_name: str, object_spec, db_path: str, target_count: int, s
                 pool = None
             else:
                 pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                           initializer=_setup, initargs=arguments)
+                                           initializer=_setup, initargs=(*arguments, os.getpid()))
                 results = pool.map(_run_batch, spans)
             try:
                 for first, count, outcomes, seconds in results:

@@ -7,11 +7,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bimanual.errors import InvalidInputError
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.epsilon import epsilon_incremental
-from bimanual.grasp.metrics import (contact_set_metrics, polygon_area, grasp_polygon, q_d1, q_d2,
-                                    unit_epsilon_s)
+from bimanual.grasp.metrics import (STANDARD_GRAVITY, contact_set_metrics, grasp_polygon, polygon_area, q_b2, q_c3,
+                                    q_d1, q_d2, unit_epsilon_s)
 from bimanual.grasp.realizable import realizable_normal_forces
 from bimanual.grasp.wrench_space import GraspWrenchSpace
 from bimanual.synthesis.approach import Hypothesis
@@ -22,9 +21,10 @@ CONE_EDGES = 8
 
 @dataclass
 class Grasp:
-    """A closed grasp: hypothesis, hand pose, joints, contacts (object frame), force limits (N),
-    force closure, and the metrics (seed 001's Q_*, plus epsilon_F_N / epsilon_U_N with
-    realizable forces in newtons)."""
+    """A closed grasp: hypothesis, hand pose, joints, contacts (object frame), force limits (N,
+    normal force; 0 for a passive contact), which contacts are passive, force closure, and the
+    metrics (seed 001's Q_*, Q_C3 against the object's weight, and epsilon_F_N / epsilon_U_N
+    with realizable forces in newtons)."""
 
     hypothesis: Hypothesis
     object_T_hand: np.ndarray
@@ -33,6 +33,7 @@ class Grasp:
     force_limits: np.ndarray
     actuators: np.ndarray
     force_closure: bool
+    passive: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     metrics: dict[str, float] = field(default_factory=dict)
 
 
@@ -46,82 +47,136 @@ def contact_actuators(hand, contacts: list[HandContact]) -> np.ndarray:
                      for c in contacts], dtype=int)
 
 
-def contact_force_limits(hand, q: np.ndarray, object_T_hand: np.ndarray,
-                         contacts: list[HandContact]) -> tuple[np.ndarray, np.ndarray]:
-    """Realizable normal forces (N) per contact and the hand Jacobian J_h (3k, nv).
+UNLOADED_TORQUE = 1e-6
+"""A contact whose unit normal push loads no joint by more than this (N m per N, or N per N
+on a prismatic joint: a lever under a micrometre) is passive."""
 
-    Fingers are scaled finger by finger (their contacts share the joints). A contact whose
-    push loads no joint (e.g. a jaw pressed along its own surface), and a palm contact, is
-    carried by the structure: it gets the largest finger force of the grasp.
-    """
+
+def contact_jacobians(hand, q: np.ndarray, object_T_hand: np.ndarray,
+                      contacts: list[HandContact]) -> tuple[np.ndarray, np.ndarray]:
+    """Translational Jacobians (k, 3, nv) of the contact points and the inward normals (k, 3),
+    both in the **object** frame (a palm contact, moved by no hand joint, has a zero Jacobian)."""
     hand_T_object = np.linalg.inv(object_T_hand)
-    jacobians, normals = [], []
+    object_R_hand = object_T_hand[:3, :3]
+    jacobians = []
     for contact in contacts:
         point = hand_T_object[:3, :3] @ contact.position + hand_T_object[:3, 3]
-        jacobians.append(hand.point_jacobian(q, contact.joint_id, point) if contact.finger is not None
-                         else np.zeros((3, hand.model.nv)))
-        normals.append(hand_T_object[:3, :3] @ contact.normal)
-    jacobians, normals = np.array(jacobians), np.array(normals)
-    limits = np.full(len(contacts), np.nan)
-    torque_limits = hand.torque_limit_vector()
+        in_hand = hand.point_jacobian(q, contact.joint_id, point) if contact.finger is not None \
+            else np.zeros((3, hand.model.nv))
+        jacobians.append(object_R_hand @ in_hand)
+    return np.array(jacobians).reshape(len(contacts), 3, hand.model.nv), np.array([c.normal for c in contacts])
+
+
+def contact_force_limits(hand, q: np.ndarray, object_T_hand: np.ndarray,
+                         contacts: list[HandContact]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Realizable normal forces (N) per contact, which contacts are passive, and the hand
+    Jacobian J_h (3k, nv) in the object frame.
+
+    Fingers are scaled finger by finger (their loaded contacts share the joints, seed 003
+    III-B). A contact that no joint pushes (a palm contact, or a pad pressed along its own
+    surface: its push loads no joint) is **passive**: it can only react to what the other
+    contacts push, so it gets no actuated force (limit 0) and is left out of the grasp wrench
+    spaces in newtons; the unit-force metrics (force closure, Group C) still count it.
+    """
+    jacobians, normals = contact_jacobians(hand, q, object_T_hand, contacts)
+    unit_torques = np.einsum("kjq,kj->kq", jacobians, normals)                # J_i^T n_i
+    passive = np.array([c.finger is None for c in contacts]) | (np.abs(unit_torques).max(axis=1) <= UNLOADED_TORQUE)
     fingers = np.array([-1 if c.finger is None else c.finger for c in contacts])
-    for finger in set(fingers) - {-1}:
-        members = fingers == finger
-        try:
-            limits[members] = realizable_normal_forces(normals[members], jacobians[members], torque_limits,
-                                                       fingers=np.zeros(int(members.sum())))
-        except InvalidInputError:
-            pass
-    if not np.any(np.isfinite(limits)):
-        raise InvalidInputError("no finger of the grasp loads a joint: its forces are undetermined")
-    limits[~np.isfinite(limits)] = np.nanmax(limits)
-    return limits, jacobians.reshape(-1, hand.model.nv)
+    for finger in set(fingers[~passive]):
+        members = (fingers == finger) & ~passive
+        if np.abs(unit_torques[members].sum(axis=0)).max() <= UNLOADED_TORQUE:
+            passive |= members       # the finger's pushes cancel on every joint
+    limits = np.zeros(len(contacts))
+    torque_limits = hand.torque_limit_vector()
+    for finger in set(fingers[~passive]):
+        members = (fingers == finger) & ~passive
+        limits[members] = realizable_normal_forces(normals[members], jacobians[members], torque_limits,
+                                                   fingers=np.zeros(int(members.sum())))
+    return limits, passive, jacobians.reshape(-1, hand.model.nv)
+
+
+def finger_points(hand, contacts: list[HandContact]) -> np.ndarray:
+    """One point per touching finger for the grasp polygon (seed 001 eq. 8): the mean of the
+    contacts on the finger's most distal touching link, the hand's plane fingers first
+    (``polygon_fingers`` of the spec), then the others in the spec's order; (k, 3), m."""
+    points = {}
+    for index, finger in enumerate(hand.spec.fingers):
+        mine = [c for c in contacts if c.finger == index]
+        if mine:
+            distal = max(finger.links.index(c.link) for c in mine)
+            points[finger.name] = np.mean([c.position for c in mine if finger.links.index(c.link) == distal], axis=0)
+    order = [name for name in hand.spec.polygon_fingers if name in points]
+    order += [name for name in points if name not in order]
+    return np.array([points[name] for name in order]).reshape(-1, 3)
 
 
 def open_hand_area(hand) -> float | None:
-    """Area_max of Q_B2: the polygon of the fingertips with the hand open at its widest
-    preshape ("wide" if it has one), m^2; None for hands with fewer than three fingers."""
+    """Area_max of Q_B2 (seed 001, A.0.5): the polygon of the fingertips with the hand open in
+    a plane, its abduction joints at their limits (the combination of lower and upper limits
+    with the largest polygon; the other joints at 0 within their limits), m^2; None for hands
+    with fewer than three fingers, where the polygon has no area."""
+    import itertools
+
     if len(hand.spec.fingers) < 3:
         return None
-    preshape = "wide" if "wide" in hand.spec.preshapes else hand.spec.reference_posture
-    poses = hand.geometry_poses(hand.configuration(hand.preshape(preshape)))
-    tips = {}
-    for geometry, pose in zip(hand.geometries, poses):
-        if geometry.finger is not None:
-            tips[geometry.finger] = pose[:3, 3]     # the last body listed is the distal one
-    return polygon_area(grasp_polygon(np.array(list(tips.values())))) or None
+    flat = {joint: float(np.clip(0.0, hand.lower[joint], hand.upper[joint])) for joint in hand.spec.joints}
+    names = {finger.name: index for index, finger in enumerate(hand.spec.fingers)}
+    order = [names[n] for n in hand.spec.polygon_fingers] + [i for i in range(len(names))
+                                                            if hand.spec.fingers[i].name not in hand.spec.polygon_fingers]
+    best = 0.0
+    abduction = hand.spec.abduction_joints
+    for limits in itertools.product(*[(hand.lower[j], hand.upper[j]) for j in abduction]):
+        poses = hand.geometry_poses(hand.configuration({**flat, **dict(zip(abduction, limits))}))
+        tips = {}
+        for geometry, pose in zip(hand.geometries, poses):
+            if geometry.finger is not None:
+                tips[geometry.finger] = pose[:3, 3]     # the last body listed is the distal one
+        points = np.array([tips[i] for i in order if i in tips])
+        best = max(best, polygon_area(grasp_polygon(points)))
+    return best or None
+
+
+def weight_wrench(mass: float) -> np.ndarray:
+    """The object's weight as a wrench about its centre of mass, (6,) N and N m: gravity along
+    -z of the object frame (the frame the database grasps are evaluated in)."""
+    return np.array([0.0, 0.0, -STANDARD_GRAVITY * float(mass), 0.0, 0.0, 0.0])
 
 
 def evaluate_grasp(hand, target, hypothesis: Hypothesis, closure, area_max: float | None = None) -> Grasp | None:
     """Evaluate a closed hypothesis; None when it touches the object in fewer than two places
-    or no finger pushes through its joints."""
+    or no contact is pushed by a joint."""
     if closure.initial_collision or len(closure.contacts) < 2:
         return None
     contacts = closure.contacts
     q = hand.configuration(closure.joints)
-    try:
-        limits, hand_jacobian = contact_force_limits(hand, q, hypothesis.object_T_hand, contacts)
-    except InvalidInputError:
+    limits, passive, hand_jacobian = contact_force_limits(hand, q, hypothesis.object_T_hand, contacts)
+    if passive.all():
         return None              # only the palm and unloaded pads touch: not a grasp the hand applies
     actuators = contact_actuators(hand, contacts)
     contact_set = ContactSet.create(np.array([c.position for c in contacts]), np.array([c.normal for c in contacts]),
-                                    target.friction, force_limits=limits, actuators=actuators,
-                                    center_of_mass=target.center_of_mass, torque_scale=target.radius,
-                                    links=[c.link for c in contacts])
+                                    target.friction, force_limits=np.where(passive, 1.0, limits),
+                                    actuators=actuators, center_of_mass=target.center_of_mass,
+                                    torque_scale=target.radius, links=[c.link for c in contacts])
     epsilon_s = unit_epsilon_s(contact_set, CONE_EDGES)
-    grasp = Grasp(hypothesis, hypothesis.object_T_hand, closure.joints, contacts, limits, actuators, epsilon_s > 0)
+    grasp = Grasp(hypothesis, hypothesis.object_T_hand, closure.joints, contacts, limits, actuators, epsilon_s > 0,
+                  passive)
     if not grasp.force_closure:
         return grasp
-    metrics = contact_set_metrics(contact_set, CONE_EDGES, distance_max=target.radius, epsilon_s=epsilon_s)
+    points = finger_points(hand, contacts)
+    metrics = contact_set_metrics(contact_set, CONE_EDGES, volume_max=hand.spec.volume_max,
+                                  distance_max=target.radius, epsilon_s=epsilon_s, finger_points=points,
+                                  fingers=len(hand.spec.fingers))
     if area_max:
-        metrics["Q_B2"] = polygon_area(grasp_polygon(contact_set.positions)) / area_max
+        metrics["Q_B2"] = q_b2(points, area_max)
+    metrics["Q_C3"] = q_c3(contact_set, weight_wrench(target.mass), CONE_EDGES)
     reference = hand.preshape(hand.spec.reference_posture)
     names = list(hand.spec.joints)
     metrics["Q_D1"] = q_d1([closure.joints[n] for n in names], [reference[n] for n in names],
                            [hand.lower[n] for n in names], [hand.upper[n] for n in names])
     metrics["Q_D2"] = q_d2(contact_set, hand_jacobian)
+    actuated = contact_set.subset(~passive)
     for kind in "FU":
-        metrics[f"epsilon_{kind}_N"] = epsilon_incremental(GraspWrenchSpace(contact_set, kind, CONE_EDGES)).value
+        metrics[f"epsilon_{kind}_N"] = epsilon_incremental(GraspWrenchSpace(actuated, kind, CONE_EDGES)).value
     grasp.metrics = metrics
     return grasp
 

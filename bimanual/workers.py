@@ -1,0 +1,38 @@
+"""Worker processes that never outlive their parent.
+
+A pool worker blocked on its task queue does not notice that the parent was killed
+(SIGKILL runs no clean-up): it would stay alive, holding its models in memory. Every worker
+calls :func:`exit_with_parent` when it starts. On Linux the kernel delivers SIGKILL to it the
+moment its parent dies (``prctl(PR_SET_PDEATHSIG)``); everywhere, a daemon thread also checks
+twice a second whether the parent is still the one that started it, and ends the process if not.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import sys
+import threading
+import time
+
+PR_SET_PDEATHSIG = 1
+POLL_SECONDS = 0.5
+
+
+def exit_with_parent(parent_pid: int) -> None:
+    """End this process as soon as the process ``parent_pid`` (its parent) is gone."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass                      # the polling thread below still ends the worker
+    if os.getppid() != parent_pid:    # the parent died before the request took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(POLL_SECONDS)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
