@@ -60,8 +60,6 @@ class GraspDatabase:
             raise DatabaseError(f"{self.path}: no such grasp database")
         try:
             self.connection = sqlite3.connect(str(self.path), timeout=30.0)
-            self.connection.execute("PRAGMA journal_mode=WAL")
-            self.connection.execute("PRAGMA foreign_keys=ON")
             has_meta = self.connection.execute(
                 "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'meta'").fetchone() is not None
             row = self.connection.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone() \
@@ -71,6 +69,8 @@ class GraspDatabase:
                 raise DatabaseError(f"{self.path}: a grasp database of schema version {row[0]}, this bimanual "
                                     f"reads version {SCHEMA_VERSION} (its grasps are computed differently); "
                                     "rebuild it with `bimanual grasps build` into a new file")
+            self.connection.execute("PRAGMA journal_mode=WAL")
+            self.connection.execute("PRAGMA foreign_keys=ON")
             with self.connection:
                 self.connection.executescript(SCHEMA)
                 if row is None:

@@ -230,19 +230,54 @@ def test_ik_solves_fk_targets_and_refuses_far_ones():
     chain = ArmChain.from_setup(setup, "left")
     rng = np.random.default_rng(4)
     targets = chain.tcp_poses(chain.sample(rng, 5))
-    assert all(solve_ik(setup, "left", target, rng) for target in targets)
+    for target in targets:
+        solution = solve_ik(setup, "left", target, rng)
+        assert solution is not None
+        reached = chain.tcp_poses(solution[None])[0]
+        assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) < 5e-3
     far = targets[0].copy()
     far[:3, 3] += [3.0, 0, 0]
-    assert not solve_ik(setup, "left", far, rng, restarts=2)
+    assert solve_ik(setup, "left", far, rng, restarts=2) is None
 
 
-def test_ik_check_shares_add_up(small_map):
+def assert_ik_check_is_right(result, reachability, setup, arm, exact=None, fk_in_map=0.0):
+    """The check's verdicts against independent computations: the map's answers against the
+    cells binned by hand, every IK 'reachable' against pinocchio's forward kinematics of the
+    solution (and python-fcl, for a filtered map), the shares against the verdicts."""
+    import pinocchio as pin
+
+    held = cell_set(reachability)
+    cells = independent_cells(result.targets, reachability)
+    np.testing.assert_array_equal(result.answers, [c >= 0 and int(c) in held for c in cells])
+    spec = setup.arm(arm)
+    instance = setup.instances[spec.robot]
+    data = instance.model.createData()
+    solved = 0
+    for target, reachable, solution in zip(result.targets, result.truth, result.solutions):
+        if solution is None:
+            continue
+        assert reachable
+        solved += 1
+        pin.forwardKinematics(instance.model, data, setup.configuration(arm, solution))
+        world_T_tcp = instance.world_T_base @ pin.updateFramePlacement(instance.model, data, spec.tcp_frame_id).homogeneous
+        assert np.linalg.norm(world_T_tcp[:3, 3] - target[:3, 3]) < 5e-3
+        assert np.linalg.norm(pin.log3(world_T_tcp[:3, :3].T @ target[:3, :3])) < 0.05
+        assert exact is None or not exact.collides(solution)
+    half = result.poses // 2
+    assert result.truth[:half].all()                              # drawn from forward kinematics
+    assert np.mean(result.answers[:half]) >= fk_in_map             # and, in a dense map, in its cells
+    assert result.accuracy == pytest.approx(np.mean(result.answers == result.truth))
+    assert result.false_positives == pytest.approx(np.mean(result.answers & ~result.truth))
+    return solved
+
+
+def test_ik_check_verdicts_are_right(small_map):
     from bimanual.reachability.ik_check import ik_check
 
     _, reachability = small_map
-    result = ik_check(reachability, robot_setup("baxter"), "left", count=40, seed=1)
-    assert result.accuracy + result.false_positives + result.false_negatives == pytest.approx(1.0)
-    assert result.ik_reachable >= 0.5          # the half drawn from FK is reachable by construction
+    setup = robot_setup("baxter")
+    result = ik_check(reachability, setup, "left", count=40, seed=1)
+    assert_ik_check_is_right(result, reachability, setup, "left", fk_in_map=0.6)
 
 
 def test_reuleaux_export_and_capability_plot(small_map, tmp_path):
@@ -324,6 +359,7 @@ def test_a_self_collision_filtered_map_holds_only_cells_of_free_samples(tmp_path
     assert filtered.self_collision and ReachabilityMap.load(tmp_path / "f.h5").self_collision
     from bimanual.reachability.ik_check import ik_check
 
+    from bimanual.reachability.self_collision import ExactBodies
+
     result = ik_check(filtered, setup, "left", count=8, seed=2)      # python-fcl decides what is free
-    assert result.accuracy + result.false_positives + result.false_negatives == pytest.approx(1.0)
-    assert result.ik_reachable >= 0.5
+    assert_ik_check_is_right(result, filtered, setup, "left", exact=ExactBodies(setup, "left"))

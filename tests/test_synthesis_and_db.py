@@ -91,6 +91,32 @@ def stored(db):
         return [row[0] for row in connection.execute("SELECT hypothesis FROM grasps ORDER BY hypothesis")]
 
 
+def descendants(pid):
+    """Process ids whose parent chain leads to pid (from /proc)."""
+    parents = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as handle:
+                    parents[int(entry)] = int(handle.read().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                pass
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {child for child, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def alive(pid):
+    """True while the process exists and is not a zombie."""
+    try:
+        with open(f"/proc/{pid}/stat") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def test_a_killed_build_leaves_a_valid_database_and_resumes_without_loss(tmp_path):
     reference_db, killed_db = tmp_path / "reference.db", tmp_path / "killed.db"
     subprocess.run(build_command(reference_db, 40, "--workers", "1"), check=True, capture_output=True)
@@ -105,8 +131,14 @@ def test_a_killed_build_leaves_a_valid_database_and_resumes_without_loss(tmp_pat
                     break
             except sqlite3.OperationalError:
                 pass
+    workers = descendants(process.pid)
+    assert len(workers) >= 2                          # the pool's processes were running
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
+    deadline = time.time() + 5
+    while time.time() < deadline and any(alive(pid) for pid in workers):
+        time.sleep(0.1)
+    assert not [pid for pid in workers if alive(pid)], "build workers outlived their killed parent"
     with sqlite3.connect(killed_db) as connection:
         assert connection.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
         done = connection.execute("SELECT hypotheses_done, force_closure FROM builds").fetchone()
@@ -163,3 +195,24 @@ def test_export_formats_agree(tmp_path):
     values = [g["metrics"]["Q_A1"] for g in document["grasps"]]
     assert report["variability"]["Q_A1"]["median"] == pytest.approx(np.median(values))
     assert (tmp_path / "m.png").stat().st_size > 1000
+
+
+def test_a_database_of_the_old_schema_is_refused_and_left_intact(tmp_path):
+    """Version 1 stored magnitude-limited forces and Q_D2 in mixed frames: never read it."""
+    import hashlib
+
+    old = tmp_path / "old.db"
+    with sqlite3.connect(old) as connection:
+        connection.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        connection.execute("INSERT INTO meta VALUES ('schema_version', '1')")
+        connection.execute("CREATE TABLE grasps (id INTEGER PRIMARY KEY, hand TEXT, object TEXT, metrics TEXT)")
+        connection.execute("INSERT INTO grasps VALUES (1, 'panda_gripper', 'cylinder_193g', '{}')")
+    before = hashlib.sha256(old.read_bytes()).hexdigest()
+    with pytest.raises(DatabaseError, match="schema version 1.*rebuild"):
+        GraspDatabase(old)
+    result = subprocess.run([sys.executable, "-m", "bimanual.cli", "grasps", "stats", "--db", str(old)],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "rebuild" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert hashlib.sha256(old.read_bytes()).hexdigest() == before
+    with sqlite3.connect(old) as connection:
+        assert {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")} == {"meta", "grasps"}

@@ -23,18 +23,27 @@ from bimanual.reachability.chain import ArmChain
 
 @dataclass
 class IKCheck:
+    """Shares of all poses, and per pose: the target (world_T_tcp), the map's answer, whether
+    the arm reaches it (IK), and the IK solution (arm joints, rad; None where unsolved or
+    where the pose came from forward kinematics)."""
+
     poses: int
     accuracy: float
     false_positives: float
     false_negatives: float
     ik_reachable: float
+    targets: np.ndarray
+    answers: np.ndarray
+    truth: np.ndarray
+    solutions: list
 
 
 def solve_ik(setup, arm_name: str, target: np.ndarray, rng: np.random.Generator, restarts: int = 8,
              iterations: int = 150, position_tolerance: float = 5e-3, rotation_tolerance: float = 0.05,
-             accept=None) -> bool:
-    """True when some restart brings the TCP to ``target`` (world_T_tcp) within tolerance (and,
-    given ``accept(q_arm) -> bool``, at a configuration it accepts)."""
+             accept=None) -> np.ndarray | None:
+    """Arm joints (rad) that bring the TCP to ``target`` (world_T_tcp) within tolerance (and,
+    given ``accept(q_arm) -> bool``, that it accepts), from the first restart that does; None
+    when no restart does."""
     import pinocchio as pin
 
     arm = setup.arm(arm_name)
@@ -51,12 +60,12 @@ def solve_ik(setup, arm_name: str, target: np.ndarray, rng: np.random.Generator,
             error = pin.log6(current.actInv(base_T_target)).vector
             if np.linalg.norm(error[:3]) < position_tolerance and np.linalg.norm(error[3:]) < rotation_tolerance:
                 if accept is None or accept(q_arm):
-                    return True
+                    return q_arm
                 break
             jacobian = pin.computeFrameJacobian(model, data, q, arm.tcp_frame_id, pin.ReferenceFrame.LOCAL)[:, columns]
             step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + 1e-4 * np.eye(6), error)
             q_arm = np.clip(q_arm + step, arm.lower, arm.upper)
-    return False
+    return None
 
 
 def ik_check(reachability, setup, arm_name: str, count: int = 400, seed: int = 0, progress=None) -> IKCheck:
@@ -87,12 +96,15 @@ def ik_check(reachability, setup, arm_name: str, count: int = 400, seed: int = 0
     poses = np.concatenate([reached, uniform])
     answers = reachability.query(poses)[0]
     truth = np.zeros(len(poses), dtype=bool)
+    solutions = [None] * len(poses)
     for k, target in enumerate(poses):
-        truth[k] = k < len(reached) or solve_ik(setup, arm_name, target, rng, accept=free)
+        if k >= len(reached):
+            solutions[k] = solve_ik(setup, arm_name, target, rng, accept=free)
+        truth[k] = k < len(reached) or solutions[k] is not None
         if progress is not None:
             progress.update(1)
     return IKCheck(len(poses), float(np.mean(answers == truth)), float(np.mean(answers & ~truth)),
-                   float(np.mean(~answers & truth)), float(truth.mean()))
+                   float(np.mean(~answers & truth)), float(truth.mean()), poses, answers, truth, solutions)
 
 
 def _small_rotations(rng: np.random.Generator, count: int) -> np.ndarray:

@@ -1,0 +1,180 @@
+"""How a closed grasp is evaluated, against independent computations: the hand Jacobian in
+the object frame (finite differences of pinocchio's kinematics), Q_D2 under a change of the
+object frame, passive contacts, approach rays along the surface normal, Area_max, Q_C3."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from bimanual.geometry.objects import catalogue_object
+from bimanual.grasp.contacts import ContactSet
+from bimanual.grasp.metrics import polygon_area, grasp_polygon, q_d2
+from bimanual.kinematics.hands import hand_model
+from bimanual.synthesis.approach import ApproachParameters, HypothesisSet, hand_pose
+from bimanual.synthesis.closure import ClosureResult, HandContact, close_hand
+from bimanual.synthesis.grasps import (contact_force_limits, evaluate_grasp, open_hand_area, synthesize,
+                                       weight_wrench)
+
+
+@pytest.fixture(scope="module")
+def allegro_grasp():
+    """A force-closure Allegro grasp with three fingers or more on the 464 g cylinder."""
+    hand, target = hand_model("allegro_right"), catalogue_object("cylinder_464g")
+    body = target.collision_body()
+    hypotheses = HypothesisSet(target.mesh, hand.spec, ApproachParameters(alphas=(0.0,)), seed=3)
+    for index in range(len(hypotheses)):
+        hypothesis = hypotheses[index]
+        closure = close_hand(hand, target, body, hypothesis.object_T_hand, hand.preshape(hypothesis.preshape))
+        if len({c.finger for c in closure.contacts if c.finger is not None}) >= 3:
+            grasp = evaluate_grasp(hand, target, hypothesis, closure, open_hand_area(hand))
+            if grasp is not None and grasp.force_closure:
+                return hand, target, hypothesis, closure, grasp
+    pytest.fail("no three-finger force-closure grasp found")
+
+
+def contact_points_by_finite_differences(hand, q, object_T_hand, contacts, step=1e-6):
+    """J (k, 3, nv) of the contact points, fixed to their links, in the object frame, by
+    central differences of pinocchio's forward kinematics."""
+    model, data = hand.model, hand.model.createData()
+
+    def object_points(configuration, anchors=None):
+        pin.forwardKinematics(model, data, configuration)
+        pin.updateFramePlacements(model, data)
+        object_T_world = object_T_hand @ np.linalg.inv(data.oMf[hand.root_frame_id].homogeneous)
+        if anchors is None:       # each contact point in its joint's frame
+            world = [np.linalg.inv(object_T_world) @ np.r_[c.position, 1.0] for c in contacts]
+            return [np.linalg.inv(data.oMi[c.joint_id].homogeneous) @ w for c, w in zip(contacts, world)]
+        return np.array([(object_T_world @ data.oMi[c.joint_id].homogeneous @ a)[:3]
+                         for c, a in zip(contacts, anchors)])
+
+    anchors = object_points(q)
+    jacobian = np.zeros((len(contacts), 3, model.nv))
+    for v in range(model.nv):
+        tangent = np.zeros(model.nv)
+        tangent[v] = step
+        ahead = object_points(pin.integrate(model, q, tangent), anchors)
+        behind = object_points(pin.integrate(model, q, -tangent), anchors)
+        jacobian[:, :, v] = (ahead - behind) / (2 * step)
+    palm = np.array([c.finger is None for c in contacts])
+    jacobian[palm] = 0.0
+    return jacobian
+
+
+def test_q_d2_uses_the_hand_jacobian_in_the_object_frame(allegro_grasp):
+    hand, target, hypothesis, closure, grasp = allegro_grasp
+    q = hand.configuration(closure.joints)
+    _, _, jacobian = contact_force_limits(hand, q, hypothesis.object_T_hand, closure.contacts)
+    reference = contact_points_by_finite_differences(hand, q, hypothesis.object_T_hand, closure.contacts)
+    np.testing.assert_allclose(jacobian, reference.reshape(jacobian.shape), atol=1e-7)
+    contact_set = ContactSet.create([c.position for c in closure.contacts], [c.normal for c in closure.contacts],
+                                    target.friction, center_of_mass=target.center_of_mass, torque_scale=target.radius)
+    assert grasp.metrics["Q_D2"] == pytest.approx(q_d2(contact_set, reference.reshape(jacobian.shape)), rel=1e-6)
+
+
+def test_q_d2_does_not_change_with_the_object_frame(allegro_grasp):
+    hand, target, hypothesis, closure, grasp = allegro_grasp
+    q = hand.configuration(closure.joints)
+    rotation = pin.exp3(np.array([0.7, -1.1, 0.4]))
+    moved_T_object = np.eye(4)
+    moved_T_object[:3, :3], moved_T_object[:3, 3] = rotation, [0.3, -0.2, 0.5]
+    moved = [HandContact(rotation @ c.position + moved_T_object[:3, 3], rotation @ c.normal, c.link, c.finger,
+                         c.joint_id) for c in closure.contacts]
+    _, _, jacobian = contact_force_limits(hand, q, moved_T_object @ hypothesis.object_T_hand, moved)
+    contact_set = ContactSet.create([c.position for c in moved], [c.normal for c in moved], target.friction,
+                                    center_of_mass=rotation @ target.center_of_mass + moved_T_object[:3, 3],
+                                    torque_scale=target.radius)
+    assert q_d2(contact_set, jacobian) == pytest.approx(grasp.metrics["Q_D2"], rel=1e-9)
+    # with the Jacobian left in the hand frame (the old mistake) the value would differ
+    _, _, in_object = contact_force_limits(hand, q, hypothesis.object_T_hand, closure.contacts)
+    hand_R_object = hypothesis.object_T_hand[:3, :3].T
+    in_hand = np.einsum("ij,kjq->kiq", hand_R_object, in_object.reshape(len(closure.contacts), 3, -1))
+    assert q_d2(contact_set, in_hand.reshape(jacobian.shape)) != pytest.approx(grasp.metrics["Q_D2"], rel=1e-3)
+
+
+def test_a_palm_contact_carries_no_actuated_force(allegro_grasp):
+    hand, target, hypothesis, closure, grasp = allegro_grasp
+    palm_point = hypothesis.object_T_hand[:3, 3]
+    closest, _, triangle = target.mesh.nearest.on_surface(palm_point[None])
+    palm = HandContact(closest[0], -target.mesh.face_normals[triangle[0]], "palm_link", None, 0)
+    with_palm = evaluate_grasp(hand, target, hypothesis, ClosureResult(closure.joints, [*closure.contacts, palm]),
+                               open_hand_area(hand))
+    assert with_palm.passive[-1] and with_palm.force_limits[-1] == 0.0
+    assert not with_palm.passive[:-1].any()
+    np.testing.assert_allclose(with_palm.force_limits[:-1], grasp.force_limits)
+    for kind in "FU":          # the wrench spaces in newtons are those of the fingers alone
+        assert with_palm.metrics[f"epsilon_{kind}_N"] == pytest.approx(grasp.metrics[f"epsilon_{kind}_N"], rel=1e-9)
+    # the unit-force metrics still see the palm's contact (a geometric constraint)
+    assert with_palm.metrics["Q_C1"] != pytest.approx(grasp.metrics["Q_C1"], rel=1e-6)
+
+
+def test_a_jaw_pressed_along_its_own_surface_is_passive():
+    """Panda jaws slide along their y axis: a contact whose normal is across it loads no joint."""
+    hand, target = hand_model("panda_gripper"), catalogue_object("cylinder_193g")
+    object_T_hand = hand_pose(np.array([0.025, 0, 0]), np.array([-1.0, 0, 0]), 0.0, 0.01,
+                              hand.spec.approach_axis, hand.spec.palm_point)
+    hypothesis = HypothesisSet(target.mesh, hand.spec, ApproachParameters())[0]
+    hypothesis = type(hypothesis)(0, object_T_hand, "open", 0, 0.0, 0.01, 0.0)
+    grasp = synthesize(hand, target, target.collision_body(), hypothesis)
+    jaw = next(i for i, c in enumerate(grasp.contacts) if c.finger is not None)
+    sideways = grasp.contacts[jaw]
+    across = HandContact(sideways.position, object_T_hand[:3, 2], sideways.link, sideways.finger, sideways.joint_id)
+    q = hand.configuration(grasp.joints)
+    limits, passive, _ = contact_force_limits(hand, q, object_T_hand, [*grasp.contacts, across])
+    assert passive[-1] and limits[-1] == 0.0 and not passive[:-1][[c.finger is not None for c in grasp.contacts]].any()
+
+
+def test_approach_rays_at_alpha_zero_follow_the_surface_normal():
+    hand, target = hand_model("allegro_right"), catalogue_object("cylinder_464g")
+    hypotheses = HypothesisSet(target.mesh, hand.spec, ApproachParameters(alphas=(0.0,), rolls=(0.0,),
+                                                                          standoffs=(0.01,)), seed=0)
+    axes, points = [], []
+    for index in range(len(hypotheses)):
+        hypothesis = hypotheses[index]
+        axes.append(hypothesis.object_T_hand[:3, :3] @ hand.spec.approach_axis)
+        points.append(hypotheses.rays[hypothesis.ray].point)
+    closest, _, triangles = target.mesh.nearest.on_surface(np.array(points))
+    normals = -target.mesh.face_normals[triangles]
+    angles = np.arccos(np.clip(np.einsum("ij,ij->i", np.array(axes), normals), -1, 1))
+    facet = 2 * np.pi / 48                        # the cylinder's side: 48 facets
+    assert np.all(angles <= facet + 1e-6)         # a ray on an edge may take either facet's normal
+    assert np.mean(angles < 1e-6) > 0.9
+    side = np.abs(np.array(points)[:, 2]) < 0.09  # on the side the normal is (nearly) radial, not a box axis
+    radial = -np.array(points)[side] * [1, 1, 0]
+    radial /= np.linalg.norm(radial, axis=1, keepdims=True)
+    assert np.all(np.einsum("ij,ij->i", np.array(axes)[side], radial) > np.cos(facet / 2 + 1e-3))
+
+
+def test_area_max_is_the_largest_open_hand_polygon():
+    """Brute force: no other abduction posture of the flat hand spans a larger polygon, and the
+    'wide' preshape's is no larger either."""
+    hand = hand_model("allegro_right")
+    area_max = open_hand_area(hand)
+    rng = np.random.default_rng(0)
+    order = [next(i for i, f in enumerate(hand.spec.fingers) if f.name == n) for n in hand.spec.polygon_fingers]
+    order += [i for i in range(len(hand.spec.fingers)) if i not in order]
+    flat = {j: float(np.clip(0.0, hand.lower[j], hand.upper[j])) for j in hand.spec.joints}
+    areas = []
+    for _ in range(60):
+        posture = {**flat, **{j: rng.uniform(hand.lower[j], hand.upper[j]) for j in hand.spec.abduction_joints}}
+        poses = hand.geometry_poses(hand.configuration(posture))
+        tips = {g.finger: p[:3, 3] for g, p in zip(hand.geometries, poses) if g.finger is not None}
+        areas.append(polygon_area(grasp_polygon(np.array([tips[i] for i in order]))))
+    assert max(areas) <= area_max + 1e-12 and max(areas) > 0.3 * area_max
+    assert open_hand_area(hand_model("panda_gripper")) is None
+
+
+def test_q_c3_of_a_side_squeeze_is_friction_carrying_the_weight():
+    """Panda jaws squeeze the 193 g cylinder's vertical side: the least total normal force that
+    holds its weight is m g / mu with exact cones, at most 1 / cos(pi / 8) more with 8 edges."""
+    hand, target = hand_model("panda_gripper"), catalogue_object("cylinder_193g")
+    object_T_hand = hand_pose(np.array([0.025, 0, 0]), np.array([-1.0, 0, 0]), 0.0, 0.01,
+                              hand.spec.approach_axis, hand.spec.palm_point)
+    hypothesis = HypothesisSet(target.mesh, hand.spec, ApproachParameters())[0]
+    hypothesis = type(hypothesis)(0, object_T_hand, "open", 0, 0.0, 0.01, 0.0)
+    grasp = synthesize(hand, target, target.collision_body(), hypothesis)
+    normals = np.array([c.normal for c in grasp.contacts])
+    assert np.abs(normals[:, 2]).max() < 1e-9                      # horizontal pushes only
+    least = 9.80665 * target.mass / target.friction
+    assert weight_wrench(target.mass)[2] == pytest.approx(-9.80665 * target.mass)
+    assert least - 1e-9 <= 1.0 / grasp.metrics["Q_C3"] <= least / np.cos(np.pi / 8) + 1e-9
+    assert "Q_B3" not in grasp.metrics and "Q_B2" not in grasp.metrics     # a two-finger gripper
