@@ -8,6 +8,3 @@ class BimanualError(Exception):
 class InvalidInputError(BimanualError, ValueError):
     """A value is malformed: NaN, a zero vector, a negative friction, a wrong shape."""
 
-
-class DegenerateGraspError(BimanualError):
-    """The contact set cannot support the requested computation (e.g. no contacts)."""

@@ -93,3 +93,6 @@ def _write_hdf5(document: dict, path: Path) -> None:
         group["position"] = np.array([c["position"] for c in contacts], dtype=float)
         group["normal"] = np.array([c["normal"] for c in contacts], dtype=float)
         group["link"] = np.array([c["link"] for c in contacts], dtype=h5py.string_dtype())
+        group["force_limit"] = np.array([c.get("force_limit", np.nan) for c in contacts], dtype=float)
+        group["force_limit"].attrs["unit"] = "N, normal force (0: passive)"
+        group["passive"] = np.array([c.get("passive", False) for c in contacts], dtype=bool)

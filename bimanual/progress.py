@@ -1,40 +1,20 @@
-"""A dependency-free progress bar on stderr for long work (drawn only on a terminal)."""
+"""Progress bars for long work: tqdm's, on stderr, drawn only on a terminal."""
 
 from __future__ import annotations
 
 import sys
-import time
+
+from tqdm import tqdm
 
 
-class Progress:
-    """``with Progress(total, "label") as bar: bar.update(1)``; silent when stderr is not a tty."""
+class Progress(tqdm):
+    """``with Progress(total, "label") as bar: bar.update(1)`` or ``bar.update_to(count)``."""
 
-    def __init__(self, total: int, label: str, stream=None, every: float = 0.2):
-        self.total, self.label, self.count = max(int(total), 1), label, 0
-        self.stream = sys.stderr if stream is None else stream
-        self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.every, self.start, self.last = every, time.monotonic(), 0.0
-
-    def update(self, step: int = 1) -> None:
-        self.update_to(self.count + step)
+    def __init__(self, total: int, label: str, **options):
+        options.setdefault("file", sys.stderr)
+        options.setdefault("disable", None)          # None: off when the stream is not a terminal
+        super().__init__(total=max(int(total), 1), desc=label, **options)
 
     def update_to(self, count: int) -> None:
-        self.count = min(count, self.total)
-        now = time.monotonic()
-        if self.enabled and (now - self.last >= self.every or self.count == self.total):
-            self.last = now
-            share = self.count / self.total
-            elapsed = now - self.start
-            remaining = elapsed / share - elapsed if share > 0 else 0.0
-            filled = int(30 * share)
-            self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] {self.count}/{self.total} "
-                              f"{elapsed:.0f}s elapsed, ~{remaining:.0f}s left ")
-            self.stream.flush()
-
-    def __enter__(self) -> "Progress":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
+        """Move the bar to ``count`` done (clipped to the total)."""
+        self.update(min(int(count), self.total) - self.n)

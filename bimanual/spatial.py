@@ -7,31 +7,46 @@ import numpy as np
 
 
 def skew(vector: np.ndarray) -> np.ndarray:
-    """[v]x, the 3x3 matrix with [v]x w = v x w."""
+    """[v]x (3, 3), the matrix with [v]x w = v x w, of ``vector`` (3,)."""
     x, y, z = vector
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation by ``angle`` about the unit ``axis`` (Rodrigues' formula)."""
+    """(3, 3) rotation by ``angle`` (rad) about ``axis`` (3,), normalised here."""
+    return rotations_about(axis, np.array([angle]))[0]
+
+
+def rotations_about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations by ``angles`` (N,) rad about one ``axis`` (3,)."""
+    from scipy.spatial.transform import Rotation
+
     axis = np.asarray(axis, dtype=float)
-    axis = axis / np.linalg.norm(axis)
-    k = skew(axis)
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+    unit = axis / np.linalg.norm(axis)
+    return Rotation.from_rotvec(np.asarray(angles, dtype=float)[:, None] * unit).as_matrix()
 
 
 def rotation_between(source: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking the direction ``source`` to ``target``."""
-    a = np.asarray(source, dtype=float) / np.linalg.norm(source)
-    b = np.asarray(target, dtype=float) / np.linalg.norm(target)
-    axis = np.cross(a, b)
-    sine, cosine = np.linalg.norm(axis), float(np.dot(a, b))
-    if sine < 1e-12:
-        if cosine > 0:
-            return np.eye(3)
-        helper = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
-        return rotation_about(np.cross(a, helper), np.pi)
-    return rotation_about(axis, np.arctan2(sine, cosine))
+    """(3, 3), the smallest rotation taking the direction ``source`` (3,) to ``target`` (3,)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.align_vectors([np.asarray(target, dtype=float)], [np.asarray(source, dtype=float)])[0].as_matrix()
+
+
+def rigid_pose(value, what: str) -> np.ndarray:
+    """``value`` as a 4x4 rigid transform (rotation orthonormal within 1e-6, last row 0 0 0 1);
+    InvalidInputError naming ``what`` otherwise."""
+    from bimanual.errors import InvalidInputError
+
+    try:
+        matrix = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        matrix = np.zeros(0)
+    if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)) or not np.allclose(matrix[3], [0, 0, 0, 1]) \
+            or not np.allclose(matrix[:3, :3] @ matrix[:3, :3].T, np.eye(3), atol=1e-6) \
+            or np.linalg.det(matrix[:3, :3]) < 0:
+        raise InvalidInputError(f"{what} must be a 4x4 rigid transform (a list of 4 rows, rotation orthonormal)")
+    return matrix
 
 
 def pose(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
@@ -42,7 +57,9 @@ def pose(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     return result
 
 
-def random_rotation_vector(rng: np.random.Generator, sigma: float) -> np.ndarray:
-    """A rotation of Gaussian angles (sigma rad) about the three axes, composed."""
-    angles = rng.normal(0.0, sigma, 3)
-    return rotation_about([1, 0, 0], angles[0]) @ rotation_about([0, 1, 0], angles[1]) @ rotation_about([0, 0, 1], angles[2])
+def random_small_rotation(rng: np.random.Generator, sigma: float) -> np.ndarray:
+    """(3, 3) rotation of Gaussian angles (sigma rad) about the x, y and z axes, composed
+    R_x R_y R_z (intrinsic x-y-z angles)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_euler("XYZ", rng.normal(0.0, sigma, 3)).as_matrix()

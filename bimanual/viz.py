@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib.pyplot on the off-screen Agg backend."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -20,7 +21,7 @@ def plot_metric_distributions(table: dict[str, np.ndarray], thresholds: dict[str
                               output: str | Path, title: str = "") -> None:
     """Box plots of each metric normalised by its (10th, 90th percentile) thresholds, with the
     median marked, like seed 001 Fig. 7."""
-    plt = _pyplot()
+    plt = pyplot()
     names = [n for n in table if n in thresholds]
     values = [(v[np.isfinite(v)] - thresholds[n][0]) / (thresholds[n][1] - thresholds[n][0])
               for n, v in ((n, np.asarray(table[n], dtype=float)) for n in names)]

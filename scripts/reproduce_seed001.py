@@ -8,9 +8,12 @@
    (the paper: about 20 %).
 
 The grasps are built into --db (kept, so a rerun reuses them). The paper used 7 hands,
-126 objects and 882,000 grasps; the defaults here take a few minutes on two cores.
+126 objects and 882,000 grasps, with mu = 0.4 for every object (section 3.3): so do the
+defaults here (--friction; the catalogue's own values stay for planning). They take a few
+minutes on two cores.
 
 Usage: python scripts/reproduce_seed001.py [--db seed001.db] [--grasps 60] [--references 5] [--variations 20]
+                                           [--friction 0.4]
 """
 
 from __future__ import annotations
@@ -24,13 +27,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.db import GraspDatabase  # noqa: E402
-from bimanual.geometry.objects import catalogue_object  # noqa: E402
 from bimanual.grasp.analysis import correlation_matrices, global_sensitivity_index, normalized_gsi  # noqa: E402
 from bimanual.grasp.normalization import TABLE_7, Statistics  # noqa: E402
 from bimanual.kinematics.hands import hand_model  # noqa: E402
 from bimanual.progress import Progress  # noqa: E402
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet  # noqa: E402
-from bimanual.synthesis.build import build_grasps  # noqa: E402
+from bimanual.synthesis.build import build_grasps, resolve_object  # noqa: E402
 from bimanual.synthesis.grasps import open_hand_area, synthesize  # noqa: E402
 from bimanual.synthesis.sensitivity import sensitivity_study  # noqa: E402
 
@@ -51,13 +53,15 @@ def main() -> None:
     parser.add_argument("--grasps", type=int, default=60, help="force-closure grasps per hand and object")
     parser.add_argument("--references", type=int, default=5, help="reference grasps per hand and object")
     parser.add_argument("--variations", type=int, default=20, help="perturbed variants per reference (paper: 50)")
+    parser.add_argument("--friction", type=float, default=0.4, help="friction of every object (paper: 0.4)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    objects = {name: {"catalogue": name, "friction": args.friction} for name in OBJECTS}
 
     for hand in HANDS:
         for name in OBJECTS:
-            with Progress(args.grasps, f"{hand} on {name}") as bar:
-                build_grasps(hand, name, args.db, args.grasps, seed=args.seed, progress=bar)
+            with Progress(args.grasps, f"{hand} on {name} (mu {args.friction})") as bar:
+                build_grasps(hand, objects[name], args.db, args.grasps, seed=args.seed, progress=bar)
     with GraspDatabase(args.db, create=False) as database:
         grasps = [g for g in database.grasps() if g["hand"] in HANDS and g["object"] in OBJECTS]
     table = {m: np.array([g["metrics"].get(m, np.nan) for g in grasps]) for m in METRICS}
@@ -77,16 +81,14 @@ def main() -> None:
                  (stats.p90, paper[6])]
         print(f"{metric:8}" + "".join(f"{a:>9.4f} [{b:>6.3f}]" for a, b in cells) + f"{stats.count:>6}")
 
-    usable = {m: table[m] for m in METRICS if m in ours and m != "Q_B2"}
-    correlations = correlation_matrices(usable)
-    index = {name: k for k, name in enumerate(correlations.names)}
-    print(f"\n2. Correlations over {correlations.samples} grasps (Q_B2 left out: undefined for two-finger grasps)")
-    print(f"{'pair':16}{'Pearson':>10}{'paper':>8}{'Spearman':>10}{'paper':>8}")
+    print("\n2. Correlations, each pair over the grasps that have both (Q_B2 and Q_B3 are not defined for the "
+          "two-finger gripper)")
+    print(f"{'pair':16}{'Pearson':>10}{'paper':>8}{'Spearman':>10}{'paper':>8}{'grasps':>8}")
     for pair in PAPER_SPEARMAN:
-        if all(p in index for p in pair):
-            i, j = index[pair[0]], index[pair[1]]
-            print(f"{pair[0] + '-' + pair[1]:16}{correlations.pearson[i, j]:>10.2f}{PAPER_PEARSON[pair]:>8.2f}"
-                  f"{correlations.spearman[i, j]:>10.2f}{PAPER_SPEARMAN[pair]:>8.2f}")
+        if all(p in ours for p in pair):
+            correlations = correlation_matrices({name: table[name] for name in pair})
+            print(f"{pair[0] + '-' + pair[1]:16}{correlations.pearson[0, 1]:>10.2f}{PAPER_PEARSON[pair]:>8.2f}"
+                  f"{correlations.spearman[0, 1]:>10.2f}{PAPER_SPEARMAN[pair]:>8.2f}{correlations.samples:>8}")
 
     print(f"\n3. Sensitivity: {args.references} references x {args.variations} variants per hand and object "
           "(1 cm, 0.1 rad)")
@@ -97,7 +99,7 @@ def main() -> None:
         hand = hand_model(hand_name)
         area = open_hand_area(hand)
         for name in OBJECTS:
-            target = catalogue_object(name)
+            target = resolve_object(objects[name])
             body = target.collision_body()
             pair = [g for g in grasps if g["hand"] == hand_name and g["object"] == name]
             chosen = rng.choice(len(pair), size=min(args.references, len(pair)), replace=False)

@@ -73,3 +73,18 @@ def point_set_q_alpha_linear_program(points, direction):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def panda_side_squeeze():
+    """The Panda gripper squeezing the 193 g cylinder's side: approach along -x, jaws closing
+    along the object's y axis. Returns (hand, target, object_T_hand, grasp)."""
+    from bimanual.geometry.objects import catalogue_object
+    from bimanual.kinematics.hands import hand_model
+    from bimanual.synthesis.approach import Hypothesis, hand_pose
+    from bimanual.synthesis.grasps import synthesize
+
+    hand, target = hand_model("panda_gripper"), catalogue_object("cylinder_193g")
+    object_T_hand = hand_pose(np.array([0.025, 0, 0]), np.array([-1.0, 0, 0]), 0.0, 0.01,
+                              hand.spec.approach_axis, hand.spec.palm_point)
+    hypothesis = Hypothesis(0, object_T_hand, "open", 0, 0.0, 0.01, 0.0)
+    return hand, target, object_T_hand, synthesize(hand, target, target.collision_body(), hypothesis)

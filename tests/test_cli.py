@@ -54,6 +54,34 @@ def test_json_report_against_independent_references(tmp_path):
     assert report["torque_scale"] == 0.04
 
 
+def test_q_c3_with_a_wrench_and_the_ows_relative_quality_with_an_object(tmp_path):
+    """Q_C3 of a side pinch is mu / (m g) (friction carries the weight; the vertical is a cone
+    edge of the 4-edge cones here); Q-alpha - Q-alpha_OWS against an LP over the object's
+    surface wrenches written out in the test."""
+    import numpy as np
+
+    from bimanual.geometry.objects import catalogue_object
+    from conftest import point_set_q_alpha_linear_program
+
+    weight = 0.193 * 9.80665
+    pinch = {"contacts": [{"position": [-0.025, 0, 0], "normal": [1, 0, 0]},
+                          {"position": [0.025, 0, 0], "normal": [-1, 0, 0]}],
+             "friction": 0.5, "cone_edges": 4, "wrench": [0, 0, -weight, 0, 0, 0]}
+    report = json.loads(run("quality", write(tmp_path, pinch), "--json").stdout)
+    assert report["metrics"]["Q_C3"] == pytest.approx(0.5 / weight, rel=1e-9)
+    with_object = {**TRIPOD, "object": "cylinder_464g"}
+    report = json.loads(run("quality", write(tmp_path, with_object), "--json").stdout)
+    target = catalogue_object("cylinder_464g")
+    points, normals = target.surface_samples(2000)
+    lever = points - np.zeros(3)
+    wrenches = np.hstack([normals, np.cross(lever, normals) / 0.04])
+    ows = point_set_q_alpha_linear_program(wrenches, [0, 0, 1, 0, 0, 0])
+    assert report["q_alpha_ows"] == pytest.approx(ows, rel=1e-7)
+    for kind in "SFU":
+        assert report["q_alpha_relative"][kind] == pytest.approx(report["q_alpha"][kind] - ows, rel=1e-7)
+    assert "- Q-a_OWS" in run("quality", write(tmp_path, with_object)).stdout
+
+
 def test_a_list_gives_a_list_in_order_and_one_contact_is_valid(tmp_path):
     one = {"contacts": [{"position": [0, 0, -0.05], "normal": [0, 0, 1]}], "friction": 0.3}
     reports = json.loads(run("quality", write(tmp_path, [TRIPOD, one]), "--json").stdout)

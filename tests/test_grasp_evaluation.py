@@ -10,10 +10,10 @@ from bimanual.geometry.objects import catalogue_object
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.metrics import polygon_area, grasp_polygon, q_d2
 from bimanual.kinematics.hands import hand_model
-from bimanual.synthesis.approach import ApproachParameters, HypothesisSet, hand_pose
+from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
 from bimanual.synthesis.closure import ClosureResult, HandContact, close_hand
-from bimanual.synthesis.grasps import (contact_force_limits, evaluate_grasp, open_hand_area, synthesize,
-                                       weight_wrench)
+from bimanual.synthesis.grasps import contact_force_limits, evaluate_grasp, open_hand_area, weight_wrench
+from conftest import panda_side_squeeze
 
 
 @pytest.fixture(scope="module")
@@ -109,12 +109,7 @@ def test_a_palm_contact_carries_no_actuated_force(allegro_grasp):
 
 def test_a_jaw_pressed_along_its_own_surface_is_passive():
     """Panda jaws slide along their y axis: a contact whose normal is across it loads no joint."""
-    hand, target = hand_model("panda_gripper"), catalogue_object("cylinder_193g")
-    object_T_hand = hand_pose(np.array([0.025, 0, 0]), np.array([-1.0, 0, 0]), 0.0, 0.01,
-                              hand.spec.approach_axis, hand.spec.palm_point)
-    hypothesis = HypothesisSet(target.mesh, hand.spec, ApproachParameters())[0]
-    hypothesis = type(hypothesis)(0, object_T_hand, "open", 0, 0.0, 0.01, 0.0)
-    grasp = synthesize(hand, target, target.collision_body(), hypothesis)
+    hand, target, object_T_hand, grasp = panda_side_squeeze()
     jaw = next(i for i, c in enumerate(grasp.contacts) if c.finger is not None)
     sideways = grasp.contacts[jaw]
     across = HandContact(sideways.position, object_T_hand[:3, 2], sideways.link, sideways.finger, sideways.joint_id)
@@ -166,12 +161,7 @@ def test_area_max_is_the_largest_open_hand_polygon():
 def test_q_c3_of_a_side_squeeze_is_friction_carrying_the_weight():
     """Panda jaws squeeze the 193 g cylinder's vertical side: the least total normal force that
     holds its weight is m g / mu with exact cones, at most 1 / cos(pi / 8) more with 8 edges."""
-    hand, target = hand_model("panda_gripper"), catalogue_object("cylinder_193g")
-    object_T_hand = hand_pose(np.array([0.025, 0, 0]), np.array([-1.0, 0, 0]), 0.0, 0.01,
-                              hand.spec.approach_axis, hand.spec.palm_point)
-    hypothesis = HypothesisSet(target.mesh, hand.spec, ApproachParameters())[0]
-    hypothesis = type(hypothesis)(0, object_T_hand, "open", 0, 0.0, 0.01, 0.0)
-    grasp = synthesize(hand, target, target.collision_body(), hypothesis)
+    hand, target, object_T_hand, grasp = panda_side_squeeze()
     normals = np.array([c.normal for c in grasp.contacts])
     assert np.abs(normals[:, 2]).max() < 1e-9                      # horizontal pushes only
     least = 9.80665 * target.mass / target.friction

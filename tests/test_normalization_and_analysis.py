@@ -58,6 +58,9 @@ def test_correlations_against_the_definitions():
     assert result.spearman[0, 2] == pytest.approx(1.0)
     table["a"] = np.where(np.arange(200) == 5, np.nan, table["a"])
     assert correlation_matrices(table).samples == 199
+    pair = correlation_matrices({"b": table["b"], "c": table["c"]})      # two metrics: still 2 x 2
+    rb = rankdata(table["b"])
+    assert pair.spearman.shape == (2, 2) and pair.spearman[0, 1] == pytest.approx(np.corrcoef(rb, rc)[0, 1])
 
 
 def test_sensitivity_indices_by_hand():

@@ -283,7 +283,7 @@ def test_ik_check_verdicts_are_right(small_map):
 def test_reuleaux_export_and_capability_plot(small_map, tmp_path):
     import h5py
 
-    from bimanual.reachability.export import export_reuleaux
+    from bimanual.reachability.reuleaux import export_reuleaux
     from bimanual.reachability.plot import plot_capability_slices
 
     _, reachability = small_map

@@ -17,10 +17,10 @@ from bimanual.db import DatabaseError, GraspDatabase
 from bimanual.geometry.collision import collide
 from bimanual.geometry.objects import catalogue_object
 from bimanual.kinematics.hands import hand_model
-from bimanual.synthesis.approach import ApproachParameters, HypothesisSet, hand_pose
+from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
 from bimanual.synthesis.build import build_grasps
 from bimanual.synthesis.closure import close_hand
-from bimanual.synthesis.grasps import synthesize
+from conftest import panda_side_squeeze
 
 
 def box_surface_points(half, pose, per_axis=7):
@@ -64,13 +64,7 @@ def test_allegro_closure_on_a_cylinder_touches_without_sinking():
 
 
 def test_parallel_gripper_squeeze_gives_force_closure_with_the_hand_force():
-    hand, target = hand_model("panda_gripper"), catalogue_object("cylinder_193g")
-    # approach the cylinder's side along -x, jaws closing along the object's y axis
-    object_T_hand = hand_pose(np.array([0.025, 0, 0]), np.array([-1.0, 0, 0]), 0.0, 0.01,
-                              hand.spec.approach_axis, hand.spec.palm_point)
-    hypothesis = HypothesisSet(target.mesh, hand.spec, ApproachParameters())[0]
-    hypothesis = type(hypothesis)(0, object_T_hand, "open", 0, 0.0, 0.01, 0.0)
-    grasp = synthesize(hand, target, target.collision_body(), hypothesis)
+    _, _, object_T_hand, grasp = panda_side_squeeze()
     assert grasp is not None and grasp.force_closure
     # each jaw's contacts share its 70 N: their normal forces along the jaw's axis add up to it
     for finger in (0, 1):

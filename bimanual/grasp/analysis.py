@@ -38,7 +38,9 @@ def correlation_matrices(table: dict[str, np.ndarray]) -> Correlations:
         raise InvalidInputError("correlations need at least three grasps with every metric finite")
     with np.errstate(invalid="ignore", divide="ignore"):
         pearson = np.corrcoef(data, rowvar=False)
-        spearman = np.atleast_2d(spearmanr(data).statistic)
+        spearman = spearmanr(data).statistic
+    if np.ndim(spearman) == 0:          # two metrics: scipy gives the coefficient, not the matrix
+        spearman = np.array([[1.0, spearman], [spearman, 1.0]])
     return Correlations(names, pearson, spearman, len(data))
 
 

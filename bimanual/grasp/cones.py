@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bimanual.errors import InvalidInputError
+
 
 def tangent_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit tangents (n, 3) each, with (t1, t2, normal) right-handed and orthonormal."""
@@ -31,7 +33,7 @@ def linearized_cone_edges(normals: np.ndarray, friction: np.ndarray, edges: int)
     with a_k = 2 pi k / m. A frictionless contact (mu = 0) has m copies of its normal.
     """
     if edges < 1:
-        raise ValueError("a linearised cone needs at least one edge")
+        raise InvalidInputError("a linearised cone needs at least one edge")
     normals = np.asarray(normals, dtype=float)
     friction = np.asarray(friction, dtype=float)
     t1, t2 = tangent_basis(normals)

@@ -27,7 +27,7 @@ import numpy as np
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.chain import ArmChain
 from bimanual.reachability.grid import OrientationBins, VoxelGrid
-from bimanual.reachability.maps import MapIdentity, ReachabilityMap
+from bimanual.reachability.maps import MapFileError, MapIdentity, ReachabilityMap
 
 PLAIN_EVERY = 4      # after the first batches, one batch in four samples plain configurations
 
@@ -54,18 +54,38 @@ def workspace_grid(chain: ArmChain, voxel: float, seed: int = 0, probes: int = 2
     return VoxelGrid.covering(positions.min(axis=0) - voxel, positions.max(axis=0) + voxel, voxel)
 
 
-def build_map(robot: str, arm: str, output: str | Path, voxel: float = 0.05, directions: int = 200, rolls: int = 50,
-              samples: int = 2_000_000_000, batch_size: int = 1_000_000, seed: int = 0, workers: int | None = None,
-              checkpoint: int = 50, self_collision: bool = True, explore: float = 0.9, step: float = 0.3,
-              frontier_size: int = 200_000, plain_batches: int = 200, progress=None,
-              on_batch=None) -> ReachabilityMap:
+VOXEL = 0.05
+"""Default voxel side, m (seed 003: 5 cm)."""
+DIRECTIONS = 200
+"""Default approach directions per voxel."""
+ROLLS = 50
+"""Default roll bins per direction."""
+SAMPLES = 2_000_000_000
+"""Default sample budget (a build stops earlier when converged)."""
+BATCH_SIZE = 1_000_000
+"""Default configurations per batch."""
+PLAIN_BATCHES = 200
+"""Default batches of plain samples before the orbits of the first joint start."""
+
+
+class MapPlanError(MapFileError):
+    """An existing map file was built with another plan (resolution, filtering, batches)."""
+
+
+def build_map(robot: str, arm: str, output: str | Path, voxel: float = VOXEL, directions: int = DIRECTIONS,
+              rolls: int = ROLLS, samples: int = SAMPLES, batch_size: int = BATCH_SIZE, seed: int = 0,
+              workers: int | None = None, checkpoint: int = 50, self_collision: bool = True, explore: float = 0.9,
+              step: float = 0.3, frontier_size: int = 200_000, plain_batches: int = PLAIN_BATCHES, progress=None,
+              on_batch=None, restart_other_plan: bool = False) -> ReachabilityMap:
     """Build (or resume) the map of one arm into ``output`` (HDF5); returns the map.
 
     With ``self_collision`` the configurations in which the robot hits itself are dropped
     (a conservative sphere cover, see bimanual.reachability.self_collision). ``workers``: numba
     threads (default all cores). ``on_batch(q)``, if given, sees each batch's configurations
     (every pose of the orbits, see bimanual.reachability.sampling.CellSampler). A batch holds
-    ``batch_size`` samples, rounded down to whole orbits in the batches of orbits."""
+    ``batch_size`` samples, rounded down to whole orbits in the batches of orbits. An
+    existing ``output`` of another plan raises MapPlanError, or, with ``restart_other_plan``
+    (for caches), is built again from nothing."""
     import numba
 
     from bimanual.kinematics.robots import robot_setup
@@ -81,17 +101,24 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = 0.05, dir
     chain = ArmChain.from_setup(setup, arm)
     identity = arm_identity(setup, arm)
     output = Path(output)
-    if output.exists():
-        reachability = ReachabilityMap.load(output, identity)
-        if (reachability.grid.voxel, reachability.bins.directions, reachability.bins.rolls) != (voxel, directions, rolls):
-            raise InvalidInputError(f"{output} holds a map of another resolution; give another --output")
-        if reachability.self_collision != self_collision:
-            raise InvalidInputError(f"{output} was built {'with' if reachability.self_collision else 'without'} "
-                                    "self-collision filtering; resume it the same way or give another --output")
-    else:
-        reachability = ReachabilityMap.empty(identity, workspace_grid(chain, voxel, seed), OrientationBins(directions, rolls))
-        reachability.self_collision = self_collision
-        reachability.frontier = np.zeros((0, chain.dof))
+
+    def fresh() -> ReachabilityMap:
+        started = ReachabilityMap.empty(identity, workspace_grid(chain, voxel, seed), OrientationBins(directions, rolls))
+        started.self_collision = self_collision
+        started.frontier = np.zeros((0, chain.dof))
+        return started
+
+    def other_plan(reason: str) -> ReachabilityMap:
+        if not restart_other_plan:
+            raise MapPlanError(f"{output} {reason}")
+        return fresh()
+
+    reachability = ReachabilityMap.load(output, identity) if output.exists() else fresh()
+    if (reachability.grid.voxel, reachability.bins.directions, reachability.bins.rolls) != (voxel, directions, rolls):
+        reachability = other_plan("holds a map of another resolution; give another --output")
+    if reachability.self_collision != self_collision:
+        reachability = other_plan(f"was built {'with' if reachability.self_collision else 'without'} "
+                                  "self-collision filtering; resume it the same way or give another --output")
     cover = sphere_cover(setup, arm, seed=seed) if self_collision else None
     orbit = CellSampler(chain, reachability, cover)
     plain = orbit.plain()
@@ -104,10 +131,14 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = 0.05, dir
         sampler = plain if batch < plain_batches or batch % PLAIN_EVERY == 0 else orbit
         return sampler, max(1, batch_size // sampler.steps)
 
+    def planned_samples(batches: int) -> int:
+        return sum(sampler.steps * size for sampler, size in map(batch_plan, range(batches)))
+
+    if reachability.samples != planned_samples(len(reachability.coverage)):
+        reachability = other_plan("was built with another --batch or --plain-batches; resume it with the same ones")
+        orbit = CellSampler(chain, reachability, cover)
+        plain = orbit.plain()
     done = len(reachability.coverage)
-    if reachability.samples != sum(sampler.steps * size for sampler, size in map(batch_plan, range(done))):
-        raise InvalidInputError(f"{output} was built with another --batch or --plain-batches; "
-                                "resume it with the same ones")
     bar_total = -(-samples // batch_size)
     if progress is not None:
         progress.update_to(min(bar_total, -(-reachability.samples // batch_size)))

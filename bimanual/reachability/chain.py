@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual.errors import InvalidInputError
+from bimanual.spatial import rotations_about
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,8 @@ class ArmChain:
         return poses
 
     def joint_frames(self, q: np.ndarray) -> np.ndarray:
-        """world frames (N, n, 4, 4) of the arm's joints (after their motion) and the TCP poses."""
+        """(frames, world_T_tcp): the world frames (N, n, 4, 4) of the arm's joints after their
+        motion, and the TCP poses (N, 4, 4), for configurations q (N, n) rad."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         frames = np.empty((len(q), self.dof, 4, 4))
         pose = np.broadcast_to(self.constants[0], (len(q), 4, 4))
@@ -83,12 +85,8 @@ class ArmChain:
 
 
 def _revolute(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """(N, 4, 4) rotations by ``angles`` about the unit ``axis`` (Rodrigues)."""
-    x, y, z = axis
-    cross = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    outer = np.outer(axis, axis)
-    sine, cosine = np.sin(angles)[:, None, None], np.cos(angles)[:, None, None]
+    """(N, 4, 4) rotations by ``angles`` (N,) rad about the unit ``axis`` (3,)."""
     result = np.zeros((len(angles), 4, 4))
-    result[:, :3, :3] = cosine * np.eye(3) + sine * cross + (1.0 - cosine) * outer
+    result[:, :3, :3] = rotations_about(axis, angles)
     result[:, 3, 3] = 1.0
     return result

@@ -40,19 +40,13 @@ def default_map(robot: str, arm: str, progress_label: bool = True) -> Reachabili
         if cached.samples >= spec["samples"] or converged(cached.coverage):
             return cached
     path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        return _build_default(robot, arm, path, spec)
-    except InvalidInputError:      # a partial cache of an older build plan: it is only a cache
-        if not path.exists():
-            raise
-        path.unlink()
-        return _build_default(robot, arm, path, spec)
+    return _build_default(robot, arm, path, spec)
 
 
 def _build_default(robot: str, arm: str, path, spec: dict) -> ReachabilityMap:
     from bimanual.progress import Progress
-    from bimanual.reachability.build import build_map
+    from bimanual.reachability.build import BATCH_SIZE, build_map
 
-    with Progress(-(-spec["samples"] // 1_000_000), f"building the default map of {robot} {arm} (once)") as bar:
+    with Progress(-(-spec["samples"] // BATCH_SIZE), f"building the default map of {robot} {arm} (once)") as bar:
         return build_map(robot, arm, path, voxel=spec["voxel"], directions=spec["directions"], rolls=spec["rolls"],
-                         samples=spec["samples"], progress=bar)
+                         samples=spec["samples"], progress=bar, restart_other_plan=True)   # it is only a cache

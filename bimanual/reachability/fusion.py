@@ -44,6 +44,16 @@ class FusedMap:
         """R^v, m^3."""
         return self.voxels * self.grid.voxel**3
 
+    def to_map(self, first: ReachabilityMap) -> ReachabilityMap:
+        """The fused cells as a map with the grid, bins and identity of hand 1's map ``first``."""
+        cells = np.zeros((first.bins.count, first.grid.count), dtype=bool)
+        if self.cells is None:
+            cells[self.orientation] = self.occupied
+        else:
+            cells = self.cells
+        reached = np.packbits(cells.T, axis=1, bitorder="little")
+        return ReachabilityMap(first.identity, first.grid, first.bins, reached, first.samples)
+
 
 class FusionMaps:
     """Two maps prepared for fusion: their bits unpacked once to (orientations, nx, ny, nz)."""

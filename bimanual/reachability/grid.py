@@ -39,6 +39,8 @@ class OrientationBins:
     vectors: np.ndarray = field(init=False, repr=False)
     reference_x: np.ndarray = field(init=False, repr=False)
     reference_y: np.ndarray = field(init=False, repr=False)
+    direction_table: np.ndarray = field(init=False, repr=False)   # (6 side^2,) the cube map of direction_of
+    table_side: int = field(init=False, repr=False)
 
     def __post_init__(self):
         if self.rolls < 1:
@@ -48,13 +50,13 @@ class OrientationBins:
         x = np.cross(helper, self.vectors)
         self.reference_x = x / np.linalg.norm(x, axis=1, keepdims=True)
         self.reference_y = np.cross(self.vectors, self.reference_x)
-        self._build_lookup()
+        self._build_direction_table()
 
     @property
     def count(self) -> int:
         return self.directions * self.rolls
 
-    def _build_lookup(self, side: int = 256) -> None:
+    def _build_direction_table(self, side: int = 256) -> None:
         """A cube map: each of the 6 x side x side cells of the unit cube's faces holds the
         direction nearest to the cell's centre (cells about 0.2 degree wide)."""
         centres = (np.arange(side) + 0.5) / side * 2.0 - 1.0
@@ -69,8 +71,8 @@ class OrientationBins:
             for chunk in range(0, len(points), 65536):
                 block = points[chunk:chunk + 65536]
                 table[face].reshape(-1)[chunk:chunk + 65536] = np.argmax(block @ self.vectors.T, axis=1)
-        self._lookup = table.reshape(-1)
-        self._side = side
+        self.direction_table = table.reshape(-1)
+        self.table_side = side
 
     def direction_of(self, axes: np.ndarray) -> np.ndarray:
         """Direction bin (N,) of unit vectors (N, 3): the direction nearest to the centre of the

@@ -79,7 +79,7 @@ def orientation_bins(bins, rotations: np.ndarray) -> np.ndarray:
     """Orientation bin (N,) of rotations (N, 3, 3)."""
     rotations = np.ascontiguousarray(rotations, dtype=np.float64)
     out = np.empty(len(rotations), dtype=np.int64)
-    _orientations(rotations, bins._lookup, bins._side, bins.reference_x, bins.reference_y, bins.rolls, out)
+    _orientations(rotations, bins.direction_table, bins.table_side, bins.reference_x, bins.reference_y, bins.rolls, out)
     return out
 
 
@@ -87,7 +87,7 @@ def direction_bins(bins, axes: np.ndarray) -> np.ndarray:
     """Direction bin (N,) of unit vectors (N, 3)."""
     axes = np.ascontiguousarray(axes, dtype=np.float64)
     out = np.empty(len(axes), dtype=np.int64)
-    _directions(axes, bins._lookup, bins._side, out)
+    _directions(axes, bins.direction_table, bins.table_side, out)
     return out
 
 
@@ -132,7 +132,7 @@ def cells(grid, bins, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     voxels = np.empty(len(poses), dtype=np.int64)
     orientations = np.empty(len(poses), dtype=np.int64)
     _cells(poses, np.asarray(grid.lower, dtype=np.float64), 1.0 / grid.voxel, np.asarray(grid.shape, dtype=np.int64),
-           bins._lookup, bins._side, bins.reference_x, bins.reference_y, bins.rolls, voxels, orientations)
+           bins.direction_table, bins.table_side, bins.reference_x, bins.reference_y, bins.rolls, voxels, orientations)
     return voxels, orientations
 
 
@@ -143,6 +143,6 @@ def query(reachability, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     found = np.empty(len(poses), dtype=np.bool_)
     values = np.empty(len(poses), dtype=np.float64)
     _query(poses, np.asarray(grid.lower, dtype=np.float64), 1.0 / grid.voxel, np.asarray(grid.shape, dtype=np.int64),
-           bins._lookup, bins._side, bins.reference_x, bins.reference_y, bins.rolls, reachability.reached,
+           bins.direction_table, bins.table_side, bins.reference_x, bins.reference_y, bins.rolls, reachability.reached,
            reachability.voxel_index(), found, values)
     return found, values

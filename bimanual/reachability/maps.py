@@ -78,6 +78,10 @@ class ReachabilityMap:
             self._index = self.reachability_index()
         return self._index
 
+    def forget_index(self) -> None:
+        """Drop the cached reachability index (the bits were changed)."""
+        self._index = None
+
     def query(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Reachable (N,) bool and the voxel's reachability index (N,) for TCP poses (N, 4, 4)."""
         from bimanual.reachability.kernels import query
@@ -86,6 +90,18 @@ class ReachabilityMap:
         if poses.ndim != 3 or poses.shape[1:] != (4, 4) or not np.isfinite(poses.sum()):
             raise InvalidInputError("poses must be a finite (N, 4, 4) array of TCP poses")
         return query(self, poses)
+
+    def summary(self, path: str | Path | None = None) -> dict:
+        """What the map holds, for reports: identity, grid, bins, reached voxels and cells."""
+        identity, grid = self.identity, self.grid
+        return {"output": str(path), "robot": identity.robot, "arm": identity.arm, "urdf": identity.urdf,
+                "tcp_frame": identity.tcp_frame, "joints": identity.joints, "fixed_joints": identity.fixed_joints,
+                "world_T_base": identity.world_T_base.tolist(), "voxel": grid.voxel,
+                "directions": self.bins.directions, "rolls": self.bins.rolls,
+                "bounds": [grid.lower.tolist(), grid.upper.tolist()],
+                "reachable_voxels": int((self.reachability_index() > 0).sum()),
+                "reached_cells": int(self.reached_cells()), "samples": self.samples,
+                "self_collision": self.self_collision}
 
     # -- files -------------------------------------------------------------------------
     def save(self, path: str | Path) -> None:

@@ -10,9 +10,9 @@ import numpy as np
 
 def plot_capability_slices(reachability, output: str | Path, slices: int = 6, title: str = "") -> None:
     """Horizontal slices (x-y, at evenly spaced heights) of the reachability index."""
-    from bimanual.viz import _pyplot
+    from bimanual.viz import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     grid = reachability.grid
     index = reachability.reachability_index().reshape(grid.shape)
     occupied = np.flatnonzero(index.any(axis=(0, 1)))
@@ -39,9 +39,9 @@ def plot_capability_slices(reachability, output: str | Path, slices: int = 6, ti
 
 def plot_fused_views(grid, occupied: np.ndarray, maps: list, output: str | Path, title: str = "") -> None:
     """Front (x-z) and side (y-z) projections of a fused map's voxels over the arms' maps."""
-    from bimanual.viz import _pyplot
+    from bimanual.viz import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     figure, axes = plt.subplots(1, 2, figsize=(10, 4.5))
     fused = grid.center_of(np.flatnonzero(occupied))
     for axis, (a, b, name) in zip(axes, [(0, 2, "front (x-z)"), (1, 2, "side (y-z)")]):

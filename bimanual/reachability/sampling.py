@@ -415,7 +415,7 @@ class CellSampler:
         _new_cells(np.ascontiguousarray(q, dtype=np.float64), chain.constants, chain.axes, float(chain.lower[0]),
                    float(chain.upper[0]), self.steps, first[:3, :3] @ chain.axes[0], first[:3, 3].copy(),
                    float(chain.lower[-1]), float(chain.upper[-1]), np.asarray(grid.lower, dtype=np.float64),
-                   1.0 / grid.voxel, np.asarray(grid.shape, dtype=np.int64), bins._lookup, bins._side,
+                   1.0 / grid.voxel, np.asarray(grid.shape, dtype=np.int64), bins.direction_table, bins.table_side,
                    bins.reference_x, bins.reference_y, bins.rolls, self.reachability.reached, self.sweep_sign,
                    self.check, *self._covers, keys, masks)
         return keys, masks
@@ -423,6 +423,6 @@ class CellSampler:
     def mark(self, keys: np.ndarray, masks: np.ndarray) -> int:
         """Mark the answers of new_cells in the map; returns how many cells were new."""
         reachability = self.reachability
-        reachability._index = None
+        reachability.forget_index()
         return int(_mark(reachability.reached, keys.reshape(-1), masks.reshape(-1), reachability.bins.directions,
                          reachability.bins.rolls))

@@ -30,10 +30,12 @@ class ApproachParameters:
     rolls: tuple[float, ...] = (0.0, np.pi / 2, np.pi, 3 * np.pi / 2)
     preshapes: tuple[str, ...] | None = None   # None: every preshape of the hand
 
-    def as_dict(self) -> dict:
-        return {"delta": self.delta, "alphas": list(self.alphas), "azimuths": self.azimuths,
-                "standoffs": list(self.standoffs), "rolls": list(self.rolls),
-                "preshapes": None if self.preshapes is None else list(self.preshapes)}
+    def __post_init__(self):
+        if not (self.delta > 0 and self.azimuths >= 1 and all(0 <= a <= np.pi / 2 for a in self.alphas)):
+            raise InvalidInputError("the approach grid spacing delta must be > 0 m, azimuths >= 1, and the "
+                                    "tilts alpha within [0, pi/2] rad")
+        if not (self.standoffs and self.rolls and all(np.isfinite(v) for v in (*self.standoffs, *self.rolls))):
+            raise InvalidInputError("give at least one finite standoff (m) and one finite roll (rad)")
 
 
 @dataclass(frozen=True)

@@ -25,14 +25,27 @@ from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
 
 _WORKER: dict = {}
 
+BATCH = 16
+"""Default hypotheses per batch (one database transaction each)."""
+
 
 def resolve_object(spec):
-    """The object of a spec: a catalogue name (see ``bimanual objects list``), or a dict
-    {"mesh": path, "scale", "mass" or "density", "friction", "name"} for a user mesh."""
+    """The object of a spec: a catalogue name (see ``bimanual objects list``), a dict
+    {"catalogue": name, "friction": mu} for a catalogue object with another friction
+    coefficient (e.g. seed 001's mu = 0.4 for every object), or a dict {"mesh": path, "scale",
+    "mass" or "density", "friction", "name"} for a user mesh."""
+    from dataclasses import replace
+
     from bimanual.geometry.objects import catalogue_object, load_mesh_object
 
     if isinstance(spec, str):
         return catalogue_object(spec)
+    if "catalogue" in spec:
+        found = catalogue_object(spec["catalogue"])
+        friction = float(spec.get("friction", found.friction))
+        if not (np.isfinite(friction) and friction >= 0):
+            raise InvalidInputError("friction must be a finite number >= 0")
+        return replace(found, friction=friction)
     return load_mesh_object(spec["mesh"], scale=spec.get("scale", 1.0), mass=spec.get("mass"),
                             density=spec.get("density"), friction=spec.get("friction", 0.5), name=spec.get("name"))
 
@@ -82,7 +95,7 @@ def _parameters_dict(parameters: ApproachParameters) -> dict:
 
 
 def build_grasps(hand_name: str, object_spec, db_path: str, target_count: int, seed: int = 0,
-                 parameters: ApproachParameters | None = None, workers: int | None = None, batch: int = 16,
+                 parameters: ApproachParameters | None = None, workers: int | None = None, batch: int = BATCH,
                  progress=None) -> dict:
     """Fill the database with ``target_count`` force-closure grasps of a hand on an object.
 

@@ -3,6 +3,7 @@ seed 003 III-B for the realizable forces and the actuation matrix)."""
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -115,8 +116,6 @@ def open_hand_area(hand) -> float | None:
     a plane, its abduction joints at their limits (the combination of lower and upper limits
     with the largest polygon; the other joints at 0 within their limits), m^2; None for hands
     with fewer than three fingers, where the polygon has no area."""
-    import itertools
-
     if len(hand.spec.fingers) < 3:
         return None
     flat = {joint: float(np.clip(0.0, hand.lower[joint], hand.upper[joint])) for joint in hand.spec.joints}
@@ -153,6 +152,8 @@ def evaluate_grasp(hand, target, hypothesis: Hypothesis, closure, area_max: floa
     if passive.all():
         return None              # only the palm and unloaded pads touch: not a grasp the hand applies
     actuators = contact_actuators(hand, contacts)
+    # every contact, for the geometric and unit-force metrics (a passive one's limit is a
+    # placeholder: only ``actuated`` below, the wrench spaces in newtons, uses the limits)
     contact_set = ContactSet.create(np.array([c.position for c in contacts]), np.array([c.normal for c in contacts]),
                                     target.friction, force_limits=np.where(passive, 1.0, limits),
                                     actuators=actuators, center_of_mass=target.center_of_mass,

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from bimanual.grasp.analysis import sensitivity_index
-from bimanual.spatial import random_rotation_vector
+from bimanual.spatial import random_small_rotation
 from bimanual.synthesis.grasps import synthesize
 
 
@@ -25,7 +25,7 @@ def perturbed_poses(object_T_hand: np.ndarray, rng: np.random.Generator, count: 
     poses = np.repeat(np.asarray(object_T_hand, dtype=float)[None], count, axis=0)
     for k in range(count):
         delta = np.eye(4)
-        delta[:3, :3] = random_rotation_vector(rng, rotation_sigma)
+        delta[:3, :3] = random_small_rotation(rng, rotation_sigma)
         delta[:3, 3] = rng.normal(0.0, translation_sigma, 3)
         poses[k] = poses[k] @ delta
     return poses

@@ -1,0 +1,7 @@
+"""`python -m bimanual.cli`."""
+
+import sys
+
+from bimanual.cli import main
+
+sys.exit(main())

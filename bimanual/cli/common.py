@@ -1,0 +1,44 @@
+"""What every command group shares: reading JSON files, printing a result as JSON or a table."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+
+def read_json(path: Path):
+    """The JSON document of a file; InvalidInputError saying what is wrong with it."""
+    from bimanual.errors import InvalidInputError
+
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InvalidInputError(f"{path}: no such file") from None
+    except OSError as error:
+        raise InvalidInputError(f"{path}: cannot be read ({error.strerror})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        raise InvalidInputError(f"{path}: not valid JSON ({error.msg} at line {error.lineno})") from None
+
+
+def emit(value, as_json: bool, table=None) -> None:
+    """Print ``value`` as JSON, or through ``table(value) -> str`` when given and not as_json."""
+    if as_json or table is None:
+        print(json.dumps(value, indent=2))
+    else:
+        print(table(value))
+
+
+def number_list(text: str, what: str) -> tuple[float, ...]:
+    """Comma-separated finite numbers."""
+    from bimanual.errors import InvalidInputError
+
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise InvalidInputError(f"{what} must be numbers separated by commas, got {text!r}") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise InvalidInputError(f"{what} must be finite numbers")
+    return values

@@ -1,0 +1,113 @@
+"""`bimanual grasps build|export|stats`: the force-closure grasp database."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from bimanual.cli.common import emit, number_list
+
+def _grasps_build(args) -> int:
+    from bimanual.errors import InvalidInputError
+    from bimanual.geometry.objects import MESH_SUFFIXES
+    from bimanual.progress import Progress
+    from bimanual.synthesis.approach import ApproachParameters
+    from bimanual.synthesis.build import build_grasps
+
+    obj = args.object
+    if Path(obj).suffix.lower() in MESH_SUFFIXES:
+        obj = {"mesh": obj, "scale": args.scale, "mass": args.mass, "density": args.density,
+               "friction": 0.5 if args.friction is None else args.friction, "name": Path(obj).stem}
+    elif any(v is not None for v in (args.mass, args.density)):
+        raise InvalidInputError("--mass and --density are for mesh files; catalogue objects have their own")
+    elif args.friction is not None:
+        obj = {"catalogue": obj, "friction": args.friction}
+    defaults = ApproachParameters()
+    parameters = ApproachParameters(
+        delta=args.delta,
+        alphas=number_list(args.alphas, "--alphas") if args.alphas else defaults.alphas,
+        azimuths=args.azimuths,
+        standoffs=number_list(args.standoffs, "--standoffs") if args.standoffs else defaults.standoffs,
+        rolls=number_list(args.rolls, "--rolls") if args.rolls else defaults.rolls,
+        preshapes=tuple(args.preshapes.split(",")) if args.preshapes else None)
+    label = obj if isinstance(obj, str) else obj.get("name", obj.get("catalogue"))
+    with Progress(args.grasps, f"{args.hand} on {label}") as bar:
+        summary = build_grasps(args.hand, obj, args.db, args.grasps, seed=args.seed, parameters=parameters,
+                               workers=args.workers, batch=args.batch, progress=bar)
+    emit(summary, args.json, lambda s: (f"{s['force_closure']} force-closure grasps from {s['grasps']} closed grasps "
+                                        f"of {s['hypotheses']} hypotheses (of {s['hypotheses_total']}), "
+                                        f"{s['seconds']:.1f} s of work"))
+    return 0
+
+
+def _grasps_export(args) -> int:
+    from bimanual.db import GraspDatabase
+    from bimanual.export import export_document, write_export
+
+    with GraspDatabase(args.db, create=False) as database:
+        document = export_document(database, args.hand, args.object)
+    kind = write_export(document, args.output)
+    print(f"{len(document['grasps'])} grasps of {args.hand} on {args.object} written to {args.output} ({kind})")
+    return 0
+
+
+def _grasps_stats(args) -> int:
+    from bimanual.db import GraspDatabase
+    from bimanual.stats import analyse, format_report
+    from bimanual.viz import plot_metric_distributions
+
+    with GraspDatabase(args.db, create=False) as database:
+        report, table = analyse(database, args.hand, args.object)
+    plot = args.plot or str(Path(args.db).with_suffix(".metrics.png"))
+    thresholds = {name: (row["p10"], row["p90"]) for name, row in report["variability"].items()
+                  if row["p90"] > row["p10"]}
+    plot_metric_distributions(table, thresholds, plot, title=f"{Path(args.db).name}: {report['grasps']} grasps")
+    report["plot"] = plot
+    emit(report, args.json, lambda r: format_report(r) + f"\n\nmetric distributions: {plot}")
+    return 0
+
+
+def add_commands(commands) -> None:
+    from bimanual.synthesis.build import BATCH
+
+    grasps = commands.add_parser("grasps", help="the force-closure grasp database").add_subparsers(
+        dest="action", metavar="ACTION")
+    build = grasps.add_parser("build", help="synthesise force-closure grasps of a hand on an object into a database",
+                              description="Approach rays (the characterisation paper's Table 6 parameters), closure with FCL, evaluation "
+                                          "with realizable forces; only force-closure grasps are stored. Rerunning the "
+                                          "same command continues a killed build to the target count.")
+    build.add_argument("--hand", required=True, help="a hand of 'bimanual hands list'")
+    build.add_argument("--object", required=True,
+                       help="an object of 'bimanual objects list', or a mesh file (STL, OBJ, PLY, GLB, DAE)")
+    build.add_argument("--scale", type=float, default=1.0, help="mesh file units to metres (e.g. 0.001 for mm)")
+    build.add_argument("--mass", type=float, default=None, help="mesh file: the object's mass, kg")
+    build.add_argument("--density", type=float, default=None, help="mesh file: density, kg/m^3 (instead of --mass)")
+    build.add_argument("--friction", type=float, default=None,
+                       help="friction coefficient: a mesh file's (default 0.5), or another one for a catalogue "
+                            "object (e.g. 0.4, the characterisation paper's setting)")
+    build.add_argument("--delta", type=float, default=0.01, help="approach grid spacing, m (the characterisation paper's Table 6: 0.01)")
+    build.add_argument("--alphas", default=None, help="approach tilts, rad, comma-separated (default 0,pi/6,pi/3)")
+    build.add_argument("--azimuths", type=int, default=4, help="directions per tilt > 0 (default 4)")
+    build.add_argument("--standoffs", default=None, help="standoffs theta, m (default 0.01,0.02)")
+    build.add_argument("--rolls", default=None, help="rolls about the approach, rad (default 0,pi/2,pi,3pi/2)")
+    build.add_argument("--preshapes", default=None, help="preshape names, comma-separated (default: all)")
+    build.add_argument("--db", required=True, help="SQLite file (created if missing)")
+    build.add_argument("--grasps", type=int, required=True, help="target number of force-closure grasps")
+    build.add_argument("--seed", type=int, default=0, help="order of the hypotheses (default 0)")
+    build.add_argument("--workers", type=int, default=None, help="processes (default: all local cores)")
+    build.add_argument("--batch", type=int, default=BATCH, help=f"hypotheses per transaction (default {BATCH})")
+    build.add_argument("--json", action="store_true", help="print the summary as JSON")
+    build.set_defaults(run=_grasps_build)
+    export = grasps.add_parser("export", help="write the grasps of a hand on an object to JSON, HDF5 or CSV")
+    export.add_argument("--db", required=True)
+    export.add_argument("--hand", required=True)
+    export.add_argument("--object", required=True)
+    export.add_argument("--output", required=True, help="F.json, F.h5 or F.csv (format by suffix)")
+    export.set_defaults(run=_grasps_export)
+    stats = grasps.add_parser("stats", help="variability table (the characterisation paper's Table 7), correlations (Table 8), a PNG")
+    stats.add_argument("--db", required=True)
+    stats.add_argument("--hand", default=None, help="only this hand (default: all)")
+    stats.add_argument("--object", default=None, help="only this object (default: all)")
+    stats.add_argument("--plot", default=None, help="PNG of the metric distributions (default: DB.metrics.png)")
+    stats.add_argument("--json", action="store_true")
+    stats.set_defaults(run=_grasps_stats)
+

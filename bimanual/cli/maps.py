@@ -1,0 +1,201 @@
+"""`bimanual maps build|info|query|fuse|plot|export|check`: per-arm reachability maps."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from bimanual.cli.common import emit, read_json
+
+def _maps_build(args) -> int:
+    from bimanual.progress import Progress
+    from bimanual.reachability.build import build_map, converged
+
+    batches = -(-args.samples // args.batch)
+    with Progress(batches, f"map of {args.robot} {args.arm}") as bar:
+        reachability = build_map(args.robot, args.arm, args.output, voxel=args.voxel, directions=args.directions,
+                                 rolls=args.rolls, samples=args.samples, batch_size=args.batch, seed=args.seed,
+                                 workers=args.workers, self_collision=not args.no_self_collision,
+                                 plain_batches=args.plain_batches, progress=bar)
+    summary = reachability.summary(args.output)
+    summary["converged"] = converged(reachability.coverage)
+    emit(summary, args.json, lambda s: f"{s['output']}: {s['samples']} samples, {s['reachable_voxels']} reachable "
+                                         f"voxels, {s['reached_cells']} cells reached"
+                                         + ("" if s["converged"] else " (not converged: give more --samples)"))
+    return 0
+
+
+def _maps_info(args) -> int:
+    from bimanual.reachability.maps import ReachabilityMap
+
+    info = ReachabilityMap.load(args.file).summary(args.file)
+    emit(info, args.json, lambda i: "\n".join(f"{k}: {v}" for k, v in i.items() if k not in ("world_T_base",)))
+    return 0
+
+
+def _maps_query(args) -> int:
+    import numpy as np
+
+    from bimanual.errors import InvalidInputError
+    from bimanual.reachability.maps import ReachabilityMap
+
+    source = Path(args.poses)
+    if source.suffix == ".npy":
+        try:
+            poses = np.load(source, allow_pickle=False)
+        except (OSError, ValueError) as error:
+            raise InvalidInputError(f"{source}: not a readable .npy array ({error})") from None
+    elif source.suffix == ".json":
+        poses = np.asarray(read_json(source), dtype=float)
+    else:
+        raise InvalidInputError(f"{source}: give poses as .npy or .json, (N, 4, 4)")
+    reachable, index = ReachabilityMap.load(args.file).query(poses)
+    output = Path(args.output)
+    if output.suffix == ".npz":
+        np.savez(output, reachable=reachable, index=index)
+    elif output.suffix == ".json":
+        output.write_text(json.dumps({"reachable": reachable.tolist(), "index": index.tolist()}))
+    else:
+        raise InvalidInputError(f"{output}: write the answer as .npz or .json")
+    print(f"{int(reachable.sum())} of {len(reachable)} poses reachable; written to {output}")
+    return 0
+
+
+def _read_pose(path: str):
+    from bimanual.spatial import rigid_pose
+
+    data = read_json(Path(path))
+    if isinstance(data, dict):
+        data = data.get("world_T_tcp", data.get("pose"))
+    return rigid_pose(data, f"{path}: the TCP pose (or its \"world_T_tcp\")")
+
+
+def _maps_fuse(args) -> int:
+    import time
+
+    from bimanual.reachability.fusion import FusionMaps
+    from bimanual.reachability.maps import ReachabilityMap
+
+    left, right = ReachabilityMap.load(args.left), ReachabilityMap.load(args.right)
+    hand_1, hand_2 = _read_pose(args.grasp_left), _read_pose(args.grasp_right)
+    maps = FusionMaps(left, right)
+    start = time.perf_counter()
+    if args.mode == "constrained":
+        fused = maps.constrained(hand_1, hand_2)
+    else:
+        fused = maps.unconstrained(hand_1, hand_2, keep_cells=args.output is not None)
+    seconds = time.perf_counter() - start
+    if args.output:
+        fused.to_map(left).save(args.output)
+    summary = {"mode": args.mode, "voxels": fused.voxels, "volume_m3": fused.volume, "seconds": seconds}
+    emit(summary, args.json, lambda s: f"{s['mode']} fusion: {s['voxels']} voxels, {s['volume_m3']:.4f} m^3, "
+                                         f"{s['seconds'] * 1e3:.2f} ms")
+    return 0
+
+
+def _maps_plot(args) -> int:
+    from bimanual.reachability.maps import ReachabilityMap
+    from bimanual.reachability.plot import plot_capability_slices
+
+    output = args.output or str(Path(args.file).with_suffix(".png"))
+    plot_capability_slices(ReachabilityMap.load(args.file), output, slices=args.slices)
+    print(f"capability slices written to {output}")
+    return 0
+
+
+def _maps_export(args) -> int:
+    from bimanual.reachability.reuleaux import export_reuleaux
+    from bimanual.reachability.maps import ReachabilityMap
+
+    spheres, poses = export_reuleaux(ReachabilityMap.load(args.file), args.reuleaux)
+    print(f"{spheres} spheres and {poses} poses written to {args.reuleaux} (reuleaux layout)")
+    return 0
+
+
+def _maps_check(args) -> int:
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.progress import Progress
+    from bimanual.reachability.build import arm_identity
+    from bimanual.reachability.ik_check import ik_check
+    from bimanual.reachability.maps import ReachabilityMap
+
+    raw = ReachabilityMap.load(args.file)
+    setup = robot_setup(raw.identity.robot)
+    reachability = ReachabilityMap.load(args.file, arm_identity(setup, raw.identity.arm))
+    with Progress(args.poses, "IK check") as bar:
+        result = ik_check(reachability, setup, raw.identity.arm, count=args.poses, seed=args.seed, progress=bar)
+    summary = {"poses": result.poses, "accuracy": result.accuracy, "false_positives": result.false_positives,
+               "false_negatives": result.false_negatives, "ik_reachable": result.ik_reachable}
+    emit(summary, args.json, lambda s: (f"{s['poses']} poses: accuracy {100 * s['accuracy']:.1f} %, false positives "
+                                          f"{100 * s['false_positives']:.1f} %, false negatives "
+                                          f"{100 * s['false_negatives']:.1f} %"))
+    return 0
+
+
+def add_commands(commands) -> None:
+    from bimanual.reachability import build as plan
+
+    maps = commands.add_parser("maps", help="per-arm 6D reachability maps").add_subparsers(dest="action", metavar="ACTION")
+    build_map = maps.add_parser("build", help="build (or resume) the reachability map of one arm",
+                                description="Samples joint configurations (uniformly, and by exploring around the ones "
+                                            "that found new cells) in batches on all local cores, and marks the "
+                                            "(voxel, approach direction, roll) cells the TCP reaches, until converged "
+                                            "(the samples after the first quarter added under 1 % of the cells) or "
+                                            "--samples; checkpoints to --output, so an interrupted build resumes.")
+    build_map.add_argument("--robot", required=True, help="a setup of 'bimanual robots list'")
+    build_map.add_argument("--arm", required=True, help="left or right")
+    build_map.add_argument("--voxel", type=float, default=plan.VOXEL, help=f"voxel side, m (default {plan.VOXEL})")
+    build_map.add_argument("--directions", type=int, default=plan.DIRECTIONS,
+                           help=f"approach directions (default {plan.DIRECTIONS})")
+    build_map.add_argument("--rolls", type=int, default=plan.ROLLS, help=f"roll bins per direction (default {plan.ROLLS})")
+    build_map.add_argument("--samples", type=int, default=plan.SAMPLES,
+                           help="stop at the batch that reaches this many configurations (default 2 billion; "
+                                "the build stops earlier when converged)")
+    build_map.add_argument("--batch", type=int, default=plan.BATCH_SIZE,
+                           help=f"configurations per batch (default {plan.BATCH_SIZE})")
+    build_map.add_argument("--plain-batches", type=int, default=plan.PLAIN_BATCHES,
+                           help="batches of plain samples before orbits of the first joint start "
+                                f"(default {plan.PLAIN_BATCHES})")
+    build_map.add_argument("--seed", type=int, default=0)
+    build_map.add_argument("--workers", type=int, default=None, help="threads (default: all local cores)")
+    build_map.add_argument("--no-self-collision", action="store_true",
+                           help="keep self-colliding samples (default: drop them, by a conservative sphere cover)")
+    build_map.add_argument("--output", required=True, help="the map file (HDF5)")
+    build_map.add_argument("--json", action="store_true")
+    build_map.set_defaults(run=_maps_build)
+    info = maps.add_parser("info", help="what a map file holds")
+    info.add_argument("file")
+    info.add_argument("--json", action="store_true")
+    info.set_defaults(run=_maps_info)
+    query = maps.add_parser("query", help="reachable? and the reachability index, for TCP poses (N, 4, 4)")
+    query.add_argument("file")
+    query.add_argument("poses", help="POSES.npy or POSES.json, world_T_tcp (N, 4, 4)")
+    query.add_argument("--output", required=True, help="OUT.npz (arrays reachable, index) or OUT.json")
+    query.set_defaults(run=_maps_query)
+    fuse = maps.add_parser("fuse", help="bimanual volume of a two-hand grasp: fuse the two arms' maps",
+                           description="Sundaram et al.'s Alg. 3 (constrained: the object only translates) and Alg. 4 "
+                                       "(unconstrained: any rotation). G1/G2 hold the hands' 4x4 TCP poses in the "
+                                       "setup's world frame. 'seconds' times the fusion alone, maps loaded.")
+    fuse.add_argument("left")
+    fuse.add_argument("right")
+    fuse.add_argument("--grasp-left", required=True, help="G1.json: world_T_tcp of the left hand")
+    fuse.add_argument("--grasp-right", required=True, help="G2.json: world_T_tcp of the right hand")
+    fuse.add_argument("--mode", choices=("constrained", "unconstrained"), default="unconstrained")
+    fuse.add_argument("--output", default=None, help="write the fused map (HDF5)")
+    fuse.add_argument("--json", action="store_true")
+    fuse.set_defaults(run=_maps_fuse)
+    plot = maps.add_parser("plot", help="slices of the capability map (reachability index) to PNG")
+    plot.add_argument("file")
+    plot.add_argument("--output", default=None, help="PNG (default: the map's name with .png)")
+    plot.add_argument("--slices", type=int, default=6, help="horizontal slices (default 6)")
+    plot.set_defaults(run=_maps_plot)
+    export = maps.add_parser("export", help="write a map in reuleaux's HDF5 layout")
+    export.add_argument("file")
+    export.add_argument("--reuleaux", required=True, help="output HDF5 file")
+    export.set_defaults(run=_maps_export)
+    check = maps.add_parser("check", help="compare a map with IK on sampled poses (accuracy, false +/-)")
+    check.add_argument("file")
+    check.add_argument("--poses", type=int, default=400, help="test poses, half from FK, half uniform (default 400)")
+    check.add_argument("--seed", type=int, default=0)
+    check.add_argument("--json", action="store_true")
+    check.set_defaults(run=_maps_check)

@@ -1,0 +1,1 @@
+"""Grasp synthesis: approach rays, closure, evaluation of unimanual grasps, database builds."""
