@@ -7,8 +7,11 @@ bimanual.grasp.volume_max). This script runs each plausible reading: a Monte Car
 --iterations draws, then --climb steps of a random climb from its best normals (the value the
 Monte Carlo approaches with many more draws), and prints both next to 0.7673.
 
-With --hand H it computes that hand's own Volume_max as seed 001 does (one contact per
-finger, at least three, at cube corners, rho = sqrt(3), mu = 0.4, 8-edge cones, unit forces) and with --write
+With --hand H it computes that hand's own Volume_max as seed 001 does (contacts at cube
+corners, rho = sqrt(3), mu = 0.4, 8-edge cones, unit forces). The hand's grasps must not hold
+more contacts than the Monte Carlo, or Q_C2 can exceed 1: ours touch over patches (median 10
+contacts a grasp for the Panda gripper, 16 for the Allegro hand), so --contacts defaults to 8,
+every corner of the cube and with --write
 stores it in the hand's file (robots/hands/H.json), from which Q_C2 takes it.
 
 Usage: python scripts/reproduce_volume_max.py [--iterations 1000] [--climb 1500] [--seed 0]
@@ -58,19 +61,17 @@ def hand_volume_max(name: str, args) -> None:
     from bimanual.kinematics.hands import hand_spec
     from bimanual.resources import data_folder
 
-    spec = hand_spec(name)
-    # two hard contacts resist no torque about the line through them: their GWS has no 6D
-    # volume; a third contact stands for the patch a flat jaw makes
-    setup = corners_setup(max(3, len(spec.fingers)))
+    hand_spec(name)                   # an unknown hand is refused before any work
+    setup = corners_setup(args.contacts)
     monte_carlo, climbed, seconds = estimate(setup, args.iterations, args.climb, args.seed)
-    print(f"{name}: {setup.label} (one contact per finger, at least three): Monte Carlo {monte_carlo:.4f} after "
+    print(f"{name}: {setup.label}: Monte Carlo {monte_carlo:.4f} after "
           f"{args.iterations} draws, climbed {climbed:.4f} ({seconds:.0f} s)")
     if args.write:
         path = Path(str(data_folder("robots").joinpath("hands", f"{name}.json")))
         data = json.loads(path.read_text())
         data["volume_max"] = {"value": round(climbed, 6), "source": (
-            f"scripts/reproduce_volume_max.py --hand {name}: {setup.label}, one contact per finger (at least three) "
-            f"at cube corners "
+            f"scripts/reproduce_volume_max.py --hand {name} --contacts {args.contacts}: {setup.label}, "
+            f"contacts at cube corners "
             f"(seed 001 A.0.8); Monte Carlo {monte_carlo:.4f} after {args.iterations} draws (seed {args.seed}), "
             f"then {args.climb} climbing steps")}
         path.write_text(json.dumps(data, indent=2) + "\n")
@@ -84,6 +85,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--hand", help="compute this hand's own Volume_max (seed 001) instead")
     parser.add_argument("--write", action="store_true", help="with --hand: store it in the hand's file")
+    parser.add_argument("--contacts", type=int, default=8, help="with --hand: contacts at cube corners (default 8)")
     args = parser.parse_args()
     if args.hand:
         hand_volume_max(args.hand, args)

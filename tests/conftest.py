@@ -70,6 +70,38 @@ def point_set_q_alpha_linear_program(points, direction):
     return result.x[0]
 
 
+def normal_force_limited_q_alpha(contacts, direction, kind, edges=256, groups=None):
+    """max s with s d a sum of contact wrenches whose *normal* forces obey the limits, by an LP
+    over cone edges built here (edge n + mu (cos a u + sin a v): normal component exactly 1),
+    independent of the package's cones and support functions. Per contact the normal forces
+    sum to at most L_i (GWS_F); per actuator sum_i f_n,i / L_i <= 1 (GWS_U; ``groups``, lists
+    of contact indices, default the contacts' actuators)."""
+    direction = np.asarray(direction, float) / np.linalg.norm(direction)
+    columns, owners = [], []
+    for index, (p, n, mu) in enumerate(zip(contacts.positions, contacts.normals, contacts.friction)):
+        u = np.cross(n, [0.3, 0.5, 0.8])
+        u /= np.linalg.norm(u)
+        v = np.cross(n, u)
+        for angle in 2 * np.pi * np.arange(edges) / edges + 0.123:
+            force = n + mu * (np.cos(angle) * u + np.sin(angle) * v)
+            columns.append(np.concatenate([force, np.cross(p - contacts.center_of_mass, force) / contacts.torque_scale]))
+            owners.append(index)
+    columns, owners = np.array(columns).T, np.array(owners)
+    if groups is None:
+        groups = [[i] for i in range(contacts.count)] if kind == "F" else \
+            [list(np.flatnonzero(row)) for row in contacts.actuation_matrix > 0.5]
+    budget = np.zeros((len(groups), len(owners) + 1))
+    for row, members in enumerate(groups):
+        for i in members:
+            budget[row, 1:][owners == i] = 1.0 / contacts.force_limits[i]
+    cost = np.zeros(len(owners) + 1)
+    cost[0] = -1.0
+    result = linprog(cost, A_ub=budget, b_ub=np.ones(len(groups)), A_eq=np.hstack([direction[:, None], -columns]),
+                     b_eq=np.zeros(6), bounds=[(0, None)] * (len(owners) + 1), method="highs")
+    assert result.status == 0
+    return result.x[0]
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

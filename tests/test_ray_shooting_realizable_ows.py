@@ -10,7 +10,7 @@ from bimanual.grasp.ows import object_wrench_space, object_wrenches, q_alpha_ows
 from bimanual.grasp.ray_shooting import q_alpha
 from bimanual.grasp.realizable import realizable_normal_forces
 from bimanual.grasp.wrench_space import GraspWrenchSpace
-from conftest import (force_closure_contacts, point_set_q_alpha_linear_program, q_alpha_linear_program,
+from conftest import (force_closure_contacts, normal_force_limited_q_alpha, point_set_q_alpha_linear_program, q_alpha_linear_program,
                       random_contacts)
 
 
@@ -192,36 +192,6 @@ def test_q_alpha_relative_to_the_ows():
 
 
 # -- normal-force limits (Sundaram et al. III-B) ------------------------------------------
-
-def normal_force_limited_q_alpha(contacts, direction, kind, edges=256):
-    """max s with s d a sum of contact wrenches whose *normal* forces obey the limits, by an LP
-    over cone edges built here (edge n + mu (cos a u + sin a v): normal component exactly 1),
-    independent of the package's cones and support functions. Per contact the normal forces
-    sum to at most L_i (GWS_F); per actuator sum_i f_n,i / L_i <= 1 (GWS_U)."""
-    direction = np.asarray(direction, float) / np.linalg.norm(direction)
-    columns, owners = [], []
-    for index, (p, n, mu) in enumerate(zip(contacts.positions, contacts.normals, contacts.friction)):
-        u = np.cross(n, [0.3, 0.5, 0.8])
-        u /= np.linalg.norm(u)
-        v = np.cross(n, u)
-        for angle in 2 * np.pi * np.arange(edges) / edges + 0.123:
-            force = n + mu * (np.cos(angle) * u + np.sin(angle) * v)
-            columns.append(np.concatenate([force, np.cross(p - contacts.center_of_mass, force) / contacts.torque_scale]))
-            owners.append(index)
-    columns, owners = np.array(columns).T, np.array(owners)
-    groups = [[i] for i in range(contacts.count)] if kind == "F" else \
-        [list(np.flatnonzero(row)) for row in contacts.actuation_matrix > 0.5]
-    budget = np.zeros((len(groups), len(owners) + 1))
-    for row, members in enumerate(groups):
-        for i in members:
-            budget[row, 1:][owners == i] = 1.0 / contacts.force_limits[i]
-    cost = np.zeros(len(owners) + 1)
-    cost[0] = -1.0
-    result = linprog(cost, A_ub=budget, b_ub=np.ones(len(groups)), A_eq=np.hstack([direction[:, None], -columns]),
-                     b_eq=np.zeros(6), bounds=[(0, None)] * (len(owners) + 1), method="highs")
-    assert result.status == 0
-    return result.x[0]
-
 
 @pytest.mark.parametrize("kind", "FU")
 def test_force_limits_bound_the_normal_force(kind, rng):

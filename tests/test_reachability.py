@@ -363,3 +363,54 @@ def test_a_self_collision_filtered_map_holds_only_cells_of_free_samples(tmp_path
 
     result = ik_check(filtered, setup, "left", count=8, seed=2)      # python-fcl decides what is free
     assert_ik_check_is_right(result, filtered, setup, "left", exact=ExactBodies(setup, "left"))
+
+
+def test_shifted_and_of_packed_columns_against_numpy():
+    """Columns of 150 voxels along z (three words) shifted by every kind of offset, against
+    boolean arrays shifted by numpy."""
+    from bimanual.reachability.columns import BinColumns, or_and_shifted
+
+    rng = np.random.default_rng(3)
+    first, second = rng.random((4, 5, 150)) < 0.6, rng.random((6, 3, 150)) < 0.6
+
+    def pack(cells):
+        padded = np.zeros((*cells.shape[:2], 192), dtype=bool)
+        padded[..., :cells.shape[2]] = cells
+        return np.packbits(padded, axis=2, bitorder="little").view(np.uint64)
+
+    columns = BinColumns(pack(first)[None], first.shape, np.ones(1, bool))
+    for shift in ([0, 0, 0], [1, -1, 5], [-2, 1, -70], [0, 2, 64], [3, 0, -129], [0, 0, 149], [5, 0, 0]):
+        out = np.zeros((4, 5, 3), dtype=np.uint64)
+        or_and_shifted(pack(first), pack(second), np.array(shift, dtype=np.int64), out)
+        expected = np.zeros_like(first)
+        for ix, iy, iz in np.argwhere(first):
+            jx, jy, jz = ix + shift[0], iy + shift[1], iz + shift[2]
+            if 0 <= jx < 6 and 0 <= jy < 3 and 0 <= jz < 150:
+                expected[ix, iy, iz] = second[jx, jy, jz]
+        np.testing.assert_array_equal(columns.voxels(out), expected.reshape(-1))
+
+
+def test_packed_columns_round_trip_and_batch_fusion(both_arms):
+    from bimanual.reachability.columns import BinColumns
+    from bimanual.reachability.fusion import FusionMaps, fuse_per_voxel
+
+    left, right = both_arms
+    columns = BinColumns.of(left)
+    np.testing.assert_array_equal(columns.to_reached(columns.words), left.reached)
+    maps = FusionMaps(left, right)
+    rng = np.random.default_rng(0)
+    pairs = []
+    for _ in range(3):
+        hand_1, hand_2 = facing_hands(distance=rng.uniform(0.2, 0.4), center=(0.7, rng.uniform(-0.1, 0.1), 0.2))
+        pairs.append((hand_1, hand_2))
+    volumes = maps.unconstrained_volumes(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
+    for (hand_1, hand_2), volume in zip(pairs, volumes):
+        reference = fuse_per_voxel(left, right, hand_1, hand_2, "unconstrained")
+        assert volume == pytest.approx(reference.sum() * 0.1**3)
+    # the kept cells, written as a map, hold per bin what both arms reach
+    hand_1, hand_2 = pairs[0]
+    fused = maps.unconstrained(hand_1, hand_2, keep_cells=True)
+    as_map = fused.to_map(left)
+    bits = np.unpackbits(as_map.reached, axis=1, count=left.bins.count, bitorder="little").astype(bool)
+    np.testing.assert_array_equal(bits.any(axis=1), fused.occupied)
+    assert bits.sum() > fused.voxels

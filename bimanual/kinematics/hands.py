@@ -148,6 +148,8 @@ class LinkGeometry:
     joint_T_geometry: np.ndarray
     body: object
     box_half: np.ndarray | None = None   # half sides (m) when the body is a box
+    bound_centre: np.ndarray | None = None   # (3,) a sphere holding the body, geometry frame, m
+    bound_radius: float = np.inf
 
 
 class HandModel:
@@ -191,8 +193,11 @@ class HandModel:
                 continue
             shape = pinocchio_geometry_fcl(item.geometry, item.meshPath, np.asarray(item.meshScale))
             half = np.asarray(item.geometry.halfSide, dtype=float) if type(item.geometry).__name__ == "Box" else None
+            item.geometry.computeLocalAABB()
             self.geometries.append(LinkGeometry(item.name, link, finger_of_link.get(link), item.parentJoint,
-                                                item.placement.homogeneous.copy(), Body(shape, name=item.name), half))
+                                                item.placement.homogeneous.copy(), Body(shape, name=item.name), half,
+                                                np.array(item.geometry.aabb_center, dtype=float),
+                                                float(item.geometry.aabb_radius)))
         if not self.geometries:
             raise InvalidInputError(f"hand {spec.name}: no collision geometry on its links")
         self._pin = pin

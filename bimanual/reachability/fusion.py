@@ -9,8 +9,9 @@ Hand poses G_1, G_2 (world_T_tcp of the two hands holding the object) fix the re
   rotation R_j), hand 2 has rotation R_j r(1_T_2) and sits at t(hand 1) + R_j t(1_T_2).
 
 For one orientation bin the second hand's bin and its offset are the same for every voxel, so
-a fusion is, per bin, an AND of map 1's voxel column with map 2's column shifted by a whole
-number of voxels (offset / voxel, rounded), not a query per voxel. The result is itself a map
+a fusion is, per bin, an AND of map 1's voxel columns with map 2's columns shifted by a whole
+number of voxels (offset / voxel, rounded), not a query per voxel; on the packed bits of
+:mod:`bimanual.reachability.columns`, 64 voxels a word. The result is itself a map
 (the cells of hand 1 that both arms reach); its volume R^v is the occupied voxels' volume.
 """
 
@@ -21,19 +22,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual.errors import InvalidInputError
+from bimanual.reachability.columns import BinColumns, fuse_all_bins, fuse_many_bins, or_and_shifted
 from bimanual.reachability.maps import ReachabilityMap
 
 
 @dataclass
 class FusedMap:
-    """The fused cells: ``occupied`` (voxels,) bool, and per orientation bin of hand 1 the
-    voxels reached by both arms, ``cells`` (orientations, voxels) bool (None: only the
-    constrained bin, ``orientation``)."""
+    """The fused cells: ``occupied`` (voxels,) bool, the voxels of hand 1 from which both arms
+    reach their grasps; with ``columns`` (bins, nx, ny, W) uint64, per orientation bin of hand 1
+    the voxels reached by both arms (packed as :class:`BinColumns`; None when only the
+    constrained bin ``orientation`` was fused)."""
 
     grid: object
     occupied: np.ndarray
     orientation: int | None
-    cells: np.ndarray | None
+    columns: np.ndarray | None = None
 
     @property
     def voxels(self) -> int:
@@ -46,17 +49,18 @@ class FusedMap:
 
     def to_map(self, first: ReachabilityMap) -> ReachabilityMap:
         """The fused cells as a map with the grid, bins and identity of hand 1's map ``first``."""
-        cells = np.zeros((first.bins.count, first.grid.count), dtype=bool)
-        if self.cells is None:
-            cells[self.orientation] = self.occupied
+        if self.columns is None:
+            reached = np.zeros((first.grid.count, (first.bins.count + 7) // 8), dtype=np.uint8)
+            reached[self.occupied, self.orientation >> 3] |= np.uint8(1 << (self.orientation & 7))
         else:
-            cells = self.cells
-        reached = np.packbits(cells.T, axis=1, bitorder="little")
+            nx, ny, nz = (int(v) for v in first.grid.shape)
+            reached = BinColumns(self.columns, (nx, ny, nz), np.ones(len(self.columns), bool)).to_reached(self.columns)
         return ReachabilityMap(first.identity, first.grid, first.bins, reached, first.samples)
 
 
 class FusionMaps:
-    """Two maps prepared for fusion: their bits unpacked once to (orientations, nx, ny, nz)."""
+    """Two maps prepared for fusion: their bits transposed once into packed voxel columns per
+    orientation bin (:class:`BinColumns`, one bit per cell: no byte per cell is unpacked)."""
 
     def __init__(self, first: ReachabilityMap, second: ReachabilityMap):
         if (first.grid.voxel != second.grid.voxel or first.bins.directions != second.bins.directions
@@ -66,53 +70,51 @@ class FusionMaps:
             raise InvalidInputError("fusion needs the two arms of one setup (one world frame)")
         self.first, self.second = first, second
         self.bins = first.bins
-        self.columns = [self._columns(m) for m in (first, second)]
-        self.any_first = self.columns[0].reshape(self.bins.count, -1).any(axis=1)
+        self.columns = (BinColumns.of(first), BinColumns.of(second))
 
-    def _columns(self, reachability: ReachabilityMap) -> np.ndarray:
-        bits = np.unpackbits(reachability.reached, axis=1, count=self.bins.count, bitorder="little").astype(bool)
-        return np.ascontiguousarray(bits.T).reshape(self.bins.count, *reachability.grid.shape)
-
-    def _shifted_and(self, column_1: np.ndarray, column_2: np.ndarray, offset: np.ndarray, out: np.ndarray) -> None:
-        """out = column_1 AND (map 2's column at the voxel of each map-1 voxel centre + offset)."""
+    def _shift(self, offsets: np.ndarray) -> np.ndarray:
+        """Whole-voxel shifts (..., 3) int64 of map-2 cells against map-1 cells for hand-2
+        offsets (..., 3) m: map-2 cell of map-1 cell i is floor((lower_1 + (i + 0.5) v + offset
+        - lower_2) / v) = i + shift."""
         grid_1, grid_2 = self.first.grid, self.second.grid
-        # map-2 cell of map-1 cell i: floor((lower_1 + (i + 0.5) v + offset - lower_2) / v) = i + shift
-        shift = np.floor((grid_1.lower - grid_2.lower + offset) / grid_1.voxel + 0.5).astype(int)
-        out[...] = False
-        source, target = [], []
-        for axis in range(3):
-            start = max(0, -shift[axis])
-            stop = min(grid_1.shape[axis], grid_2.shape[axis] - shift[axis])
-            if stop <= start:
-                return
-            source.append(slice(start + shift[axis], stop + shift[axis]))
-            target.append(slice(start, stop))
-        np.logical_and(column_1[tuple(target)], column_2[tuple(source)], out=out[tuple(target)])
+        return np.floor((grid_1.lower - grid_2.lower + offsets) / grid_1.voxel + 0.5).astype(np.int64)
 
     def constrained(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray) -> FusedMap:
         """R_nt (Alg. 3): the object only translates."""
         o1, o2 = self.bins.bin_of(np.stack([world_T_hand1[:3, :3], world_T_hand2[:3, :3]]))
-        offset = world_T_hand2[:3, 3] - world_T_hand1[:3, 3]
-        result = np.zeros(self.first.grid.shape, dtype=bool)
-        self._shifted_and(self.columns[0][o1], self.columns[1][o2], offset, result)
-        return FusedMap(self.first.grid, result.reshape(-1), int(o1), None)
+        shift = self._shift(world_T_hand2[:3, 3] - world_T_hand1[:3, 3])
+        first, second = self.columns
+        out = np.zeros(first.words.shape[1:], dtype=np.uint64)
+        or_and_shifted(first.words[o1], second.words[o2], shift, out)
+        return FusedMap(self.first.grid, first.voxels(out), int(o1))
+
+    def _unconstrained_plan(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray):
+        """Per bin j of hand 1 (rotation R_j): hand 2's bin and whole-voxel shift, (bins,), (bins, 3)."""
+        relative = np.linalg.inv(world_T_hand1) @ world_T_hand2
+        rotations = self.bins.rotation_of(np.arange(self.bins.count))           # R_j
+        return self.bins.bin_of(rotations @ relative[:3, :3]).astype(np.int64), self._shift(rotations @ relative[:3, 3])
 
     def unconstrained(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray, keep_cells: bool = False) -> FusedMap:
         """R_n (Alg. 4): every orientation of the object."""
-        relative = np.linalg.inv(world_T_hand1) @ world_T_hand2
-        rotations = self.bins.rotation_of(np.arange(self.bins.count))           # R_j
-        second_bins = self.bins.bin_of(rotations @ relative[:3, :3])
-        offsets = rotations @ relative[:3, 3]
-        occupied = np.zeros(self.first.grid.shape, dtype=bool)
-        scratch = np.zeros_like(occupied)
-        cells = np.zeros((self.bins.count, *self.first.grid.shape), dtype=bool) if keep_cells else None
-        for j in np.flatnonzero(self.any_first):
-            self._shifted_and(self.columns[0][j], self.columns[1][second_bins[j]], offsets[j], scratch)
-            np.logical_or(occupied, scratch, out=occupied)
-            if keep_cells:
-                cells[j] = scratch
-        return FusedMap(self.first.grid, occupied.reshape(-1), None,
-                        None if cells is None else cells.reshape(self.bins.count, -1))
+        second_bins, shifts = self._unconstrained_plan(world_T_hand1, world_T_hand2)
+        first, second = self.columns
+        occupied = np.zeros(first.words.shape[1:], dtype=np.uint64)
+        cells = np.zeros_like(first.words) if keep_cells else np.zeros((1, 1, 1, 1), dtype=np.uint64)
+        fuse_all_bins(first.words, second.words, first.nonempty, second_bins, shifts, occupied, cells, keep_cells)
+        return FusedMap(self.first.grid, first.voxels(occupied), None, cells if keep_cells else None)
+
+    def unconstrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray) -> np.ndarray:
+        """R_n (m^3) of N grasp pairs at once, hand poses (N, 4, 4) each; in parallel over the pairs."""
+        world_T_hand1, world_T_hand2 = np.asarray(world_T_hand1, float), np.asarray(world_T_hand2, float)
+        if world_T_hand1.shape != world_T_hand2.shape or world_T_hand1.ndim != 3:
+            raise InvalidInputError("give the two hands' poses as two (N, 4, 4) arrays")
+        plans = [self._unconstrained_plan(a, b) for a, b in zip(world_T_hand1, world_T_hand2)]
+        second_bins = np.array([p[0] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count)
+        shifts = np.array([p[1] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count, 3)
+        counts = np.zeros(len(plans), dtype=np.int64)
+        first, second = self.columns
+        fuse_many_bins(first.words, second.words, first.nonempty, second_bins, shifts, counts)
+        return counts * self.first.grid.voxel**3
 
 
 def fuse_per_voxel(first: ReachabilityMap, second: ReachabilityMap, world_T_hand1: np.ndarray,

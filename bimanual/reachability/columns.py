@@ -1,0 +1,160 @@
+"""A map's bits per orientation bin: voxel columns packed 64 voxels to a word along z.
+
+A map stores, per voxel, the bits of its orientation bins (``ReachabilityMap.reached``:
+(voxels, ceil(bins / 8)) uint8, bin b in byte b >> 3, bit b & 7; voxel index
+(ix ny + iy) nz + iz). Fusion (Sundaram et al. Alg. 3, 4) works the other way round: per
+orientation bin, the AND of map 1's voxels with map 2's voxels shifted by a whole number of
+voxels. :class:`BinColumns` holds the same bits transposed, ``words`` (bins, nx, ny, W) uint64
+with voxel iz in bit iz & 63 of word iz >> 6, so that a shift along x or y is an index offset
+and a shift along z a shift of the words' bits: the AND of a whole bin is nx ny W word
+operations, and nothing is unpacked to a byte per cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+
+@dataclass(frozen=True)
+class BinColumns:
+    """Attributes:
+        words: (bins, nx, ny, W) uint64, W = ceil(nz / 64).
+        shape: (nx, ny, nz) of the map's grid.
+        nonempty: (bins,) bool, the bins with at least one reached voxel.
+    """
+
+    words: np.ndarray
+    shape: tuple[int, int, int]
+    nonempty: np.ndarray
+
+    @classmethod
+    def of(cls, reachability) -> "BinColumns":
+        """The columns of a map (ReachabilityMap)."""
+        nx, ny, nz = (int(v) for v in reachability.grid.shape)
+        words = np.zeros((reachability.bins.count, nx, ny, (nz + 63) // 64), dtype=np.uint64)
+        _transpose(reachability.reached, nx, ny, nz, words)
+        return cls(words, (nx, ny, nz), words.reshape(len(words), -1).any(axis=1))
+
+    @property
+    def bins(self) -> int:
+        return len(self.words)
+
+    def voxels(self, columns: np.ndarray) -> np.ndarray:
+        """(nx ny nz,) bool in the map's voxel order, of columns (nx, ny, W) uint64."""
+        nx, ny, nz = self.shape
+        bits = np.unpackbits(np.ascontiguousarray(columns).view(np.uint8).reshape(nx, ny, -1), axis=2,
+                             bitorder="little")
+        return bits[:, :, :nz].astype(bool).reshape(-1)
+
+    def to_reached(self, words: np.ndarray) -> np.ndarray:
+        """The map layout (voxels, ceil(bins / 8)) uint8 of per-bin columns (bins, nx, ny, W)."""
+        nx, ny, nz = self.shape
+        reached = np.zeros((nx * ny * nz, (len(words) + 7) // 8), dtype=np.uint8)
+        _untranspose(words, nx, ny, nz, reached)
+        return reached
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _transpose(reached, nx, ny, nz, words):
+    """words[b, ix, iy, iz >> 6] bit iz & 63 = bit b of voxel (ix, iy, iz)."""
+    nbytes = reached.shape[1]
+    for ix in prange(nx):
+        for iy in range(ny):
+            for iz in range(nz):
+                voxel = (ix * ny + iy) * nz + iz
+                flag = np.uint64(1) << np.uint64(iz & 63)
+                word = iz >> 6
+                for byte in range(nbytes):
+                    value = reached[voxel, byte]
+                    if value == 0:
+                        continue
+                    for bit in range(8):
+                        if (value >> bit) & 1:
+                            words[byte * 8 + bit, ix, iy, word] |= flag
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _untranspose(words, nx, ny, nz, reached):
+    for ix in prange(nx):
+        for iy in range(ny):
+            for iz in range(nz):
+                voxel = (ix * ny + iy) * nz + iz
+                shift = np.uint64(iz & 63)
+                for b in range(words.shape[0]):
+                    if (words[b, ix, iy, iz >> 6] >> shift) & np.uint64(1):
+                        reached[voxel, b >> 3] |= np.uint8(1 << (b & 7))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _shifted_word(column, w, sz):
+    """Word w of a column (W,) uint64 read from bit 64 w + sz on (zeros beyond its ends)."""
+    start = 64 * w + sz
+    count = column.shape[0]
+    first = start >> 6                       # floor division, also for negative starts
+    offset = start & 63
+    low = column[first] if 0 <= first < count else np.uint64(0)
+    if offset == 0:
+        return low
+    high = column[first + 1] if 0 <= first + 1 < count else np.uint64(0)
+    return (low >> np.uint64(offset)) | (high << np.uint64(64 - offset))
+
+
+@njit(cache=True, nogil=True)
+def or_and_shifted(first, second, shift, out):
+    """out (nx1, ny1, W1) |= first (nx1, ny1, W1) AND second (nx2, ny2, W2) shifted: map-1
+    voxel (ix, iy, iz) meets map-2 voxel (ix + sx, iy + sy, iz + sz)."""
+    nx1, ny1, w1 = first.shape
+    nx2, ny2, w2 = second.shape
+    sx, sy, sz = shift[0], shift[1], shift[2]
+    x0, x1 = max(0, -sx), min(nx1, nx2 - sx)
+    y0, y1 = max(0, -sy), min(ny1, ny2 - sy)
+    if w1 == 1 and w2 == 1:                  # a column in one word: a plain bit shift
+        if sz >= 64 or sz <= -64:
+            return
+        right, left = np.uint64(max(sz, 0)), np.uint64(max(-sz, 0))
+        for ix in range(x0, x1):
+            row_1, row_2, row_out = first[ix, :, 0], second[ix + sx, :, 0], out[ix, :, 0]
+            for iy in range(y0, y1):             # branch-free: the compiler vectorises it
+                row_out[iy] |= row_1[iy] & ((row_2[iy + sy] >> right) << left)
+        return
+    for ix in range(x0, x1):
+        for iy in range(y0, y1):
+            for w in range(w1):
+                missing = first[ix, iy, w] & ~out[ix, iy, w]
+                if missing:
+                    out[ix, iy, w] |= missing & _shifted_word(second[ix + sx, iy + sy], w, sz)
+
+
+@njit(cache=True, nogil=True)
+def fuse_all_bins(first, second, first_nonempty, second_bins, shifts, occupied, cells, keep):
+    """Unconstrained fusion: occupied (nx1, ny1, W1) = OR over the bins j of map 1 of
+    first[j] AND second[second_bins[j]] shifted by shifts[j] (3,); with ``keep``, cells[j] is
+    bin j's AND (cells: (bins, nx1, ny1, W1), zeros; else any array)."""
+    for j in range(first.shape[0]):
+        if not first_nonempty[j]:
+            continue
+        if keep:
+            or_and_shifted(first[j], second[second_bins[j]], shifts[j], cells[j])
+            occupied |= cells[j]
+        else:
+            or_and_shifted(first[j], second[second_bins[j]], shifts[j], occupied)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def fuse_many_bins(first, second, first_nonempty, second_bins, shifts, counts):
+    """Unconstrained fusion of P pairs at once: second_bins (P, bins), shifts (P, bins, 3);
+    counts[p] = occupied voxels of pair p."""
+    for p in prange(second_bins.shape[0]):
+        occupied = np.zeros(first.shape[1:], dtype=np.uint64)
+        for j in range(first.shape[0]):
+            if first_nonempty[j]:
+                or_and_shifted(first[j], second[second_bins[p, j]], shifts[p, j], occupied)
+        total = 0
+        for value in occupied.ravel():
+            while value:
+                value &= value - np.uint64(1)
+                total += 1
+        counts[p] = total

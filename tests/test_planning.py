@@ -1,0 +1,99 @@
+"""The planner's steps against independent computations."""
+
+import numpy as np
+import pytest
+
+from bimanual.errors import InvalidInputError
+from bimanual.grasp.contacts import ContactSet
+from bimanual.planning.ranking import normalised, unified_quality
+from bimanual.planning.task import pair_contacts, pair_q_alpha, task_direction
+from bimanual.spatial import pose, rotation_about
+from conftest import normal_force_limited_q_alpha, random_contacts
+
+
+def two_hands(rng):
+    """A left hand of three contacts on two actuators and a right hand of two on one, on one
+    object, with their own normal-force limits (N)."""
+    both = random_contacts(rng, 5, 0.5, radius=0.04, torque_scale=0.05,
+                           force_limits=[6.0, 4.0, 4.0, 9.0, 9.0], actuators=[0, 1, 1, 0, 0])
+    left = ContactSet.create(both.positions[:3], both.normals[:3], 0.5, force_limits=both.force_limits[:3],
+                             actuators=[0, 1, 1], torque_scale=0.05)
+    right = ContactSet.create(both.positions[3:], both.normals[3:], 0.5, force_limits=both.force_limits[3:],
+                              actuators=[0, 0], torque_scale=0.05)
+    return left, right
+
+
+def test_pair_q_alpha_is_the_block_actuation_gws_and_at_least_each_hand(rng):
+    for _ in range(3):
+        left, right = two_hands(rng)
+        direction = rng.normal(size=6)
+        direction /= np.linalg.norm(direction)
+        quality = pair_q_alpha(left, right, direction, edges=None)
+        # the right hand's two contacts share its one actuator, the left's 1 and 2 theirs
+        reference = normal_force_limited_q_alpha(pair_contacts(left, right), direction, "U",
+                                                 groups=[[0], [1, 2], [3, 4]])
+        # 256 edges inside the exact cones: the LP is below, and within 0.1 %
+        assert reference <= quality.both + 1e-7 and quality.both * (1 - 1e-3) <= reference
+        assert quality.both >= max(quality.left, quality.right) - 1e-9
+    assert pair_contacts(left, right).actuation_matrix.shape == (3, 5)
+
+
+def test_task_direction_of_the_weight_is_up_in_the_object_frame():
+    upright = pose(np.eye(3), [0.5, 0.0, 0.8])
+    direction, magnitude = task_direction(upright, [0, 0, -9.81, 0, 0, 0], 0.05)
+    np.testing.assert_allclose(direction, [0, 0, 1, 0, 0, 0], atol=1e-15)
+    assert magnitude == pytest.approx(9.81)
+    tipped = pose(rotation_about([1, 0, 0], np.pi / 2), [0.5, 0.0, 0.8])      # object z along world -y
+    direction, _ = task_direction(tipped, [0, 0, -9.81, 0, 0, 0], 0.05)
+    np.testing.assert_allclose(direction[:3], tipped[:3, :3].T @ [0, 0, 1.0], atol=1e-15)
+    twist = task_direction(upright, [0, 0, 0, 0, 0, 0.2], 0.05)
+    np.testing.assert_allclose(twist[0], [0, 0, 0, 0, 0, -1.0]) and pytest.approx(4.0) == twist[1]
+    with pytest.raises(InvalidInputError, match="zero"):
+        task_direction(upright, [0] * 6, 0.05)
+
+
+def test_unified_quality_follows_eq_22_and_orders_pairs():
+    q_alpha = np.array([12.0, 30.0, 18.0, 30.0])
+    r_v = np.array([0.02, 0.001, 0.015, 0.004])
+    u = unified_quality(q_alpha, r_v, (0.75, 0.25))
+    by_hand = 0.75 * (q_alpha - 12) / 18 + 0.25 * (r_v - 0.001) / 0.019
+    np.testing.assert_allclose(u, by_hand)
+    assert list(np.argsort(-u)) == list(np.argsort(-by_hand))
+    assert np.argmax(unified_quality(q_alpha, r_v, (1, 0))) == 1 and np.argmax(unified_quality(q_alpha, r_v, (0, 1))) == 0
+    np.testing.assert_array_equal(normalised([3.0, 3.0]), [1.0, 1.0])
+    for bad in ((0, 0), (-1, 2), (np.nan, 1)):
+        with pytest.raises(InvalidInputError):
+            unified_quality(q_alpha, r_v, bad)
+
+
+@pytest.fixture(scope="module")
+def panda_grasps(tmp_path_factory):
+    """Force-closure Panda grasps on the 193 g cylinder, from a real build."""
+    from bimanual.db import GraspDatabase
+    from bimanual.synthesis.build import build_grasps
+
+    path = tmp_path_factory.mktemp("pairs") / "g.db"
+    build_grasps("panda_gripper", "cylinder_193g", str(path), 24, seed=2, workers=1)
+    with GraspDatabase(path, create=False) as database:
+        return database.grasps("panda_gripper", "cylinder_193g")
+
+
+def test_pairs_collide_exactly_when_fcl_finds_two_bodies_overlapping(panda_grasps):
+    from bimanual.geometry.collision import collide
+    from bimanual.kinematics.hands import HandModel, hand_spec
+    from bimanual.planning.pairs import PlacedHands, colliding_pairs
+
+    left_hand, right_hand = HandModel(hand_spec("panda_gripper")), HandModel(hand_spec("panda_gripper"))
+    poses = np.array([g["object_T_hand"] for g in panda_grasps])
+    joints = [g["joints"] for g in panda_grasps]
+    left, right = PlacedHands.of(left_hand, poses, joints), PlacedHands.of(right_hand, poses, joints)
+    result = colliding_pairs(left_hand, left, right_hand, right)
+    brute = np.zeros_like(result)
+    for i in range(len(poses)):                    # every body pair, no bounding spheres
+        left_hand.place(poses[i], left_hand.configuration(joints[i]))
+        for j in range(len(poses)):
+            right_hand.place(poses[j], right_hand.configuration(joints[j]))
+            brute[i, j] = any(collide(a.body, b.body) for a in left_hand.geometries for b in right_hand.geometries)
+    np.testing.assert_array_equal(result, brute)
+    assert result.diagonal().all()                 # a hand always meets itself
+    assert 0 < result.sum() < result.size          # some pairs collide on a small cylinder, some do not
