@@ -38,6 +38,15 @@ class BinColumns:
         _transpose(reachability.reached, nx, ny, nz, words)
         return cls(words, (nx, ny, nz), words.reshape(len(words), -1).any(axis=1))
 
+    def sparse(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The non-zero columns bin by bin: starts (bins + 1,) into xs, ys (K,) int32, the
+        columns (ix, iy) of bin j being those of starts[j]:starts[j + 1]."""
+        flat = self.words.reshape(self.bins, -1, self.words.shape[3]).any(axis=2)
+        starts = np.concatenate([[0], np.cumsum(flat.sum(axis=1))]).astype(np.int64)
+        columns = np.nonzero(flat)[1]
+        ny = self.shape[1]
+        return starts, (columns // ny).astype(np.int32), (columns % ny).astype(np.int32)
+
     @property
     def bins(self) -> int:
         return len(self.words)
@@ -129,29 +138,54 @@ def or_and_shifted(first, second, shift, out):
 
 
 @njit(cache=True, nogil=True)
-def fuse_all_bins(first, second, first_nonempty, second_bins, shifts, occupied, cells, keep):
+def _or_and_shifted_sparse(first, xs, ys, start, stop, second, shift, out):
+    """or_and_shifted over the non-zero columns (xs, ys)[start:stop] of first only."""
+    w1 = first.shape[2]
+    nx2, ny2, w2 = second.shape
+    sx, sy, sz = shift[0], shift[1], shift[2]
+    if w1 == 1 and w2 == 1:                  # a column in one word: a plain bit shift
+        if sz >= 64 or sz <= -64:
+            return
+        right, left = np.uint64(max(sz, 0)), np.uint64(max(-sz, 0))
+        for e in range(start, stop):
+            ix, iy = xs[e], ys[e]
+            jx, jy = ix + sx, iy + sy
+            if 0 <= jx < nx2 and 0 <= jy < ny2:
+                out[ix, iy, 0] |= first[ix, iy, 0] & ((second[jx, jy, 0] >> right) << left)
+        return
+    for e in range(start, stop):
+        ix, iy = xs[e], ys[e]
+        jx, jy = ix + sx, iy + sy
+        if 0 <= jx < nx2 and 0 <= jy < ny2:
+            for w in range(w1):
+                out[ix, iy, w] |= first[ix, iy, w] & _shifted_word(second[jx, jy], w, sz)
+
+
+@njit(cache=True, nogil=True)
+def fuse_all_bins(first, starts, xs, ys, second, second_bins, shifts, occupied, kept, keep):
     """Unconstrained fusion: occupied (nx1, ny1, W1) = OR over the bins j of map 1 of
-    first[j] AND second[second_bins[j]] shifted by shifts[j] (3,); with ``keep``, cells[j] is
-    bin j's AND (cells: (bins, nx1, ny1, W1), zeros; else any array)."""
+    first[j] AND second[second_bins[j]] shifted by shifts[j] (3,), over map 1's non-zero
+    columns (``starts``, ``xs``, ``ys`` of BinColumns.sparse); with ``keep``, kept[j] is bin j's
+    AND (kept: (bins, nx1, ny1, W1) zeros; else any array)."""
     for j in range(first.shape[0]):
-        if not first_nonempty[j]:
+        if starts[j] == starts[j + 1]:
             continue
+        target = kept[j] if keep else occupied
+        _or_and_shifted_sparse(first[j], xs, ys, starts[j], starts[j + 1], second[second_bins[j]], shifts[j], target)
         if keep:
-            or_and_shifted(first[j], second[second_bins[j]], shifts[j], cells[j])
-            occupied |= cells[j]
-        else:
-            or_and_shifted(first[j], second[second_bins[j]], shifts[j], occupied)
+            occupied |= kept[j]
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def fuse_many_bins(first, second, first_nonempty, second_bins, shifts, counts):
+def fuse_many_bins(first, starts, xs, ys, second, second_bins, shifts, counts):
     """Unconstrained fusion of P pairs at once: second_bins (P, bins), shifts (P, bins, 3);
     counts[p] = occupied voxels of pair p."""
     for p in prange(second_bins.shape[0]):
         occupied = np.zeros(first.shape[1:], dtype=np.uint64)
         for j in range(first.shape[0]):
-            if first_nonempty[j]:
-                or_and_shifted(first[j], second[second_bins[p, j]], shifts[p, j], occupied)
+            if starts[j] < starts[j + 1]:
+                _or_and_shifted_sparse(first[j], xs, ys, starts[j], starts[j + 1], second[second_bins[p, j]],
+                                       shifts[p, j], occupied)
         total = 0
         for value in occupied.ravel():
             while value:

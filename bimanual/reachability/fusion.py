@@ -71,6 +71,7 @@ class FusionMaps:
         self.first, self.second = first, second
         self.bins = first.bins
         self.columns = (BinColumns.of(first), BinColumns.of(second))
+        self.first_columns = self.columns[0].sparse()         # map 1's non-zero columns per bin
 
     def _shift(self, offsets: np.ndarray) -> np.ndarray:
         """Whole-voxel shifts (..., 3) int64 of map-2 cells against map-1 cells for hand-2
@@ -100,7 +101,7 @@ class FusionMaps:
         first, second = self.columns
         occupied = np.zeros(first.words.shape[1:], dtype=np.uint64)
         cells = np.zeros_like(first.words) if keep_cells else np.zeros((1, 1, 1, 1), dtype=np.uint64)
-        fuse_all_bins(first.words, second.words, first.nonempty, second_bins, shifts, occupied, cells, keep_cells)
+        fuse_all_bins(first.words, *self.first_columns, second.words, second_bins, shifts, occupied, cells, keep_cells)
         return FusedMap(self.first.grid, first.voxels(occupied), None, cells if keep_cells else None)
 
     def unconstrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray) -> np.ndarray:
@@ -113,7 +114,7 @@ class FusionMaps:
         shifts = np.array([p[1] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count, 3)
         counts = np.zeros(len(plans), dtype=np.int64)
         first, second = self.columns
-        fuse_many_bins(first.words, second.words, first.nonempty, second_bins, shifts, counts)
+        fuse_many_bins(first.words, *self.first_columns, second.words, second_bins, shifts, counts)
         return counts * self.first.grid.voxel**3
 
 
