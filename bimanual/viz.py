@@ -35,3 +35,45 @@ def plot_metric_distributions(table: dict[str, np.ndarray], thresholds: dict[str
     figure.tight_layout()
     figure.savefig(output, dpi=120)
     plt.close(figure)
+
+
+def plot_plan(document: dict, object_mesh, output: str | Path) -> None:
+    """A picture like Sundaram et al.'s Fig. 12: Q-alpha, R^v and U^Q of the ranked pairs (the
+    plan's pair marked), beside the scene: the table top, the object at world_T_object, the
+    contact points of both hands and their TCPs (world frame, metres)."""
+    plt = pyplot()
+    ranked = document.get("ranked") or []
+    figure = plt.figure(figsize=(12, 4.5))
+    labels = [f"{r['left']}/{r['right']}" for r in ranked]
+    plan = document.get("plan")
+    chosen = next((k for k, r in enumerate(ranked) if plan and r["left"] == plan["left"]["grasp"]
+                   and r["right"] == plan["right"]["grasp"]), None)
+    for column, (key, title) in enumerate((("q_alpha", "Q-alpha (N)"), ("r_v", "R^v (m^3)"), ("u_q", "U^Q"))):
+        axis = figure.add_subplot(1, 4, column + 1)
+        values = [r[key] for r in ranked]
+        colours = ["tab:red" if k == chosen else "tab:blue" for k in range(len(values))]
+        axis.bar(range(len(values)), values, color=colours)
+        axis.set_xticks(range(len(values)), labels, rotation=90, fontsize=7)
+        axis.set_title(title)
+        axis.set_xlabel("pair (left/right grasp id)", fontsize=8)
+    scene = figure.add_subplot(1, 4, 4, projection="3d")
+    world_T_object = np.asarray(document["world_T_object"], dtype=float)
+    vertices = np.asarray(object_mesh.vertices) @ world_T_object[:3, :3].T + world_T_object[:3, 3]
+    scene.plot_trisurf(vertices[:, 0], vertices[:, 1], vertices[:, 2], triangles=np.asarray(object_mesh.faces),
+                       color="lightgrey", alpha=0.5, linewidth=0)
+    if plan:
+        for arm, colour in (("left", "tab:green"), ("right", "tab:orange")):
+            points = np.array([c["position"] for c in plan[arm]["contacts"]]) @ world_T_object[:3, :3].T \
+                + world_T_object[:3, 3]
+            tcp = np.asarray(plan[arm]["world_T_tcp"])[:3, 3]
+            scene.scatter(*points.T, color=colour, s=12, label=f"{arm} contacts")
+            scene.scatter(*tcp, color=colour, marker="^", s=40, label=f"{arm} TCP")
+    centre = world_T_object[:3, 3]
+    corners = centre[:2] + np.array([[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3], [-0.3, -0.3]])
+    table_height = float(vertices[:, 2].min())
+    scene.plot(corners[:, 0], corners[:, 1], np.full(5, table_height), color="saddlebrown", label="table top")
+    scene.set_title(f"{document['setup']}, {document['object']}")
+    scene.legend(fontsize=6, loc="upper left")
+    figure.tight_layout()
+    figure.savefig(output, dpi=110)
+    plt.close(figure)

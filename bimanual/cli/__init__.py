@@ -7,9 +7,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from bimanual.cli import catalogue, grasps, maps, quality
+from bimanual.cli import catalogue, grasps, maps, plan, quality
 
-GROUPS = (quality, catalogue, grasps, maps)
+GROUPS = (quality, catalogue, grasps, maps, plan)
 
 
 def build_parser() -> argparse.ArgumentParser:

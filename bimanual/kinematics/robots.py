@@ -114,6 +114,15 @@ class RobotSetup:
         arm.set(q, q_arm)
         return q
 
+    def robot_configurations(self, q_arms: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The full q of every robot instance with the given arms at their angles {arm: q_arm}
+        (rad) and everything else at the reference posture."""
+        q = {name: instance.reference.copy() for name, instance in self.instances.items()}
+        for arm_name, q_arm in q_arms.items():
+            arm = self.arm(arm_name)
+            arm.set(q[arm.robot], q_arm)
+        return q
+
     def arm(self, name: str) -> Arm:
         if name not in self.arms:
             raise InvalidInputError(f"setup {self.name} has no arm {name!r}; arms: {', '.join(self.arms)}")

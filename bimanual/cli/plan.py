@@ -1,0 +1,139 @@
+"""`bimanual plan`: the bimanual planner (Sundaram et al.'s pipeline and the IK check)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from bimanual.cli.common import emit, number_list, read_json
+
+PLAN_HELP = """\
+With which two grasps should this robot pick up this object, placed here, for this task, and
+is one hand enough? Grasps of each arm's hand come from the database (built there when
+missing, --grasps per hand); every left x right pair whose hands do not collide is checked
+for reach (both arms' maps), the table, and the task: Q-alpha of both hands together (block
+actuation matrix, realizable forces, N) along the task wrench must reach the wrench times
+--safety. The survivors are ranked by U^Q = x1 Q-alpha + x2 R^v (Sundaram et al. eq. 22,
+both normalised over the survivors; R^v from fusing the two arms' maps), and the best whose
+IK for both arms is free of collision is the plan.
+
+Exit status 0 with a plan, 3 when no pair survives (the message names the step), 2 on bad input.
+"""
+
+
+def default_db() -> str:
+    """The grasp database of plans: in the user's cache folder (built once, then reused)."""
+    folder = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "bimanual"
+    folder.mkdir(parents=True, exist_ok=True)
+    return str(folder / "grasps.db")
+
+
+def object_pose(text: str | None, setup, target):
+    """world_T_object from x,y,z,roll,pitch,yaw (m, rad; R = Rz(yaw) Ry(pitch) Rx(roll)), a JSON
+    file ({"world_T_object": 4x4} or a 4x4 list), or by default resting on the table."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from bimanual.errors import InvalidInputError
+    from bimanual.planning.scene import Table, resting_pose
+    from bimanual.spatial import rigid_pose
+
+    if text is None:
+        return resting_pose(Table.of(setup), target.mesh)
+    if text.endswith(".json"):
+        data = read_json(Path(text))
+        return rigid_pose(data.get("world_T_object") if isinstance(data, dict) else data, f"{text}: world_T_object")
+    values = number_list(text, "--object-pose")
+    if len(values) != 6:
+        raise InvalidInputError("--object-pose takes x,y,z,roll,pitch,yaw (m, rad) or a JSON file")
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.from_euler("xyz", values[3:]).as_matrix()
+    pose[:3, 3] = values[:3]
+    return pose
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from bimanual.errors import InvalidInputError
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.planning.pipeline import NoPlanError, PlanRequest, plan
+    from bimanual.progress import Progress
+    from bimanual.reachability.maps import ReachabilityMap
+    from bimanual.synthesis.build import resolve_object
+
+    setup = robot_setup(args.setup)
+    target = resolve_object(args.object)
+    wrench = None
+    if args.task_wrench is not None:
+        wrench = np.array(number_list(args.task_wrench, "--task-wrench"))
+        if wrench.shape != (6,):
+            raise InvalidInputError("--task-wrench takes fx,fy,fz,tx,ty,tz (N, N m, world frame)")
+    weights = number_list(args.weights, "--weights")
+    if len(weights) != 2:
+        raise InvalidInputError("--weights takes two numbers x1,x2")
+    maps = {arm: ReachabilityMap.load(path) for arm, path in (("left", args.map_left), ("right", args.map_right))
+            if path is not None}
+    request = PlanRequest(setup.name, args.object, object_pose(args.object_pose, setup, target),
+                          args.db or default_db(), grasps=args.grasps, task_wrench=wrench, safety=args.safety,
+                          weights=weights, fusion=args.fusion, top=args.top,
+                          hands={arm: h for arm, h in (("left", args.hand_left), ("right", args.hand_right)) if h},
+                          maps=maps, seed=args.seed)
+    status = 0
+    with Progress(args.grasps, f"grasps of the hands on {target.name}") as bar:
+        try:
+            document = plan(request, progress=bar)
+        except NoPlanError as error:
+            print(f"bimanual: no plan: {error}", file=sys.stderr)
+            document, status = error.document, 3
+    if args.output:
+        Path(args.output).write_text(json.dumps(document, indent=1))
+    if args.picture:
+        from bimanual.viz import plot_plan
+
+        plot_plan(document, target.mesh, args.picture)
+    emit(document, args.json, _summary)
+    return status
+
+
+def _summary(document: dict) -> str:
+    lines = [f"{document['setup']}, {document['object']}: required {document['required']:.2f} N"]
+    lines += [f"  {s['step']:15} {s['in']:7} -> {s['out']:7}  {s['seconds']:.3f} s" for s in document["steps"]]
+    plan = document["plan"]
+    if plan:
+        lines.append(f"plan: left grasp {plan['left']['grasp']}, right grasp {plan['right']['grasp']}: "
+                     f"Q-alpha {plan['q_alpha']:.2f} N, R^v {plan['r_v']:.4f} m^3, U^Q {plan['u_q']:.3f}; one hand "
+                     f"enough: left {plan['single_hand_sufficient']['left']}, right "
+                     f"{plan['single_hand_sufficient']['right']}")
+    return "\n".join(lines)
+
+
+def add_commands(commands) -> None:
+    parser = commands.add_parser("plan", help="plan a bimanual grasp: ranked pairs and a verified plan",
+                                 description=PLAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--setup", required=True, help="a setup of 'bimanual robots list'")
+    parser.add_argument("--object", required=True, help="an object of 'bimanual objects list'")
+    parser.add_argument("--object-pose", default=None,
+                        help="x,y,z,roll,pitch,yaw (m, rad) or F.json with world_T_object (default: resting "
+                             "on the setup's table, in front)")
+    parser.add_argument("--hand-left", default=None, help="the left arm's hand (default: the setup's)")
+    parser.add_argument("--hand-right", default=None, help="the right arm's hand (default: the setup's)")
+    parser.add_argument("--map-left", default=None, help="the left arm's map (default: the setup's default map)")
+    parser.add_argument("--map-right", default=None, help="the right arm's map (default: the setup's default map)")
+    parser.add_argument("--db", default=None, help="grasp database (default: grasps.db in the user's cache folder)")
+    parser.add_argument("--grasps", type=int, default=200, help="force-closure grasps per hand (default 200)")
+    parser.add_argument("--task-wrench", default=None,
+                        help="fx,fy,fz,tx,ty,tz the object is subjected to (N, N m, world frame; default its weight)")
+    parser.add_argument("--safety", type=float, default=1.5, help="factor on the task wrench (default 1.5)")
+    parser.add_argument("--weights", default="0.5,0.5", help="x1,x2 of U^Q (default 0.5,0.5)")
+    parser.add_argument("--fusion", choices=("constrained", "unconstrained"), default="constrained",
+                        help="R^v by constrained (Alg. 3) or unconstrained (Alg. 4) fusion (default constrained)")
+    parser.add_argument("--top", type=int, default=10, help="ranked pairs to report (default 10)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--output", default=None, help="write the plan document (JSON)")
+    parser.add_argument("--picture", default=None, help="PNG: the ranked pairs' qualities and the scene")
+    parser.add_argument("--json", action="store_true", help="print the plan document as JSON")
+    parser.set_defaults(run=run)

@@ -1,0 +1,42 @@
+"""Hands on arms: which hand an arm carries and where (the mount).
+
+A setup names each arm's hand (``"hand"`` in its file). The mount is hand_T_tcp, the TCP frame
+in the hand's root frame, so that world_T_tcp = world_T_object object_T_hand hand_T_tcp. When
+the hand is the arm's own (its root frame is a frame of the arm's robot model) the mount is
+read from the model; another hand needs ``"mounts": {hand: tcp_T_hand}`` in the setup.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bimanual.errors import InvalidInputError
+
+
+def arm_hand(setup, arm_name: str, hand_name: str | None = None):
+    """(HandModel, hand_T_tcp (4, 4)) of an arm: its setup's hand, or ``hand_name``. Each call
+    gives a hand model of its own (its collision bodies move independently)."""
+    import pinocchio as pin
+
+    from bimanual.kinematics.hands import HandModel, hand_spec
+
+    arm = setup.arm(arm_name)
+    name = hand_name or arm.hand
+    if name is None:
+        raise InvalidInputError(f"setup {setup.name}, arm {arm_name}: no hand; give one (--hand-{arm_name})")
+    hand = HandModel(hand_spec(name))
+    mounts = setup.spec.get("mounts", {})
+    if name in mounts:
+        tcp_T_hand = np.asarray(mounts[name], dtype=float)
+        return hand, np.linalg.inv(tcp_T_hand)
+    instance = setup.instances[arm.robot]
+    model = instance.model
+    if not model.existFrame(hand.spec.root_frame):
+        raise InvalidInputError(f"setup {setup.name}, arm {arm_name}: hand {name} is not the arm's own; "
+                                "declare its mount (\"mounts\": {hand: tcp_T_hand}) in the setup")
+    data = model.createData()
+    pin.forwardKinematics(model, data, instance.reference)
+    pin.updateFramePlacements(model, data)
+    world_T_root = data.oMf[model.getFrameId(hand.spec.root_frame)].homogeneous
+    world_T_tcp = data.oMf[arm.tcp_frame_id].homogeneous
+    return hand, np.linalg.inv(world_T_root) @ world_T_tcp

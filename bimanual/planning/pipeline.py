@@ -1,0 +1,228 @@
+"""The bimanual planner end to end (Sundaram et al., Fig. 1, steps 2-7, and the IK check).
+
+    grasps of each hand (database)  ->  2 pairs whose hands do not collide  ->  3 reachable by
+    both arms (maps)  ->  4 clear of the table  ->  5 Q-alpha along the task wrench (both hands,
+    block actuation)  ->  6 above the required wrench  ->  7 R^v and U^Q  ->  8 IK of both arms
+    in U^Q order, free of self-, arm-arm and arm-table collision: the first that passes is the plan.
+
+Every step records how many pairs went in and out and its seconds; a step that leaves no
+pair raises NoPlanError naming it, with the counts so far.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bimanual.errors import BimanualError, InvalidInputError
+from bimanual.grasp.contacts import ContactSet
+from bimanual.grasp.metrics import STANDARD_GRAVITY
+
+
+class NoPlanError(BimanualError):
+    """No grasp pair survives a step of the planner; ``document`` holds what was found."""
+
+    def __init__(self, message: str, document: dict):
+        super().__init__(message)
+        self.document = document
+
+
+@dataclass
+class PlanRequest:
+    """What to plan: the setup, object and its pose (world_T_object), the grasp database and
+    how many grasps per hand, the task wrench (N, N m, world frame; default the weight), the
+    safety factor, the weights of U^Q, the fusion mode, how many ranked pairs to report, the
+    hands and maps of the arms (default: the setup's hands and default maps)."""
+
+    setup: str
+    object: str
+    world_T_object: np.ndarray
+    db: str
+    grasps: int = 200
+    task_wrench: np.ndarray | None = None
+    safety: float = 1.5
+    weights: tuple[float, float] = (0.5, 0.5)
+    fusion: str = "constrained"
+    top: int = 10
+    hands: dict = field(default_factory=dict)       # {arm: hand name}
+    maps: dict = field(default_factory=dict)        # {arm: ReachabilityMap}
+    seed: int = 0
+
+
+def actuated_contacts(grasp: dict, friction: float, center_of_mass, torque_scale: float) -> ContactSet:
+    """The contacts of a stored grasp that carry actuated force (passive ones left out), with
+    their realizable normal-force limits (N), in the object frame."""
+    active = [c for c in grasp["contacts"] if not c.get("passive", False)]
+    return ContactSet.create([c["position"] for c in active], [c["normal"] for c in active], friction,
+                             force_limits=[c["force_limit"] for c in active],
+                             actuators=np.array([c["actuator"] for c in active], dtype=int),
+                             center_of_mass=center_of_mass, torque_scale=torque_scale,
+                             links=[c["link"] for c in active])
+
+
+class _Steps:
+    def __init__(self):
+        self.records, self.start = [], None
+
+    def begin(self):
+        self.start = time.perf_counter()
+
+    def end(self, name: str, count_in: int, count_out: int, document: dict) -> None:
+        self.records.append({"step": name, "in": int(count_in), "out": int(count_out),
+                             "seconds": round(time.perf_counter() - self.start, 4)})
+        if count_out == 0:
+            document["steps"] = self.records
+            raise NoPlanError(f"no grasp pair survives step '{name}' ({count_in} in, 0 out; "
+                              + ", ".join(f"{r['step']}: {r['in']} -> {r['out']}" for r in self.records[:-1])
+                              + ")", document)
+
+
+def plan(request: PlanRequest, progress=None) -> dict:
+    """The plan document (see the README's `bimanual plan`)."""
+    from bimanual.db import GraspDatabase
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.planning.hands import arm_hand
+    from bimanual.planning.pairs import PlacedHands, colliding_pairs
+    from bimanual.planning.ranking import check_weights, unified_quality
+    from bimanual.planning.scene import Table, hands_touch
+    from bimanual.planning.task import pair_q_alpha, task_direction
+    from bimanual.synthesis.build import build_grasps, resolve_object
+    from bimanual.spatial import rigid_pose
+
+    setup = robot_setup(request.setup)
+    target = resolve_object(request.object)
+    world_T_object = rigid_pose(request.world_T_object, "the object pose world_T_object")
+    check_weights(request.weights)
+    if request.fusion not in ("constrained", "unconstrained"):
+        raise InvalidInputError("fusion must be constrained or unconstrained")
+    if not request.safety > 0:
+        raise InvalidInputError("the safety factor must be > 0")
+    arms = ("left", "right")
+    if not set(arms) <= set(setup.arms):
+        raise InvalidInputError(f"setup {setup.name} needs a left and a right arm")
+    hands = {arm: arm_hand(setup, arm, request.hands.get(arm)) for arm in arms}
+    wrench = np.array([0, 0, -STANDARD_GRAVITY * target.mass, 0, 0, 0]) if request.task_wrench is None \
+        else np.asarray(request.task_wrench, dtype=float)
+    direction, magnitude = task_direction(world_T_object, wrench, target.radius)
+    required = request.safety * magnitude
+    document = {"setup": setup.name, "object": target.name, "world_T_object": world_T_object.tolist(),
+                "task_wrench": wrench.tolist(), "required": required, "plan": None}
+    steps = _Steps()
+
+    # 1. unimanual grasps, built where the database has too few
+    grasps = {}
+    for arm in arms:
+        name = hands[arm][0].spec.name
+        if name not in grasps:
+            build_grasps(name, request.object, request.db, request.grasps, seed=request.seed, progress=progress)
+            with GraspDatabase(request.db, create=False) as database:
+                grasps[name] = database.grasps(name, target.name)[:request.grasps]
+    rows = {arm: grasps[hands[arm][0].spec.name] for arm in arms}
+    placed = {arm: PlacedHands.of(hands[arm][0], np.array([g["object_T_hand"] for g in rows[arm]]),
+                                  [g["joints"] for g in rows[arm]]) for arm in arms}
+
+    # 2. pairs whose hands do not collide
+    steps.begin()
+    free = ~colliding_pairs(hands["left"][0], placed["left"], hands["right"][0], placed["right"])
+    steps.end("pairs", free.size, free.sum(), document)
+
+    # 3. both arms reach their grasps (the maps)
+    steps.begin()
+    maps = {arm: request.maps.get(arm) for arm in arms}
+    for arm in arms:
+        if maps[arm] is None:
+            from bimanual.reachability.defaults import default_map
+
+            maps[arm] = default_map(setup.name, arm)
+    world_T_tcp = {arm: world_T_object @ np.array([g["object_T_hand"] for g in rows[arm]]) @ hands[arm][1]
+                   for arm in arms}
+    reach = {arm: maps[arm].query(world_T_tcp[arm]) for arm in arms}
+    reachable = free & reach["left"][0][:, None] & reach["right"][0][None, :]
+    steps.end("reachability", free.sum(), reachable.sum(), document)
+
+    # 4. clear of the table
+    steps.begin()
+    table = Table.of(setup).body()
+    clear = {arm: ~hands_touch(hands[arm][0], world_T_object @ placed[arm].poses, table) for arm in arms}
+    kept = reachable & clear["left"][:, None] & clear["right"][None, :]
+    steps.end("environment", reachable.sum(), kept.sum(), document)
+
+    # 5. Q-alpha along the task wrench, both hands and each alone
+    steps.begin()
+    pairs = np.argwhere(kept)
+    contacts = {arm: [actuated_contacts(g, target.friction, target.center_of_mass, target.radius) for g in rows[arm]]
+                for arm in arms}
+    qualities = [pair_q_alpha(contacts["left"][i], contacts["right"][j], direction) for i, j in pairs]
+    steps.end("task quality", len(pairs), len(pairs), document)
+
+    # 6. above the required wrench
+    steps.begin()
+    strong = np.array([q.both >= required for q in qualities], dtype=bool)
+    steps.end("quality filter", len(pairs), strong.sum(), document)
+    pairs, qualities = pairs[strong], [q for q, keep in zip(qualities, strong) if keep]
+
+    # 7. R^v of each pair and the unified quality
+    steps.begin()
+    from bimanual.reachability.fusion import FusionMaps
+
+    fusion = FusionMaps(maps["left"], maps["right"])
+    left_tcp, right_tcp = world_T_tcp["left"][pairs[:, 0]], world_T_tcp["right"][pairs[:, 1]]
+    if request.fusion == "constrained":
+        r_v = np.array([fusion.constrained(a, b).volume for a, b in zip(left_tcp, right_tcp)])
+    else:
+        r_v = fusion.unconstrained_volumes(left_tcp, right_tcp)
+    q_both = np.array([q.both for q in qualities])
+    u_q = unified_quality(q_both, r_v, request.weights)
+    order = np.argsort(-u_q, kind="stable")
+    steps.end("ranking", len(pairs), len(pairs), document)
+
+    # 8. IK of both arms in U^Q order; the first free of collision is the plan
+    steps.begin()
+    from bimanual.planning.verify import verify_pair
+
+    verdicts, chosen, checked = {}, None, 0
+    for rank in order:
+        checked += 1
+        verdict, joints = verify_pair(setup, {"left": left_tcp[rank], "right": right_tcp[rank]}, table,
+                                      np.random.default_rng(request.seed + int(rank)))
+        verdicts[int(rank)] = verdict
+        if verdict == "ok":
+            chosen = (int(rank), joints)
+            break
+    ranked = []
+    for rank in order[:request.top]:
+        i, j = pairs[rank]
+        quality = qualities[rank]
+        ranked.append({"left": rows["left"][i]["id"], "right": rows["right"][j]["id"], "q_alpha": quality.both,
+                       "q_alpha_left": quality.left, "q_alpha_right": quality.right, "r_v": float(r_v[rank]),
+                       "index_left": float(reach["left"][1][i]), "index_right": float(reach["right"][1][j]),
+                       "u_q": float(u_q[rank]), "ik": verdicts.get(int(rank))})
+    document["ranked"] = ranked
+    document["normalisation"] = {"pairs": int(len(pairs)), "weights": [float(w) for w in request.weights],
+                                 "q_alpha": [float(q_both.min()), float(q_both.max())],
+                                 "r_v": [float(r_v.min()), float(r_v.max())]}
+    steps.end("ik", checked, 0 if chosen is None else 1, document)
+    document["steps"] = steps.records
+
+    rank, joints = chosen
+    i, j = pairs[rank]
+    quality = qualities[rank]
+    document["plan"] = {
+        **{arm: _arm_plan(setup, arm, hands[arm], rows[arm][index], world_T_tcp[arm][index], joints[arm])
+           for arm, index in (("left", i), ("right", j))},
+        "q_alpha": quality.both, "r_v": float(r_v[rank]), "u_q": float(u_q[rank]),
+        "single_hand_sufficient": {"left": bool(quality.left >= required), "right": bool(quality.right >= required)},
+        "limits_source": {arm: hands[arm][0].spec.torque_source for arm in arms}}
+    return document
+
+
+def _arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm: np.ndarray) -> dict:
+    model, _ = hand
+    return {"grasp": grasp["id"], "hand": model.spec.name, "object_T_hand": grasp["object_T_hand"],
+            "world_T_tcp": np.asarray(world_T_tcp).tolist(),
+            "arm_joints": {name: float(v) for name, v in zip(setup.arm(arm).joints, q_arm)},
+            "hand_joints": grasp["joints"],
+            "contacts": [{"position": c["position"], "normal": c["normal"], "link": c["link"]}
+                         for c in grasp["contacts"]]}
