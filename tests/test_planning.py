@@ -97,3 +97,100 @@ def test_pairs_collide_exactly_when_fcl_finds_two_bodies_overlapping(panda_grasp
     np.testing.assert_array_equal(result, brute)
     assert result.diagonal().all()                 # a hand always meets itself
     assert 0 < result.sum() < result.size          # some pairs collide on a small cylinder, some do not
+
+
+@pytest.fixture(scope="module")
+def pandas_plan(tmp_path_factory):
+    """A plan of the two Pandas for the cookie box on small maps built here."""
+    from bimanual.geometry.objects import catalogue_object
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.planning.pipeline import PlanRequest, plan
+    from bimanual.planning.scene import Table, resting_pose
+    from bimanual.reachability.build import build_map
+
+    folder = tmp_path_factory.mktemp("plan")
+    maps = {arm: build_map("two_pandas", arm, folder / f"{arm}.h5", voxel=0.1, directions=40, rolls=8,
+                           samples=400_000, batch_size=100_000, workers=1, self_collision=False)
+            for arm in ("left", "right")}
+    setup = robot_setup("two_pandas")
+    world_T_object = resting_pose(Table.of(setup), catalogue_object("cookie_box").mesh)
+    request = PlanRequest("two_pandas", "cookie_box", world_T_object, str(folder / "g.db"), grasps=30, maps=maps, top=15)
+    return setup, request, plan(request), folder
+
+
+def test_the_plan_puts_both_tcps_on_their_grasps_free_of_collision(pandas_plan):
+    import pinocchio as pin
+
+    from bimanual.geometry.collision import Body, collide, pinocchio_geometry_fcl
+    from bimanual.planning.scene import Table
+
+    setup, request, document, _ = pandas_plan
+    assert [s["step"] for s in document["steps"]] == ["pairs", "reachability", "environment", "task quality",
+                                                       "quality filter", "ranking", "ik"]
+    plan = document["plan"]
+    q_arms = {}
+    for arm in ("left", "right"):
+        q_arm = np.array([plan[arm]["arm_joints"][j] for j in setup.arm(arm).joints])
+        q_arms[arm] = q_arm
+        reached = setup.tcp_poses(arm, q_arm[None])[0]
+        target = np.asarray(plan[arm]["world_T_tcp"])
+        assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) <= 1e-3
+        assert np.linalg.norm(pin.log3(reached[:3, :3].T @ target[:3, :3])) <= 0.01
+        arm_spec = setup.arm(arm)
+        assert np.all(q_arm >= arm_spec.lower - 1e-9) and np.all(q_arm <= arm_spec.upper + 1e-9)
+    # python-fcl on bodies made here from pinocchio's placements (not the planner's)
+    configurations = setup.robot_configurations(q_arms)
+    bodies = {}
+    for name, instance in setup.instances.items():
+        data, geometry_data = instance.model.createData(), pin.GeometryData(instance.collision_model)
+        pin.updateGeometryPlacements(instance.model, data, instance.collision_model, geometry_data, configurations[name])
+        for number, (item, placement) in enumerate(zip(instance.collision_model.geometryObjects, geometry_data.oMg)):
+            bodies[(name, number)] = (Body(pinocchio_geometry_fcl(item.geometry, item.meshPath, item.meshScale),
+                                           instance.world_T_base @ placement.homogeneous), item.parentJoint)
+    for first_robot, first, second_robot, second in setup.collision_pairs:
+        assert not collide(bodies[(first_robot, first)][0], bodies[(second_robot, second)][0])
+    table = Table.of(setup).body()
+    assert not any(collide(body, table) for body, joint in bodies.values() if joint != 0)
+
+
+def test_ranked_pairs_follow_eq_22_and_never_interpenetrate(pandas_plan):
+    from bimanual.db import GraspDatabase
+    from bimanual.geometry.collision import collide
+    from bimanual.kinematics.hands import HandModel, hand_spec
+
+    setup, request, document, _ = pandas_plan
+    ranked, norm = document["ranked"], document["normalisation"]
+    x1, x2 = norm["weights"]
+    (q_low, q_high), (r_low, r_high) = norm["q_alpha"], norm["r_v"]
+    for pair in ranked:
+        expected = x1 * (pair["q_alpha"] - q_low) / (q_high - q_low) + x2 * (pair["r_v"] - r_low) / (r_high - r_low)
+        assert pair["u_q"] == pytest.approx(expected, abs=1e-12)
+        assert pair["q_alpha"] >= max(pair["q_alpha_left"], pair["q_alpha_right"]) - 1e-9
+        assert pair["q_alpha"] >= document["required"]
+    assert [p["u_q"] for p in ranked] == sorted((p["u_q"] for p in ranked), reverse=True)
+    with GraspDatabase(request.db, create=False) as database:
+        by_id = {g["id"]: g for g in database.grasps()}
+    left_hand, right_hand = HandModel(hand_spec("panda_gripper")), HandModel(hand_spec("panda_gripper"))
+    for pair in ranked:
+        left, right = by_id[pair["left"]], by_id[pair["right"]]
+        left_hand.place(np.asarray(left["object_T_hand"]), left_hand.configuration(left["joints"]))
+        right_hand.place(np.asarray(right["object_T_hand"]), right_hand.configuration(right["joints"]))
+        assert not any(collide(a.body, b.body) for a in left_hand.geometries for b in right_hand.geometries)
+
+
+def test_a_wrench_no_pair_resists_exits_3_naming_the_step(pandas_plan, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    setup, request, _, folder = pandas_plan
+    command = [sys.executable, "-m", "bimanual.cli", "plan", "--setup", "two_pandas", "--object", "cookie_box",
+               "--db", request.db, "--grasps", "30", "--map-left", str(folder / "left.h5"),
+               "--map-right", str(folder / "right.h5"), "--task-wrench", "0,0,-5000,0,0,0", "--json"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    assert result.returncode == 3, result.stderr
+    assert "quality filter" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    document = json.loads(result.stdout)
+    assert document["plan"] is None and document["steps"][-1]["step"] == "quality filter"
+    bad = subprocess.run(command[:-3] + ["--weights", "0,0"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "weights" in bad.stderr
