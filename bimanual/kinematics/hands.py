@@ -62,6 +62,7 @@ class HandSpec:
     abduction_joints: tuple[str, ...] = ()
     volume_max: float = VOLUME_MAX_SEED_000
     volume_max_source: str = "seed 000, Appendix 2 (0.7673: five contacts, human hand)"
+    limits_source: str = "maker"      # "maker" (a datasheet, see torque_source), "urdf" or "user"
 
     @classmethod
     def from_dict(cls, data: dict) -> "HandSpec":
@@ -79,6 +80,7 @@ class HandSpec:
                 reference_posture=data.get("reference_posture", next(iter(data["preshapes"]))),
                 polygon_fingers=tuple(data.get("polygon_fingers", list(data["fingers"])[:3])),
                 abduction_joints=tuple(data.get("abduction_joints", ())),
+                limits_source=str(data.get("limits_source", "maker")),
                 **({"volume_max": float(data["volume_max"]["value"]),
                     "volume_max_source": str(data["volume_max"]["source"])} if "volume_max" in data else {}),
             )
@@ -107,6 +109,8 @@ class HandSpec:
             raise InvalidInputError(f"hand {self.name}: polygon_fingers must name three of its fingers (or all, if fewer)")
         if not set(self.abduction_joints) <= known:
             raise InvalidInputError(f"hand {self.name}: abduction_joints must be joints of the hand")
+        if self.limits_source not in ("maker", "urdf", "user"):
+            raise InvalidInputError(f"hand {self.name}: limits_source must be maker, urdf or user")
         if not (np.isfinite(self.volume_max) and self.volume_max > 0):
             raise InvalidInputError(f"hand {self.name}: volume_max must be a number > 0")
 
@@ -148,6 +152,7 @@ class LinkGeometry:
     joint_T_geometry: np.ndarray
     body: object
     box_half: np.ndarray | None = None   # half sides (m) when the body is a box
+    cylinder: tuple[float, float] | None = None   # (radius, half length) m when it is a cylinder (axis z)
     bound_centre: np.ndarray | None = None   # (3,) a sphere holding the body, geometry frame, m
     bound_radius: float = np.inf
 
@@ -192,11 +197,13 @@ class HandModel:
             if link not in hand_links:
                 continue
             shape = pinocchio_geometry_fcl(item.geometry, item.meshPath, np.asarray(item.meshScale))
-            half = np.asarray(item.geometry.halfSide, dtype=float) if type(item.geometry).__name__ == "Box" else None
+            kind = type(item.geometry).__name__
+            half = np.asarray(item.geometry.halfSide, dtype=float) if kind == "Box" else None
+            cylinder = (float(item.geometry.radius), float(item.geometry.halfLength)) if kind == "Cylinder" else None
             item.geometry.computeLocalAABB()
             self.geometries.append(LinkGeometry(item.name, link, finger_of_link.get(link), item.parentJoint,
                                                 item.placement.homogeneous.copy(), Body(shape, name=item.name), half,
-                                                np.array(item.geometry.aabb_center, dtype=float),
+                                                cylinder, np.array(item.geometry.aabb_center, dtype=float),
                                                 float(item.geometry.aabb_radius)))
         if not self.geometries:
             raise InvalidInputError(f"hand {spec.name}: no collision geometry on its links")

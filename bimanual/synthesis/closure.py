@@ -144,8 +144,8 @@ def _touching(hand, target_body, object_T_hand, q) -> list[int]:
 
 
 def _contacts(hand, target, target_body, tolerance: float) -> list[HandContact]:
-    """Contacts of the placed hand. A box-shaped body (a finger pad, a phalanx) touches over a
-    patch: the object's surface samples inside the box grown by the tolerance; the patch is
+    """Contacts of the placed hand. A box- or cylinder-shaped body (a finger pad, a phalanx)
+    touches over a patch: the object's surface samples inside the body grown by the tolerance; the patch is
     represented by its nearest point and its extremes along its two principal axes, so that a
     flat jaw resists torsion as a real one does. Other bodies give their nearest point."""
     found = []
@@ -155,9 +155,14 @@ def _contacts(hand, target, target_body, tolerance: float) -> list[HandContact]:
         if gap > tolerance:
             continue
         points = [on_object]
-        if geometry.box_half is not None:
+        if geometry.box_half is not None or geometry.cylinder is not None:
             local = (samples - pose[:3, 3]) @ pose[:3, :3]
-            inside = np.all(np.abs(local) <= geometry.box_half + tolerance, axis=1)
+            if geometry.box_half is not None:
+                inside = np.all(np.abs(local) <= geometry.box_half + tolerance, axis=1)
+            else:
+                radius, half_length = geometry.cylinder
+                inside = (np.hypot(local[:, 0], local[:, 1]) <= radius + tolerance) \
+                    & (np.abs(local[:, 2]) <= half_length + tolerance)
             points.extend(_patch_extremes(samples[inside]))
         found.extend((geometry, point) for point in points)
     if not found:
