@@ -2,9 +2,10 @@
 
 Tables: ``meta`` (schema version), ``objects`` and ``hands`` (identity: mass, friction,
 torque scale, mesh hash; robot, URDF path and hash, the spec), ``builds`` (one per hand,
-object, seed and generation parameters, with its progress counters) and ``grasps``
+object, seed and generation parameters, with its progress counters), ``grasps``
 (object_T_hand, joint values, contacts, metrics and generation parameters, JSON text;
-UNIQUE per build and hypothesis). A batch's grasps and the build's counters are written in
+UNIQUE per build and hypothesis) and ``pairs`` (per left and right grasp of a bimanual pair,
+whether the two hands collide, so a second plan on the object reuses it). A batch's grasps and the build's counters are written in
 one transaction, so a build killed at any moment leaves a valid database, and rerunning the
 same command continues from the last committed hypothesis: no duplicate, no lost grasp.
 """
@@ -44,6 +45,9 @@ CREATE TABLE IF NOT EXISTS grasps (
     contacts TEXT NOT NULL, force_closure INTEGER NOT NULL, metrics TEXT NOT NULL, parameters TEXT NOT NULL,
     UNIQUE (build, hypothesis));
 CREATE INDEX IF NOT EXISTS grasps_by_pair ON grasps (hand, object);
+CREATE TABLE IF NOT EXISTS pairs (
+    left_grasp INTEGER NOT NULL REFERENCES grasps(id), right_grasp INTEGER NOT NULL REFERENCES grasps(id),
+    hands_collide INTEGER NOT NULL, PRIMARY KEY (left_grasp, right_grasp));
 """
 
 
@@ -164,6 +168,31 @@ class GraspDatabase:
         return [{"id": r[0], "hand": r[1], "object": r[2], "object_T_hand": json.loads(r[3]), "joints": json.loads(r[4]),
                  "contacts": json.loads(r[5]), "force_closure": bool(r[6]), "metrics": json.loads(r[7]),
                  "parameters": json.loads(r[8]), "hypothesis": r[9]} for r in rows]
+
+    def pair_collisions(self, left_ids, right_ids) -> np.ndarray | None:
+        """(len(left_ids), len(right_ids)) bool of stored bimanual pairs (True: the hands
+        collide), or None when any of these pairs is not stored yet."""
+        left_ids, right_ids = [int(i) for i in left_ids], [int(i) for i in right_ids]
+        if not left_ids or not right_ids:
+            return np.zeros((len(left_ids), len(right_ids)), dtype=bool)
+        rows = self.connection.execute(
+            f"SELECT left_grasp, right_grasp, hands_collide FROM pairs WHERE left_grasp IN "
+            f"({','.join('?' * len(left_ids))}) AND right_grasp IN ({','.join('?' * len(right_ids))})",
+            [*left_ids, *right_ids]).fetchall()
+        if len(rows) < len(left_ids) * len(right_ids):
+            return None
+        row_of, column_of = {g: k for k, g in enumerate(left_ids)}, {g: k for k, g in enumerate(right_ids)}
+        result = np.zeros((len(left_ids), len(right_ids)), dtype=bool)
+        for left, right, collide in rows:
+            result[row_of[left], column_of[right]] = bool(collide)
+        return result
+
+    def store_pair_collisions(self, left_ids, right_ids, collide: np.ndarray) -> None:
+        """Record the hand-hand collision of every left x right pair (one transaction)."""
+        with self.transaction() as db:
+            db.executemany("INSERT OR REPLACE INTO pairs VALUES (?, ?, ?)",
+                           [(int(a), int(b), int(collide[i, j])) for i, a in enumerate(left_ids)
+                            for j, b in enumerate(right_ids)])
 
     def object_row(self, name: str) -> dict | None:
         row = self.connection.execute("SELECT name, mass, center_of_mass, friction, torque_scale FROM objects "

@@ -194,3 +194,19 @@ def test_a_wrench_no_pair_resists_exits_3_naming_the_step(pandas_plan, tmp_path)
     assert document["plan"] is None and document["steps"][-1]["step"] == "quality filter"
     bad = subprocess.run(command[:-3] + ["--weights", "0,0"], capture_output=True, text=True)
     assert bad.returncode == 2 and "weights" in bad.stderr
+
+
+def test_pairs_are_stored_and_reused(pandas_plan):
+    import sqlite3
+
+    from bimanual.db import GraspDatabase
+
+    setup, request, document, _ = pandas_plan
+    with GraspDatabase(request.db, create=False) as database:
+        ids = [g["id"] for g in database.grasps("panda_gripper", "cookie_box")][:request.grasps]
+        stored = database.pair_collisions(ids, ids)
+        assert stored is not None and stored.shape == (len(ids), len(ids))
+        assert (~stored).sum() == document["steps"][0]["out"]
+        assert database.pair_collisions(ids, ids + [10**9]) is None        # an unknown grasp: not all stored
+    with sqlite3.connect(request.db) as connection:
+        assert connection.execute("SELECT COUNT(*) FROM pairs").fetchone()[0] == len(ids) ** 2

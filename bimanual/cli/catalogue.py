@@ -14,7 +14,7 @@ def _hands_list(args) -> int:
                      "joints": list(model.spec.joints),
                      "actuators": len(model.spec.actuators), "closure_rule": model.spec.closure_rule,
                      "torque_limits": model.spec.torque_limits, "torque_source": model.spec.torque_source})
-    emit(rows, args.json, lambda rs: "\n".join(f"{r['name']:16} {r['robot']:20} {len(r['joints']):3} joints  "
+    emit(rows, args.json, lambda rs: "\n".join(f"{r['name']:20} {r['robot']:20} {len(r['joints']):3} joints  "
                                                   f"{r['actuators']:3} actuators  {r['closure_rule']}" for r in rs))
     return 0
 

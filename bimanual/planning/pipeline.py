@@ -34,7 +34,8 @@ class PlanRequest:
     """What to plan: the setup, object and its pose (world_T_object), the grasp database and
     how many grasps per hand, the task wrench (N, N m, world frame; default the weight), the
     safety factor, the weights of U^Q, the fusion mode, how many ranked pairs to report, the
-    hands and maps of the arms (default: the setup's hands and default maps)."""
+    hands and maps of the arms (default: the setup's hands and default maps), and how many
+    pairs IK tries at most."""
 
     setup: str
     object: str
@@ -49,6 +50,7 @@ class PlanRequest:
     hands: dict = field(default_factory=dict)       # {arm: hand name}
     maps: dict = field(default_factory=dict)        # {arm: ReachabilityMap}
     seed: int = 0
+    ik_attempts: int = 100                          # pairs tried by IK, best U^Q first
 
 
 def actuated_contacts(grasp: dict, friction: float, center_of_mass, torque_scale: float) -> ContactSet:
@@ -123,9 +125,15 @@ def plan(request: PlanRequest, progress=None) -> dict:
     placed = {arm: PlacedHands.of(hands[arm][0], np.array([g["object_T_hand"] for g in rows[arm]]),
                                   [g["joints"] for g in rows[arm]]) for arm in arms}
 
-    # 2. pairs whose hands do not collide
+    # 2. pairs whose hands do not collide (stored in the database, computed once)
     steps.begin()
-    free = ~colliding_pairs(hands["left"][0], placed["left"], hands["right"][0], placed["right"])
+    ids = {arm: [g["id"] for g in rows[arm]] for arm in arms}
+    with GraspDatabase(request.db, create=False) as database:
+        collide = database.pair_collisions(ids["left"], ids["right"])
+        if collide is None:
+            collide = colliding_pairs(hands["left"][0], placed["left"], hands["right"][0], placed["right"])
+            database.store_pair_collisions(ids["left"], ids["right"], collide)
+    free = ~collide
     steps.end("pairs", free.size, free.sum(), document)
 
     # 3. both arms reach their grasps (the maps)
@@ -183,7 +191,7 @@ def plan(request: PlanRequest, progress=None) -> dict:
     from bimanual.planning.verify import verify_pair
 
     verdicts, chosen, checked = {}, None, 0
-    for rank in order:
+    for rank in order[:request.ik_attempts]:
         checked += 1
         verdict, joints = verify_pair(setup, {"left": left_tcp[rank], "right": right_tcp[rank]}, table,
                                       np.random.default_rng(request.seed + int(rank)))
