@@ -102,6 +102,8 @@ class GraspWrenchSpace:
         self._generators = None if edges is None else contact_wrench_generators(contacts, edges)
         self._flat_generators = None if edges is None else self._generators.reshape(-1, 6)
         self._row_starts = None if edges is None else self._generators.shape[1] * np.arange(contacts.count)
+        # per actuator row, the contacts it drives (for the one-direction hot path of GWS_U)
+        self._driven = [np.flatnonzero(row) for row in self.actuation_matrix if row.any()]
 
     # -- per contact -------------------------------------------------------------------
     def contact_support(self, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -136,8 +138,11 @@ class GraspWrenchSpace:
     # -- combined ----------------------------------------------------------------------
     def support(self, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Support values (k,) and maximising wrenches (k, 6) of the grasp wrench space."""
-        if self.kind == "F" and self._generators is not None and len(directions) == 1:
-            return self._single_support_f(directions[0])
+        if self._generators is not None and len(directions) == 1:
+            if self.kind == "F":
+                return self._single_support_f(directions[0])
+            if self.kind == "U":
+                return self._single_support_u(directions[0])
         values, points = self.contact_support(directions)
         if self.kind == "F":
             return values.sum(axis=1), points.sum(axis=1)
@@ -162,6 +167,20 @@ class GraspWrenchSpace:
         pushing = chosen > 0.0
         return chosen[pushing].sum(keepdims=True), self._flat_generators[best[pushing]].sum(axis=0, keepdims=True)
 
+    def _single_support_u(self, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The hot path of ray shooting for GWS_U: one direction, linearised cones."""
+        count, per_contact = self._generators.shape[:2]
+        projections = (self._flat_generators @ direction).reshape(count, per_contact)
+        best = projections.argmax(axis=1)
+        values = projections[np.arange(count), best]
+        total, point = 0.0, np.zeros(6)
+        for driven in self._driven:                  # each actuator: its best contact, if it pushes
+            winner = driven[np.argmax(values[driven])]
+            if values[winner] > 0.0:
+                total += values[winner]
+                point += self._generators[winner, best[winner]]
+        return np.array([total]), point[None]
+
     # -- explicit reference ------------------------------------------------------------
     def explicit_points(self) -> np.ndarray:
         """All points whose hull is the linearised GWS, by the explicit construction.
@@ -183,6 +202,26 @@ class GraspWrenchSpace:
         return minkowski_sum(groups)
 
 
+class SupportSum:
+    """The Minkowski sum of convex sets known by their supports: h = sum of the supports, the
+    maximisers summed. Two hands on independent actuators (a block actuation matrix) have
+    GWS_U(pair) = GWS_U(left) (+) GWS_U(right)."""
+
+    def __init__(self, *parts: Support):
+        if not parts or len({part.dimension for part in parts}) != 1:
+            raise InvalidInputError("a support sum needs one or more sets of one dimension")
+        self.parts = parts
+        self.dimension = parts[0].dimension
+
+    def support(self, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        directions = np.atleast_2d(np.asarray(directions, dtype=float))
+        values, points = self.parts[0].support(directions)
+        for part in self.parts[1:]:
+            more_values, more_points = part.support(directions)
+            values, points = values + more_values, points + more_points
+        return values, points
+
+
 def minkowski_sum(point_sets: list[np.ndarray]) -> np.ndarray:
     """All sums p_1 + ... + p_k with p_j from point_sets[j]: (prod of sizes, d)."""
     total = point_sets[0]
@@ -191,5 +230,5 @@ def minkowski_sum(point_sets: list[np.ndarray]) -> np.ndarray:
     return total
 
 
-__all__ = ["KINDS", "Support", "PointSet", "GraspWrenchSpace", "contact_wrench_generators",
+__all__ = ["KINDS", "Support", "PointSet", "GraspWrenchSpace", "SupportSum", "contact_wrench_generators",
            "minkowski_sum"]

@@ -89,7 +89,8 @@ def plan(request: PlanRequest, progress=None) -> dict:
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
     from bimanual.planning.ranking import check_weights, unified_quality
     from bimanual.planning.scene import Table, hands_touch
-    from bimanual.planning.task import pair_q_alpha, task_direction
+    from bimanual.grasp.ray_shooting import q_alpha
+    from bimanual.planning.task import PairQuality, hand_space, pair_space, task_direction
     from bimanual.synthesis.build import build_grasps, resolve_object
     from bimanual.spatial import rigid_pose
 
@@ -160,9 +161,14 @@ def plan(request: PlanRequest, progress=None) -> dict:
     # 5. Q-alpha along the task wrench, both hands and each alone
     steps.begin()
     pairs = np.argwhere(kept)
-    contacts = {arm: [actuated_contacts(g, target.friction, target.center_of_mass, target.radius) for g in rows[arm]]
-                for arm in arms}
-    qualities = [pair_q_alpha(contacts["left"][i], contacts["right"][j], direction) for i, j in pairs]
+    spaces, alone = {}, {}
+    for arm, column in (("left", 0), ("right", 1)):
+        used = np.unique(pairs[:, column])
+        spaces[arm] = {k: hand_space(actuated_contacts(rows[arm][k], target.friction, target.center_of_mass,
+                                                       target.radius)) for k in used}
+        alone[arm] = {k: q_alpha(space, direction).value for k, space in spaces[arm].items()}
+    qualities = [PairQuality(q_alpha(pair_space(spaces["left"][i], spaces["right"][j]), direction).value,
+                             alone["left"][i], alone["right"][j]) for i, j in pairs]
     steps.end("task quality", len(pairs), len(pairs), document)
 
     # 6. above the required wrench

@@ -3,7 +3,9 @@ III-C, eqs. 2-3 with both hands).
 
 The two hands hold the object together: their contacts form one contact set in the object
 frame, and the actuation matrix of the pair is block diagonal, M = diag(M_left, M_right) (an
-actuator of one hand drives none of the other's contacts). Each hand's contacts carry their
+actuator of one hand drives none of the other's contacts), so the pair's GWS_U is the
+Minkowski sum of the two hands' GWS_U: its support is the sum of theirs, and each hand's
+wrench space is built once for all its pairs. Each hand's contacts carry their
 realizable normal forces (newtons), so Q-alpha of GWS_U along the task direction is the
 largest wrench (N, with torques divided by rho) that the pair can resist.
 
@@ -22,7 +24,7 @@ import numpy as np
 from bimanual.errors import InvalidInputError
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.ray_shooting import q_alpha
-from bimanual.grasp.wrench_space import GraspWrenchSpace
+from bimanual.grasp.wrench_space import GraspWrenchSpace, SupportSum
 
 CONE_EDGES = 8
 
@@ -69,9 +71,19 @@ class PairQuality:
     right: float
 
 
+def hand_space(contacts: ContactSet, edges: int | None = CONE_EDGES) -> GraspWrenchSpace:
+    """GWS_U of one hand's contacts (built once per grasp, shared by all its pairs)."""
+    return GraspWrenchSpace(contacts, "U", edges)
+
+
+def pair_space(left: GraspWrenchSpace, right: GraspWrenchSpace) -> SupportSum:
+    """GWS_U of the pair: with a block actuation matrix, the Minkowski sum of the two hands'."""
+    return SupportSum(left, right)
+
+
 def pair_q_alpha(left: ContactSet, right: ContactSet, direction: np.ndarray,
                  edges: int | None = CONE_EDGES) -> PairQuality:
     """Q-alpha of the pair's GWS_U (block actuation) and of each hand's, along ``direction``."""
-    spaces = [GraspWrenchSpace(contacts, "U", edges) for contacts in (pair_contacts(left, right), left, right)]
-    both, alone_left, alone_right = (q_alpha(space, direction).value for space in spaces)
-    return PairQuality(both, alone_left, alone_right)
+    spaces = hand_space(left, edges), hand_space(right, edges)
+    both = q_alpha(pair_space(*spaces), direction).value
+    return PairQuality(both, q_alpha(spaces[0], direction).value, q_alpha(spaces[1], direction).value)
