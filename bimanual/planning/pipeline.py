@@ -84,15 +84,15 @@ class _Steps:
 def plan(request: PlanRequest, progress=None) -> dict:
     """The plan document (see the README's `bimanual plan`)."""
     from bimanual.db import GraspDatabase
+    from bimanual.grasp.ray_shooting import q_alpha
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.hands import arm_hand
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
     from bimanual.planning.ranking import check_weights, unified_quality
     from bimanual.planning.scene import Table, hands_touch
-    from bimanual.grasp.ray_shooting import q_alpha
     from bimanual.planning.task import PairQuality, hand_space, pair_space, task_direction
-    from bimanual.synthesis.build import build_grasps, resolve_object
     from bimanual.spatial import rigid_pose
+    from bimanual.synthesis.build import build_grasps, resolve_object
 
     setup = robot_setup(request.setup)
     target = resolve_object(request.object)
