@@ -125,3 +125,15 @@ def test_help_states_the_default_torque_scale_and_heavy_libraries_stay_unloaded(
              "print([m for m in ('pinocchio', 'open3d', 'fcl', 'trimesh', 'h5py') if m in sys.modules])")
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert result.returncode == 0 and result.stdout.strip().endswith("[]")
+
+
+def test_every_subpackage_is_packaged():
+    """An installed bimanual has every package of the source tree (a missing entry in
+    pyproject.toml passes the tests run from the repository but breaks `pip install .`)."""
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(path.parent.relative_to(root).parts) for path in (root / "bimanual").rglob("__init__.py")}
+    assert found <= listed, f"add {sorted(found - listed)} to [tool.setuptools] packages"
