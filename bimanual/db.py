@@ -113,12 +113,15 @@ class GraspDatabase:
 
     def register_hand(self, name: str, robot: str, urdf: str, urdf_sha256: str, spec: dict) -> None:
         """Record a hand, or check that the recorded one has the same URDF."""
-        row = self.connection.execute("SELECT urdf_sha256 FROM hands WHERE name = ?", (name,)).fetchone()
+        row = self.connection.execute("SELECT urdf_sha256, spec FROM hands WHERE name = ?", (name,)).fetchone()
         if row is None:
             with self.transaction() as db:
                 db.execute("INSERT INTO hands VALUES (?, ?, ?, ?, ?)", (name, robot, urdf, urdf_sha256, json.dumps(spec)))
         elif row[0] != urdf_sha256:
             raise DatabaseError(f"{self.path}: hand {name!r} was recorded from another URDF; use another database")
+        elif json.loads(row[1]).get("torque_limits", spec.get("torque_limits")) != spec.get("torque_limits"):
+            raise DatabaseError(f"{self.path}: hand {name!r} was recorded with other torque limits; use another "
+                                "database or another hand name")
 
     # -- builds ------------------------------------------------------------------------
     def build(self, hand: str, object_name: str, seed: int, parameters: dict, hypotheses_total: int) -> dict:

@@ -210,3 +210,54 @@ def test_pairs_are_stored_and_reused(pandas_plan):
         assert database.pair_collisions(ids, ids + [10**9]) is None        # an unknown grasp: not all stored
     with sqlite3.connect(request.db) as connection:
         assert connection.execute("SELECT COUNT(*) FROM pairs").fetchone()[0] == len(ids) ** 2
+
+
+def test_user_hand_limits_scale_the_realizable_forces(tmp_path):
+    """Halving the Panda gripper's finger limits halves every realizable normal force (they are
+    linear in the torque limits), under a hand name of its own, with limits_source user."""
+    from bimanual.db import GraspDatabase, DatabaseError
+    from bimanual.kinematics.hands import hand_data, with_limits
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.planning.hands import arm_hand
+    from bimanual.synthesis.build import build_grasps
+
+    halved = with_limits(hand_data("panda_gripper"), {"panda_finger_joint1": 35.0, "panda_finger_joint2": 35.0})
+    assert halved["name"].startswith("panda_gripper+limits-") and halved["limits_source"] == "user"
+    db = str(tmp_path / "g.db")
+    build_grasps("panda_gripper", "cylinder_193g", db, 4, seed=5, workers=1)
+    build_grasps(halved, "cylinder_193g", db, 4, seed=5, workers=1)
+    with GraspDatabase(db, create=False) as database:
+        full, half = database.grasps("panda_gripper"), database.grasps(halved["name"])
+        urdf, urdf_sha256 = database.connection.execute(
+            "SELECT urdf, urdf_sha256 FROM hands WHERE name = 'panda_gripper'").fetchone()
+        with pytest.raises(DatabaseError, match="torque limits"):      # one name, other limits: refused
+            database.register_hand("panda_gripper", "panda", urdf, urdf_sha256,
+                                   {"torque_limits": halved["torque_limits"]})
+    assert [g["hypothesis"] for g in full] == [g["hypothesis"] for g in half]
+    for a, b in zip(full, half):
+        np.testing.assert_allclose([c["force_limit"] for c in b["contacts"]],
+                                   [c["force_limit"] / 2 for c in a["contacts"]], rtol=1e-12)
+    hand, _ = arm_hand(robot_setup("two_pandas"), "left", limits={"panda_finger_joint1": 35.0})
+    assert hand.spec.limits_source == "user" and hand.spec.torque_limits["panda_finger_joint1"] == 35.0
+
+
+def test_a_users_hand_file_and_a_bad_one(tmp_path):
+    import json
+
+    from bimanual.kinematics.hands import hand_data
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.planning.hands import arm_hand
+
+    data = hand_data("panda_gripper")
+    data.pop("limits_source")
+    data["name"] = "my_panda_gripper"
+    (tmp_path / "mine.json").write_text(json.dumps(data))
+    hand, hand_T_tcp = arm_hand(robot_setup("two_pandas"), "right", str(tmp_path / "mine.json"))
+    assert hand.spec.name == "my_panda_gripper" and hand.spec.limits_source == "user"
+    np.testing.assert_allclose(hand_T_tcp[:3, 3], [0, 0, 0.1034], atol=1e-4)     # the Panda's TCP
+    del data["joints"]
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    with pytest.raises(InvalidInputError, match="lacks"):
+        hand_data(str(tmp_path / "bad.json"))
+    with pytest.raises(InvalidInputError, match="unknown hand"):
+        hand_data("no_such_hand")

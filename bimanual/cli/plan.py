@@ -75,13 +75,16 @@ def run(args) -> int:
     weights = number_list(args.weights, "--weights")
     if len(weights) != 2:
         raise InvalidInputError("--weights takes two numbers x1,x2")
+    limits = {} if args.hand_limits is None else read_json(Path(args.hand_limits))
+    if not isinstance(limits, dict):
+        raise InvalidInputError(f"{args.hand_limits}: give the limits as {{joint: N m or N}}")
     maps = {arm: ReachabilityMap.load(path) for arm, path in (("left", args.map_left), ("right", args.map_right))
             if path is not None}
     request = PlanRequest(setup.name, args.object, object_pose(args.object_pose, setup, target),
                           args.db or default_db(), grasps=args.grasps, task_wrench=wrench, safety=args.safety,
                           weights=weights, fusion=args.fusion, top=args.top,
                           hands={arm: h for arm, h in (("left", args.hand_left), ("right", args.hand_right)) if h},
-                          maps=maps, seed=args.seed)
+                          hand_limits=limits, maps=maps, seed=args.seed)
     status = 0
     with Progress(args.grasps, f"grasps of the hands on {target.name}") as bar:
         try:
@@ -119,8 +122,12 @@ def add_commands(commands) -> None:
     parser.add_argument("--object-pose", default=None,
                         help="x,y,z,roll,pitch,yaw (m, rad) or F.json with world_T_object (default: resting "
                              "on the setup's table, in front)")
-    parser.add_argument("--hand-left", default=None, help="the left arm's hand (default: the setup's)")
-    parser.add_argument("--hand-right", default=None, help="the right arm's hand (default: the setup's)")
+    parser.add_argument("--hand-left", default=None,
+                        help="the left arm's hand: a bundled one or a hand file H.json (default: the setup's)")
+    parser.add_argument("--hand-right", default=None,
+                        help="the right arm's hand: a bundled one or a hand file H.json (default: the setup's)")
+    parser.add_argument("--hand-limits", default=None,
+                        help="F.json {joint: N m, or N for a prismatic joint}: the user's torque limits for the hands")
     parser.add_argument("--map-left", default=None, help="the left arm's map (default: the setup's default map)")
     parser.add_argument("--map-right", default=None, help="the right arm's map (default: the setup's default map)")
     parser.add_argument("--db", default=None, help="grasp database (default: grasps.db in the user's cache folder)")

@@ -18,8 +18,9 @@ Closure rules:
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
@@ -63,6 +64,7 @@ class HandSpec:
     volume_max: float = VOLUME_MAX_SEED_000
     volume_max_source: str = "seed 000, Appendix 2 (0.7673: five contacts, human hand)"
     limits_source: str = "maker"      # "maker" (a datasheet, see torque_source), "urdf" or "user"
+    data: dict = field(default_factory=dict, repr=False, compare=False)   # the JSON it was made from
 
     @classmethod
     def from_dict(cls, data: dict) -> "HandSpec":
@@ -80,7 +82,7 @@ class HandSpec:
                 reference_posture=data.get("reference_posture", next(iter(data["preshapes"]))),
                 polygon_fingers=tuple(data.get("polygon_fingers", list(data["fingers"])[:3])),
                 abduction_joints=tuple(data.get("abduction_joints", ())),
-                limits_source=str(data.get("limits_source", "maker")),
+                limits_source=str(data.get("limits_source", "maker")), data=dict(data),
                 **({"volume_max": float(data["volume_max"]["value"]),
                     "volume_max_source": str(data["volume_max"]["source"])} if "volume_max" in data else {}),
             )
@@ -270,7 +272,57 @@ class HandModel:
         return limits
 
 
-@lru_cache(maxsize=8)
+def hand_data(source: str) -> dict:
+    """The spec (as JSON data) of a bundled hand by name, or of a user's hand file (the same
+    format as ``robots/hands/*.json``; its limits count as the user's unless it says
+    otherwise)."""
+    if source in hand_spec_names():
+        return json.loads(data_folder("robots").joinpath("hands", f"{source}.json").read_text())
+    path = Path(source)
+    if path.suffix.lower() != ".json" or not path.exists():
+        raise InvalidInputError(f"unknown hand {source!r}: give one of {', '.join(hand_spec_names())}, "
+                                "or a hand file (.json, the format of robots/hands/*.json)")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise InvalidInputError(f"{path}: not a readable hand file ({error})") from None
+    if not isinstance(data, dict):
+        raise InvalidInputError(f"{path}: a hand file holds one JSON object")
+    data.setdefault("limits_source", "user")
+    HandSpec.from_dict(data)            # refuse a malformed file here, with its message
+    return data
+
+
+def with_limits(data: dict, limits: dict) -> dict:
+    """The hand's spec data with the user's torque limits for the joints it has ({joint: N m,
+    or N for a prismatic joint}); the hand gets a name of its own (its grasps differ), and its
+    limits count as the user's."""
+    import hashlib
+
+    mine = {joint: value for joint, value in limits.items() if joint in data["joints"]}
+    if not mine:
+        return data
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v > 0
+               for v in mine.values()):
+        raise InvalidInputError("hand limits must be finite numbers > 0 (N m, or N for prismatic joints)")
+    digest = hashlib.sha256(json.dumps(mine, sort_keys=True).encode()).hexdigest()[:8]
+    return {**data, "name": f"{data['name']}+limits-{digest}",
+            "torque_limits": {**data["torque_limits"], **{k: float(v) for k, v in mine.items()}},
+            "limits_source": "user", "torque_source": f"user limits {json.dumps(mine, sort_keys=True)}; "
+                                                      f"the rest: {data.get('torque_source', '')}"}
+
+
+_MODELS: dict[str, HandModel] = {}
+
+
+def hand_model_of(data: dict) -> HandModel:
+    """The (cached) model of a hand spec given as JSON data."""
+    key = json.dumps(data, sort_keys=True)
+    if key not in _MODELS:
+        _MODELS[key] = HandModel(HandSpec.from_dict(data))
+    return _MODELS[key]
+
+
 def hand_model(name: str) -> HandModel:
-    """The (cached) model of a bundled hand."""
-    return HandModel(hand_spec(name))
+    """The (cached) model of a bundled hand, or of a hand file."""
+    return hand_model_of(hand_data(name))

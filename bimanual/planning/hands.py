@@ -13,18 +13,21 @@ import numpy as np
 from bimanual.errors import InvalidInputError
 
 
-def arm_hand(setup, arm_name: str, hand_name: str | None = None):
-    """(HandModel, hand_T_tcp (4, 4)) of an arm: its setup's hand, or ``hand_name``. Each call
-    gives a hand model of its own (its collision bodies move independently)."""
+def arm_hand(setup, arm_name: str, hand=None, limits: dict | None = None):
+    """(HandModel, hand_T_tcp (4, 4)) of an arm: its setup's hand, or ``hand`` (a bundled
+    hand's name, a hand file, or spec data), with the user's ``limits`` ({joint: N m or N})
+    where given. Each call gives a hand model of its own (its bodies move independently)."""
     import pinocchio as pin
 
-    from bimanual.kinematics.hands import HandModel, hand_spec
+    from bimanual.kinematics.hands import HandModel, HandSpec, hand_data, with_limits
 
     arm = setup.arm(arm_name)
-    name = hand_name or arm.hand
-    if name is None:
+    source = hand or arm.hand
+    if source is None:
         raise InvalidInputError(f"setup {setup.name}, arm {arm_name}: no hand; give one (--hand-{arm_name})")
-    hand = HandModel(hand_spec(name))
+    data = hand_data(source) if isinstance(source, str) else dict(source)
+    hand = HandModel(HandSpec.from_dict(with_limits(data, limits or {})))
+    name = hand.spec.name.split("+limits-")[0]
     mounts = setup.spec.get("mounts", {})
     if name in mounts:
         tcp_T_hand = np.asarray(mounts[name], dtype=float)

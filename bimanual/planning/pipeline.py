@@ -47,7 +47,8 @@ class PlanRequest:
     weights: tuple[float, float] = (0.5, 0.5)
     fusion: str = "constrained"
     top: int = 10
-    hands: dict = field(default_factory=dict)       # {arm: hand name}
+    hands: dict = field(default_factory=dict)       # {arm: hand name, hand file or spec data}
+    hand_limits: dict = field(default_factory=dict)  # the user's {joint: N m or N}, for either hand
     maps: dict = field(default_factory=dict)        # {arm: ReachabilityMap}
     seed: int = 0
     ik_attempts: int = 100                          # pairs tried by IK, best U^Q first
@@ -105,7 +106,10 @@ def plan(request: PlanRequest, progress=None) -> dict:
     arms = ("left", "right")
     if not set(arms) <= set(setup.arms):
         raise InvalidInputError(f"setup {setup.name} needs a left and a right arm")
-    hands = {arm: arm_hand(setup, arm, request.hands.get(arm)) for arm in arms}
+    hands = {arm: arm_hand(setup, arm, request.hands.get(arm), request.hand_limits) for arm in arms}
+    unknown = set(request.hand_limits) - {j for hand, _ in hands.values() for j in hand.spec.joints}
+    if unknown:
+        raise InvalidInputError(f"hand limits for joints neither hand has: {', '.join(sorted(unknown))}")
     wrench = np.array([0, 0, -STANDARD_GRAVITY * target.mass, 0, 0, 0]) if request.task_wrench is None \
         else np.asarray(request.task_wrench, dtype=float)
     direction, magnitude = task_direction(world_T_object, wrench, target.radius)
@@ -119,7 +123,8 @@ def plan(request: PlanRequest, progress=None) -> dict:
     for arm in arms:
         name = hands[arm][0].spec.name
         if name not in grasps:
-            build_grasps(name, request.object, request.db, request.grasps, seed=request.seed, progress=progress)
+            build_grasps(hands[arm][0].spec.data, request.object, request.db, request.grasps, seed=request.seed,
+                         progress=progress)
             with GraspDatabase(request.db, create=False) as database:
                 grasps[name] = database.grasps(name, target.name)[:request.grasps]
     rows = {arm: grasps[hands[arm][0].spec.name] for arm in arms}
@@ -228,7 +233,8 @@ def plan(request: PlanRequest, progress=None) -> dict:
            for arm, index in (("left", i), ("right", j))},
         "q_alpha": quality.both, "r_v": float(r_v[rank]), "u_q": float(u_q[rank]),
         "single_hand_sufficient": {"left": bool(quality.left >= required), "right": bool(quality.right >= required)},
-        "limits_source": {arm: hands[arm][0].spec.torque_source for arm in arms}}
+        "limits_source": {arm: hands[arm][0].spec.limits_source for arm in arms},
+        "limits": {arm: hands[arm][0].spec.torque_source for arm in arms}}
     return document
 
 

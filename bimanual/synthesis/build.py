@@ -57,20 +57,20 @@ def mesh_sha256(mesh) -> str:
     return digest.hexdigest()
 
 
-def _setup(hand_name: str, object_spec, parameters: dict, seed: int, parent_pid: int | None = None) -> None:
-    from bimanual.kinematics.hands import hand_model
+def _setup(hand_spec: dict, object_spec, parameters: dict, seed: int, parent_pid: int | None = None) -> None:
+    from bimanual.kinematics.hands import hand_model_of
     from bimanual.synthesis.grasps import open_hand_area
     from bimanual.workers import exit_with_parent
 
     if parent_pid is not None:
         exit_with_parent(parent_pid)
 
-    hand = hand_model(hand_name)
+    hand = hand_model_of(hand_spec)
     target = resolve_object(object_spec)
     parameters = {key: tuple(value) if isinstance(value, list) else value for key, value in parameters.items()}
     _WORKER.update(hand=hand, target=target, body=target.collision_body(), area=open_hand_area(hand),
                    hypotheses=HypothesisSet(target.mesh, hand.spec, ApproachParameters(**parameters), seed),
-                   names=(hand_name, target.name))
+                   names=(hand.spec.name, target.name))
 
 
 def _run_batch(span: tuple[int, int]) -> tuple[int, int, list, float]:
@@ -94,24 +94,28 @@ def _parameters_dict(parameters: ApproachParameters) -> dict:
     return {key: (list(value) if isinstance(value, tuple) else value) for key, value in values.items()}
 
 
-def build_grasps(hand_name: str, object_spec, db_path: str, target_count: int, seed: int = 0,
+def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int = 0,
                  parameters: ApproachParameters | None = None, workers: int | None = None, batch: int = BATCH,
                  progress=None) -> dict:
     """Fill the database with ``target_count`` force-closure grasps of a hand on an object.
 
-    ``object_spec`` is a catalogue name or a user-mesh dict (see :func:`resolve_object`).
+    ``hand`` is a bundled hand's name, a hand file's path, or a hand spec as JSON data (see
+    bimanual.kinematics.hands.hand_data); ``object_spec`` a catalogue name or a user-mesh dict
+    (see :func:`resolve_object`).
     Returns the build's totals {"hypotheses", "grasps", "force_closure", "seconds"}: hypotheses
     processed, closed grasps with at least two contacts, force-closure grasps stored, and the
     seconds spent, over every run of this build.
     """
-    from bimanual.kinematics.hands import hand_model
+    from bimanual.kinematics.hands import hand_data, hand_model_of
     from bimanual.kinematics.models import file_sha256
 
     if target_count < 1:
         raise InvalidInputError("--grasps must be at least 1")
     parameters = parameters or ApproachParameters()
     parameter_values = _parameters_dict(parameters)
-    hand = hand_model(hand_name)
+    spec_data = hand_data(hand) if isinstance(hand, str) else dict(hand)
+    hand = hand_model_of(spec_data)
+    hand_name = hand.spec.name
     target = resolve_object(object_spec)
     object_name = target.name
     hypotheses = HypothesisSet(target.mesh, hand.spec, parameters, seed)
@@ -119,7 +123,8 @@ def build_grasps(hand_name: str, object_spec, db_path: str, target_count: int, s
         database.register_object(object_name, target.mass, target.center_of_mass, target.friction, target.radius,
                                  mesh_sha256(target.mesh), target.source)
         database.register_hand(hand_name, hand.spec.robot, hand.urdf, file_sha256(hand.urdf),
-                               {"torque_source": hand.spec.torque_source, "closure_rule": hand.spec.closure_rule})
+                               {"torque_source": hand.spec.torque_source, "closure_rule": hand.spec.closure_rule,
+                                "torque_limits": hand.spec.torque_limits, "limits_source": hand.spec.limits_source})
         build = database.build(hand_name, object_name, seed, parameter_values, len(hypotheses))
         done, grasps, stored = build["hypotheses_done"], build["grasps"], build["force_closure"]
         spans = [(first, min(batch, len(hypotheses) - first)) for first in range(done, len(hypotheses), batch)]
@@ -127,7 +132,7 @@ def build_grasps(hand_name: str, object_spec, db_path: str, target_count: int, s
             progress.update_to(min(stored, target_count))
         if stored < target_count and spans:
             workers = max(1, workers or os.cpu_count() or 1)
-            arguments = (hand_name, object_spec, parameter_values, seed)
+            arguments = (spec_data, object_spec, parameter_values, seed)
             if workers == 1:
                 _setup(*arguments)
                 results = map(_run_batch, spans)
