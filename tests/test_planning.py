@@ -261,3 +261,31 @@ def test_a_users_hand_file_and_a_bad_one(tmp_path):
         hand_data(str(tmp_path / "bad.json"))
     with pytest.raises(InvalidInputError, match="unknown hand"):
         hand_data("no_such_hand")
+
+
+def test_an_obstacle_around_the_object_leaves_no_pair(pandas_plan, tmp_path):
+    """A shell 10 % larger than the box, around it: every grasping hand crosses its surface
+    (python-fcl meshes are surfaces); the same shell far away changes nothing."""
+    import subprocess
+    import sys
+
+    from bimanual.geometry.objects import catalogue_object
+
+    setup, request, document, folder = pandas_plan
+    shell = catalogue_object("cookie_box").mesh.copy()
+    shell.apply_translation(-shell.center_mass)
+    shell.apply_scale(1.1)
+    shell.export(tmp_path / "crate.stl")
+    world_T_object = np.asarray(document["world_T_object"])
+    centre = world_T_object[:3, :3] @ catalogue_object("cookie_box").center_of_mass + world_T_object[:3, 3]
+    command = [sys.executable, "-m", "bimanual.cli", "plan", "--setup", "two_pandas", "--object", "cookie_box",
+               "--db", request.db, "--grasps", "30", "--map-left", str(folder / "left.h5"),
+               "--map-right", str(folder / "right.h5"), "--obstacle", str(tmp_path / "crate.stl")]
+    around = subprocess.run(command + ["--obstacle-pose", ",".join(map(str, [*centre, 0, 0, 0]))],
+                            capture_output=True, text=True)
+    assert around.returncode == 3 and "'environment'" in around.stderr, around.stderr
+    far = subprocess.run(command + ["--obstacle-pose", "3,3,0,0,0,0", "--json"], capture_output=True, text=True)
+    assert far.returncode == 0, far.stderr
+    import json
+
+    assert json.loads(far.stdout)["plan"]["left"]["grasp"] == document["plan"]["left"]["grasp"]

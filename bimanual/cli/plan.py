@@ -31,28 +31,37 @@ def default_db() -> str:
     return str(folder / "grasps.db")
 
 
-def object_pose(text: str | None, setup, target):
-    """world_T_object from x,y,z,roll,pitch,yaw (m, rad; R = Rz(yaw) Ry(pitch) Rx(roll)), a JSON
-    file ({"world_T_object": 4x4} or a 4x4 list), or by default resting on the table."""
+def pose_from_text(text: str):
+    """A world pose from x,y,z,roll,pitch,yaw (m, rad; R = Rz(yaw) Ry(pitch) Rx(roll)) or a JSON
+    file ({"world_T_object": 4x4}, {"pose": 4x4} or a 4x4 list)."""
     import numpy as np
     from scipy.spatial.transform import Rotation
 
     from bimanual.errors import InvalidInputError
-    from bimanual.planning.scene import Table, resting_pose
     from bimanual.spatial import rigid_pose
 
-    if text is None:
-        return resting_pose(Table.of(setup), target.mesh)
     if text.endswith(".json"):
         data = read_json(Path(text))
-        return rigid_pose(data.get("world_T_object") if isinstance(data, dict) else data, f"{text}: world_T_object")
-    values = number_list(text, "--object-pose")
+        if isinstance(data, dict):
+            data = data.get("world_T_object", data.get("pose"))
+        return rigid_pose(data, f"{text}: the pose")
+    values = number_list(text, "a pose")
     if len(values) != 6:
-        raise InvalidInputError("--object-pose takes x,y,z,roll,pitch,yaw (m, rad) or a JSON file")
+        raise InvalidInputError("a pose is x,y,z,roll,pitch,yaw (m, rad) or a JSON file")
     pose = np.eye(4)
     pose[:3, :3] = Rotation.from_euler("xyz", values[3:]).as_matrix()
     pose[:3, 3] = values[:3]
     return pose
+
+
+def object_pose(text: str | None, setup, target):
+    """world_T_object from --object-pose (see :func:`pose_from_text`), or by default resting on
+    the setup's table in front."""
+    from bimanual.planning.scene import Table, resting_pose
+
+    if text is None:
+        return resting_pose(Table.of(setup), target.mesh)
+    return pose_from_text(text)
 
 
 def run(args) -> int:
@@ -78,13 +87,19 @@ def run(args) -> int:
     limits = {} if args.hand_limits is None else read_json(Path(args.hand_limits))
     if not isinstance(limits, dict):
         raise InvalidInputError(f"{args.hand_limits}: give the limits as {{joint: N m or N}}")
+    if len(args.obstacle_pose) > len(args.obstacle):
+        raise InvalidInputError("one --obstacle-pose per --obstacle, in order")
+    from bimanual.planning.scene import obstacle_body
+
+    obstacles = [obstacle_body(mesh, pose_from_text(pose) if pose else np.eye(4))
+                 for mesh, pose in zip(args.obstacle, args.obstacle_pose + [None] * len(args.obstacle))]
     maps = {arm: ReachabilityMap.load(path) for arm, path in (("left", args.map_left), ("right", args.map_right))
             if path is not None}
     request = PlanRequest(setup.name, args.object, object_pose(args.object_pose, setup, target),
                           args.db or default_db(), grasps=args.grasps, task_wrench=wrench, safety=args.safety,
                           weights=weights, fusion=args.fusion, top=args.top,
                           hands={arm: h for arm, h in (("left", args.hand_left), ("right", args.hand_right)) if h},
-                          hand_limits=limits, maps=maps, seed=args.seed)
+                          hand_limits=limits, maps=maps, seed=args.seed, obstacles=obstacles)
     status = 0
     with Progress(args.grasps, f"grasps of the hands on {target.name}") as bar:
         try:
@@ -130,6 +145,10 @@ def add_commands(commands) -> None:
                         help="F.json {joint: N m, or N for a prismatic joint}: the user's torque limits for the hands")
     parser.add_argument("--map-left", default=None, help="the left arm's map (default: the setup's default map)")
     parser.add_argument("--map-right", default=None, help="the right arm's map (default: the setup's default map)")
+    parser.add_argument("--obstacle", action="append", default=[], metavar="MESH",
+                        help="an obstacle mesh (STL, OBJ, PLY, GLB, DAE; metres), repeatable")
+    parser.add_argument("--obstacle-pose", action="append", default=[], metavar="POSE",
+                        help="x,y,z,roll,pitch,yaw or F.json of each --obstacle, in order (default: the world frame)")
     parser.add_argument("--db", default=None, help="grasp database (default: grasps.db in the user's cache folder)")
     parser.add_argument("--grasps", type=int, default=200, help="force-closure grasps per hand (default 200)")
     parser.add_argument("--task-wrench", default=None,

@@ -52,6 +52,7 @@ class PlanRequest:
     maps: dict = field(default_factory=dict)        # {arm: ReachabilityMap}
     seed: int = 0
     ik_attempts: int = 100                          # pairs tried by IK, best U^Q first
+    obstacles: list = field(default_factory=list)   # python-fcl Bodies in the world frame
 
 
 def actuated_contacts(grasp: dict, friction: float, center_of_mass, torque_scale: float) -> ContactSet:
@@ -159,7 +160,12 @@ def plan(request: PlanRequest, progress=None) -> dict:
     # 4. clear of the table
     steps.begin()
     table = Table.of(setup).body()
-    clear = {arm: ~hands_touch(hands[arm][0], world_T_object @ placed[arm].poses, table) for arm in arms}
+    clear = {}
+    for arm in arms:
+        world_T_bodies = world_T_object @ placed[arm].poses
+        clear[arm] = ~hands_touch(hands[arm][0], world_T_bodies, table)
+        for obstacle in request.obstacles:
+            clear[arm] &= ~hands_touch(hands[arm][0], world_T_bodies, obstacle)
     kept = reachable & clear["left"][:, None] & clear["right"][None, :]
     steps.end("environment", reachable.sum(), kept.sum(), document)
 
@@ -204,8 +210,8 @@ def plan(request: PlanRequest, progress=None) -> dict:
     verdicts, chosen, checked = {}, None, 0
     for rank in order[:request.ik_attempts]:
         checked += 1
-        verdict, joints = verify_pair(setup, {"left": left_tcp[rank], "right": right_tcp[rank]}, table,
-                                      np.random.default_rng(request.seed + int(rank)))
+        verdict, joints = verify_pair(setup, {"left": left_tcp[rank], "right": right_tcp[rank]},
+                                      [table, *request.obstacles], np.random.default_rng(request.seed + int(rank)))
         verdicts[int(rank)] = verdict
         if verdict == "ok":
             chosen = (int(rank), joints)

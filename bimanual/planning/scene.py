@@ -1,5 +1,5 @@
-"""Step 4 of the planner and the collision checks of step 8: the setup's table and the hands
-and arms against it (python-fcl).
+"""Step 4 of the planner and the collision checks of step 8: the setup's table and the user's
+obstacles, and the hands and arms against them (python-fcl).
 
 Each setup declares its table (``"table"`` in ``robots/setups/*.json``: the height of its top
 in the world frame, its size and the centre of its top, metres). A hand at a grasp must not
@@ -76,3 +76,12 @@ def resting_pose(table: Table, mesh, clearance: float = 1e-3) -> np.ndarray:
     pose[:2, 3] += table.front - resting.center_mass[:2]
     pose[2, 3] += table.height + clearance - resting.bounds[0][2]
     return pose
+
+
+def obstacle_body(path: str, world_T_obstacle: np.ndarray, scale: float = 1.0):
+    """An obstacle (python-fcl Body) from a mesh file (metres after ``scale``) at world_T_obstacle."""
+    from bimanual.geometry.collision import Body, mesh_geometry
+    from bimanual.geometry.objects import load_mesh_object
+
+    mesh = load_mesh_object(path, scale=scale, mass=1.0).mesh      # checked and repaired like objects
+    return Body(mesh_geometry(mesh.vertices, mesh.faces), np.asarray(world_T_obstacle, dtype=float), str(path))

@@ -7,10 +7,11 @@ from __future__ import annotations
 import numpy as np
 
 
-def verify_pair(setup, world_T_tcps: dict, table, rng: np.random.Generator,
+def verify_pair(setup, world_T_tcps: dict, obstacles: list, rng: np.random.Generator,
                 restarts: int = 8) -> tuple[str, dict | None]:
     """("ok", {arm: q_arm (rad)}) when IK reaches both TCP poses (within 1 mm and 0.01 rad,
-    joint limits kept) free of collision; ("no solution", None) or ("collision", None)."""
+    joint limits kept) free of self- and arm-arm collision and of the ``obstacles`` (Bodies:
+    the table and the user's); ("no solution", None) or ("collision", None)."""
     from bimanual.reachability.ik_check import solve_ik
 
     joints = {}
@@ -21,7 +22,7 @@ def verify_pair(setup, world_T_tcps: dict, table, rng: np.random.Generator,
             return "no solution", None
         joints[arm] = solution
     bodies = _exact_bodies(setup)
-    if bodies.colliding_pairs(joints) or bodies.touching(table):
+    if bodies.colliding_pairs(joints) or any(bodies.touching(obstacle) for obstacle in obstacles):
         return "collision", None
     return "ok", joints
 
