@@ -13,6 +13,7 @@ The orientation bin is direction * rolls + roll.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -28,6 +29,27 @@ def fibonacci_sphere(count: int) -> np.ndarray:
     angle = np.pi * (1.0 + 5.0**0.5) * k
     radius = np.sqrt(1.0 - z**2)
     return np.stack([radius * np.cos(angle), radius * np.sin(angle), z], axis=1)
+
+
+@lru_cache(maxsize=4)
+def _direction_table(directions: int, side: int) -> np.ndarray:
+    """The cube map of :meth:`OrientationBins.direction_of` (read-only, 6 side^2 entries)."""
+    vectors = fibonacci_sphere(directions)
+    centres = (np.arange(side) + 0.5) / side * 2.0 - 1.0
+    u, v = np.meshgrid(centres, centres, indexing="ij")
+    table = np.empty((6, side, side), dtype=np.int16 if directions < 32768 else np.int32)
+    for face in range(6):
+        axis, sign = face // 2, 1.0 if face % 2 == 0 else -1.0
+        first, second = (1, 2) if axis == 0 else ((0, 2) if axis == 1 else (0, 1))
+        points = np.zeros((side, side, 3))
+        points[..., axis], points[..., first], points[..., second] = sign, u, v
+        points = points.reshape(-1, 3)
+        for chunk in range(0, len(points), 65536):
+            block = points[chunk:chunk + 65536]
+            table[face].reshape(-1)[chunk:chunk + 65536] = np.argmax(block @ vectors.T, axis=1)
+    table = table.reshape(-1)
+    table.flags.writeable = False
+    return table
 
 
 @dataclass
@@ -58,20 +80,9 @@ class OrientationBins:
 
     def _build_direction_table(self, side: int = 256) -> None:
         """A cube map: each of the 6 x side x side cells of the unit cube's faces holds the
-        direction nearest to the cell's centre (cells about 0.2 degree wide)."""
-        centres = (np.arange(side) + 0.5) / side * 2.0 - 1.0
-        u, v = np.meshgrid(centres, centres, indexing="ij")
-        table = np.empty((6, side, side), dtype=np.int16 if self.directions < 32768 else np.int32)
-        for face in range(6):
-            axis, sign = face // 2, 1.0 if face % 2 == 0 else -1.0
-            first, second = (1, 2) if axis == 0 else ((0, 2) if axis == 1 else (0, 1))
-            points = np.zeros((side, side, 3))
-            points[..., axis], points[..., first], points[..., second] = sign, u, v
-            points = points.reshape(-1, 3)
-            for chunk in range(0, len(points), 65536):
-                block = points[chunk:chunk + 65536]
-                table[face].reshape(-1)[chunk:chunk + 65536] = np.argmax(block @ self.vectors.T, axis=1)
-        self.direction_table = table.reshape(-1)
+        direction nearest to the cell's centre (cells about 0.2 degree wide); computed once per
+        number of directions in a process (every map of a plan shares it)."""
+        self.direction_table = _direction_table(self.directions, side)
         self.table_side = side
 
     def direction_of(self, axes: np.ndarray) -> np.ndarray:
