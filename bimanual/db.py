@@ -4,10 +4,11 @@ Tables: ``meta`` (schema version), ``objects`` and ``hands`` (identity: mass, fr
 torque scale, mesh hash; robot, URDF path and hash, the spec), ``builds`` (one per hand,
 object, seed and generation parameters, with its progress counters), ``grasps``
 (object_T_hand, joint values, contacts, metrics and generation parameters, JSON text;
-UNIQUE per build and hypothesis) and ``pairs`` (per left and right grasp of a bimanual pair,
-whether the two hands collide, so a second plan on the object reuses it). A batch's grasps and the build's counters are written in
-one transaction, so a build killed at any moment leaves a valid database, and rerunning the
-same command continues from the last committed hypothesis: no duplicate, no lost grasp.
+UNIQUE per build and hypothesis) and ``pairs`` (per left and right grasp of a bimanual
+pair, whether the two hands collide, so a second plan on the object reuses it). A batch's
+grasps and the build's counters are written in one transaction, so a build killed at any
+moment leaves a valid database, and rerunning the same command continues from the last
+committed hypothesis: no duplicate, no lost grasp.
 """
 
 from __future__ import annotations
@@ -176,19 +177,19 @@ class GraspDatabase:
         """(len(left_ids), len(right_ids)) bool of stored bimanual pairs (True: the hands
         collide), or None when any of these pairs is not stored yet."""
         left_ids, right_ids = [int(i) for i in left_ids], [int(i) for i in right_ids]
-        if not left_ids or not right_ids:
-            return np.zeros((len(left_ids), len(right_ids)), dtype=bool)
-        rows = self.connection.execute(
-            f"SELECT left_grasp, right_grasp, hands_collide FROM pairs WHERE left_grasp IN "
-            f"({','.join('?' * len(left_ids))}) AND right_grasp IN ({','.join('?' * len(right_ids))})",
-            [*left_ids, *right_ids]).fetchall()
-        if len(rows) < len(left_ids) * len(right_ids):
-            return None
         row_of, column_of = {g: k for k, g in enumerate(left_ids)}, {g: k for k, g in enumerate(right_ids)}
         result = np.zeros((len(left_ids), len(right_ids)), dtype=bool)
-        for left, right, collide in rows:
-            result[row_of[left], column_of[right]] = bool(collide)
-        return result
+        found = 0
+        for start in range(0, len(left_ids), 500):          # SQLite's limit on bound variables
+            chunk = left_ids[start:start + 500]
+            rows = self.connection.execute(
+                f"SELECT left_grasp, right_grasp, hands_collide FROM pairs WHERE left_grasp IN "
+                f"({','.join('?' * len(chunk))})", chunk)
+            for left, right, collide in rows:
+                if right in column_of:
+                    result[row_of[left], column_of[right]] = bool(collide)
+                    found += 1
+        return result if found == result.size else None
 
     def store_pair_collisions(self, left_ids, right_ids, collide: np.ndarray) -> None:
         """Record the hand-hand collision of every left x right pair (one transaction)."""

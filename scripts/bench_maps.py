@@ -30,7 +30,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.progress import Progress  # noqa: E402
-from bimanual.reachability.build import BATCH_SIZE, SAMPLES, build_map  # noqa: E402
+from bimanual.defaults import MAP_BATCH_SIZE, MAP_SAMPLES  # noqa: E402
+from bimanual.reachability.build import build_map  # noqa: E402
 from bimanual.reachability.fusion import FusionMaps  # noqa: E402
 from bimanual.reachability.maps import ReachabilityMap  # noqa: E402
 from bimanual.spatial import pose, rotation_about  # noqa: E402
@@ -38,7 +39,7 @@ from bimanual.spatial import pose, rotation_about  # noqa: E402
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--samples", type=int, default=SAMPLES,
+    parser.add_argument("--samples", type=int, default=MAP_SAMPLES,
                         help="at most this many configurations per arm (the build stops when converged)")
     parser.add_argument("--folder", default="bench_maps", help="where the maps are written (kept)")
     parser.add_argument("--no-self-collision", action="store_true")
@@ -52,7 +53,7 @@ def main() -> None:
         path = folder / f"baxter_{arm}.h5"
         path.unlink(missing_ok=True)
         start = time.perf_counter()
-        with Progress(-(-args.samples // BATCH_SIZE), f"baxter {arm}") as bar:
+        with Progress(-(-args.samples // MAP_BATCH_SIZE), f"baxter {arm}") as bar:
             maps[arm] = build_map("baxter", arm, path, samples=args.samples, self_collision=not args.no_self_collision,
                                   progress=bar)
         seconds = time.perf_counter() - start

@@ -378,7 +378,7 @@ def test_shifted_and_of_packed_columns_against_numpy():
         padded[..., :cells.shape[2]] = cells
         return np.packbits(padded, axis=2, bitorder="little").view(np.uint64)
 
-    columns = BinColumns(pack(first)[None], first.shape, np.ones(1, bool))
+    columns = BinColumns(pack(first)[None], first.shape)
     for shift in ([0, 0, 0], [1, -1, 5], [-2, 1, -70], [0, 2, 64], [3, 0, -129], [0, 0, 149], [5, 0, 0]):
         out = np.zeros((4, 5, 3), dtype=np.uint64)
         or_and_shifted(pack(first), pack(second), np.array(shift, dtype=np.int64), out)

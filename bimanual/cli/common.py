@@ -23,6 +23,16 @@ def read_json(path: Path):
         raise InvalidInputError(f"{path}: not valid JSON ({error.msg} at line {error.lineno})") from None
 
 
+def pose_file(path: Path, key: str):
+    """A 4x4 rigid pose from a JSON file: {key: 4x4}, {"pose": 4x4} or a 4x4 list."""
+    from bimanual.spatial import rigid_pose
+
+    data = read_json(path)
+    if isinstance(data, dict):
+        data = data.get(key, data.get("pose"))
+    return rigid_pose(data, f"{path}: the pose (a 4x4 list, or its \"{key}\")")
+
+
 def emit(value, as_json: bool, table=None) -> None:
     """Print ``value`` as JSON, or through ``table(value) -> str`` when given and not as_json."""
     if as_json or table is None:

@@ -67,7 +67,7 @@ def _grasps_stats(args) -> int:
 
 
 def add_commands(commands) -> None:
-    from bimanual.synthesis.build import BATCH
+    from bimanual.defaults import GRASP_BATCH
 
     grasps = commands.add_parser("grasps", help="the force-closure grasp database").add_subparsers(
         dest="action", metavar="ACTION")
@@ -94,7 +94,7 @@ def add_commands(commands) -> None:
     build.add_argument("--grasps", type=int, required=True, help="target number of force-closure grasps")
     build.add_argument("--seed", type=int, default=0, help="order of the hypotheses (default 0)")
     build.add_argument("--workers", type=int, default=None, help="processes (default: all local cores)")
-    build.add_argument("--batch", type=int, default=BATCH, help=f"hypotheses per transaction (default {BATCH})")
+    build.add_argument("--batch", type=int, default=GRASP_BATCH, help=f"hypotheses per transaction (default {GRASP_BATCH})")
     build.add_argument("--json", action="store_true", help="print the summary as JSON")
     build.set_defaults(run=_grasps_build)
     export = grasps.add_parser("export", help="write the grasps of a hand on an object to JSON, HDF5 or CSV")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from bimanual.cli.common import emit, read_json
+from bimanual.cli.common import emit, pose_file, read_json
 
 def _maps_build(args) -> int:
     from bimanual.progress import Progress
@@ -61,15 +61,6 @@ def _maps_query(args) -> int:
     return 0
 
 
-def _read_pose(path: str):
-    from bimanual.spatial import rigid_pose
-
-    data = read_json(Path(path))
-    if isinstance(data, dict):
-        data = data.get("world_T_tcp", data.get("pose"))
-    return rigid_pose(data, f"{path}: the TCP pose (or its \"world_T_tcp\")")
-
-
 def _maps_fuse(args) -> int:
     import time
 
@@ -77,7 +68,7 @@ def _maps_fuse(args) -> int:
     from bimanual.reachability.maps import ReachabilityMap
 
     left, right = ReachabilityMap.load(args.left), ReachabilityMap.load(args.right)
-    hand_1, hand_2 = _read_pose(args.grasp_left), _read_pose(args.grasp_right)
+    hand_1, hand_2 = (pose_file(Path(path), "world_T_tcp") for path in (args.grasp_left, args.grasp_right))
     maps = FusionMaps(left, right)
     start = time.perf_counter()
     if args.mode == "constrained":
@@ -133,7 +124,7 @@ def _maps_check(args) -> int:
 
 
 def add_commands(commands) -> None:
-    from bimanual.reachability import build as plan
+    from bimanual import defaults
 
     maps = commands.add_parser("maps", help="per-arm 6D reachability maps").add_subparsers(dest="action", metavar="ACTION")
     build_map = maps.add_parser("build", help="build (or resume) the reachability map of one arm",
@@ -144,18 +135,18 @@ def add_commands(commands) -> None:
                                             "--samples; checkpoints to --output, so an interrupted build resumes.")
     build_map.add_argument("--robot", required=True, help="a setup of 'bimanual robots list'")
     build_map.add_argument("--arm", required=True, help="left or right")
-    build_map.add_argument("--voxel", type=float, default=plan.VOXEL, help=f"voxel side, m (default {plan.VOXEL})")
-    build_map.add_argument("--directions", type=int, default=plan.DIRECTIONS,
-                           help=f"approach directions (default {plan.DIRECTIONS})")
-    build_map.add_argument("--rolls", type=int, default=plan.ROLLS, help=f"roll bins per direction (default {plan.ROLLS})")
-    build_map.add_argument("--samples", type=int, default=plan.SAMPLES,
+    build_map.add_argument("--voxel", type=float, default=defaults.MAP_VOXEL, help=f"voxel side, m (default {defaults.MAP_VOXEL})")
+    build_map.add_argument("--directions", type=int, default=defaults.MAP_DIRECTIONS,
+                           help=f"approach directions (default {defaults.MAP_DIRECTIONS})")
+    build_map.add_argument("--rolls", type=int, default=defaults.MAP_ROLLS, help=f"roll bins per direction (default {defaults.MAP_ROLLS})")
+    build_map.add_argument("--samples", type=int, default=defaults.MAP_SAMPLES,
                            help="stop at the batch that reaches this many configurations (default 2 billion; "
                                 "the build stops earlier when converged)")
-    build_map.add_argument("--batch", type=int, default=plan.BATCH_SIZE,
-                           help=f"configurations per batch (default {plan.BATCH_SIZE})")
-    build_map.add_argument("--plain-batches", type=int, default=plan.PLAIN_BATCHES,
+    build_map.add_argument("--batch", type=int, default=defaults.MAP_BATCH_SIZE,
+                           help=f"configurations per batch (default {defaults.MAP_BATCH_SIZE})")
+    build_map.add_argument("--plain-batches", type=int, default=defaults.MAP_PLAIN_BATCHES,
                            help="batches of plain samples before orbits of the first joint start "
-                                f"(default {plan.PLAIN_BATCHES})")
+                                f"(default {defaults.MAP_PLAIN_BATCHES})")
     build_map.add_argument("--seed", type=int, default=0)
     build_map.add_argument("--workers", type=int, default=None, help="threads (default: all local cores)")
     build_map.add_argument("--no-self-collision", action="store_true",

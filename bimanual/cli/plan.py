@@ -8,7 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-from bimanual.cli.common import emit, number_list, read_json
+from bimanual.cli.common import emit, number_list, pose_file, read_json
 
 PLAN_HELP = """\
 With which two grasps should this robot pick up this object, placed here, for this task, and
@@ -38,13 +38,9 @@ def pose_from_text(text: str):
     from scipy.spatial.transform import Rotation
 
     from bimanual.errors import InvalidInputError
-    from bimanual.spatial import rigid_pose
 
     if text.endswith(".json"):
-        data = read_json(Path(text))
-        if isinstance(data, dict):
-            data = data.get("world_T_object", data.get("pose"))
-        return rigid_pose(data, f"{text}: the pose")
+        return pose_file(Path(text), "world_T_object")
     values = number_list(text, "a pose")
     if len(values) != 6:
         raise InvalidInputError("a pose is x,y,z,roll,pitch,yaw (m, rad) or a JSON file")

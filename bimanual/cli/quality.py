@@ -32,9 +32,10 @@ catalogue object) adds Q-alpha - Q-alpha_OWS along "direction".
 
 Reported: force closure; Q-epsilon of GWS_S (sum of forces limited), GWS_F (each contact
 limited) and GWS_U (each actuator limited); Q-alpha along "direction" when given; the
-metrics Q_A1, Q_A2, Q_A3, Q_B1, Q_B3, Q_C1, Q_C2 (the characterisation paper's Table 1; unit force magnitudes,
-as the paper defines them) and their grades against the published thresholds (Table 7,
-percentiles; grades of Table 5). Without FILE, the bundled example grasp is analysed.
+metrics Q_A1, Q_A2, Q_A3, Q_B1, Q_B3, Q_C1, Q_C2 (the characterisation paper's Table 1;
+unit force magnitudes, as the paper defines them) and their grades against the published
+thresholds (Table 7, percentiles; grades of Table 5). Without FILE, the bundled example grasp
+is analysed.
 """
 
 

@@ -158,37 +158,32 @@ class ContactSet:
 
     def with_force_limits(self, force_limits, limit_kind: str | None = None) -> "ContactSet":
         """The same contacts with other force limits (e.g. realizable forces, newtons)."""
-        return ContactSet.create(
-            self.positions, self.normals, self.friction,
-            torsional_friction=self.torsional_friction, force_limits=force_limits,
-            actuators=self.actuators, center_of_mass=self.center_of_mass,
-            torque_scale=self.torque_scale, links=self.links,
-            limit_kind=self.limit_kind if limit_kind is None else limit_kind,
-        )
+        return self._changed(force_limits=force_limits, limit_kind=limit_kind or self.limit_kind)
 
     def subset(self, mask) -> "ContactSet":
         """The contacts selected by a boolean mask (n,), everything else kept."""
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != (self.count,) or not mask.any():
             raise InvalidInputError(f"a subset needs a boolean mask of {self.count} with at least one contact")
-        return ContactSet.create(
-            self.positions[mask], self.normals[mask], self.friction[mask],
-            torsional_friction=self.torsional_friction[mask], force_limits=self.force_limits[mask],
-            actuators=self.actuators[mask], center_of_mass=self.center_of_mass,
-            torque_scale=self.torque_scale, links=[n for n, keep in zip(self.links, mask) if keep],
-            limit_kind=self.limit_kind,
-        )
+        return self._changed(positions=self.positions[mask], normals=self.normals[mask], friction=self.friction[mask],
+                             torsional_friction=self.torsional_friction[mask], force_limits=self.force_limits[mask],
+                             actuators=self.actuators[mask], links=[n for n, keep in zip(self.links, mask) if keep])
 
     def transformed(self, rotation: np.ndarray, translation: np.ndarray) -> "ContactSet":
         """Contacts and centre of mass moved by the rigid motion x -> R x + t."""
         rotation = np.asarray(rotation, dtype=float)
         translation = np.asarray(translation, dtype=float)
-        return ContactSet.create(
-            self.positions @ rotation.T + translation, self.normals @ rotation.T, self.friction,
-            torsional_friction=self.torsional_friction, force_limits=self.force_limits,
-            actuators=self.actuators, center_of_mass=rotation @ self.center_of_mass + translation,
-            torque_scale=self.torque_scale, links=self.links, limit_kind=self.limit_kind,
-        )
+        return self._changed(positions=self.positions @ rotation.T + translation, normals=self.normals @ rotation.T,
+                             center_of_mass=rotation @ self.center_of_mass + translation)
+
+    def _changed(self, **changes) -> "ContactSet":
+        """This contact set with some of :meth:`create`'s arguments changed, validated again."""
+        arguments = {"positions": self.positions, "normals": self.normals, "friction": self.friction,
+                     "torsional_friction": self.torsional_friction, "force_limits": self.force_limits,
+                     "actuators": self.actuators, "center_of_mass": self.center_of_mass,
+                     "torque_scale": self.torque_scale, "links": self.links, "limit_kind": self.limit_kind,
+                     **changes}
+        return ContactSet.create(**arguments)
 
 
 def default_torque_scale(positions: np.ndarray, center_of_mass: np.ndarray) -> float:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual.errors import InvalidInputError
-from bimanual.grasp.contacts import LIMIT_KINDS, ContactSet
+from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.epsilon import epsilon_incremental
 from bimanual.grasp.metrics import contact_set_metrics, q_c3
 from bimanual.grasp.ows import object_wrench_space
@@ -126,9 +126,7 @@ def contact_set_from_json(spec) -> QualityRequest:
     center = _vector(spec.get("center_of_mass", [0.0, 0.0, 0.0]), 3, "center_of_mass")
     scale = spec.get("torque_scale")
     scale = None if scale is None else _number(scale, "torque_scale")
-    kind = spec.get("force_limit_kind", "normal")
-    if kind not in LIMIT_KINDS:
-        raise InvalidInputError(f"force_limit_kind must be one of {', '.join(LIMIT_KINDS)}")
+    kind = spec.get("force_limit_kind", "normal")         # checked by ContactSet.create
     contact_set = ContactSet.create(
         positions, normals, frictions, torsional_friction=torsions, force_limits=limits,
         actuators=np.array(given, dtype=int) if given else None, center_of_mass=center,

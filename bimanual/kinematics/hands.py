@@ -117,6 +117,13 @@ class HandSpec:
             raise InvalidInputError(f"hand {self.name}: volume_max must be a number > 0")
 
     @property
+    def polygon_order(self) -> list[int]:
+        """Finger indices in grasp-polygon order: the plane fingers first, then the others."""
+        names = [finger.name for finger in self.fingers]
+        return [names.index(n) for n in self.polygon_fingers] + \
+            [i for i, n in enumerate(names) if n not in self.polygon_fingers]
+
+    @property
     def closing_joints(self) -> tuple[str, ...]:
         return tuple(joint for finger in self.fingers for joint in finger.closing_joints)
 
@@ -136,11 +143,8 @@ def hand_spec_names() -> list[str]:
 
 @lru_cache(maxsize=None)
 def hand_spec(name: str) -> HandSpec:
-    """The spec of a bundled hand; InvalidInputError listing the known ones otherwise."""
-    if name not in hand_spec_names():
-        raise InvalidInputError(f"unknown hand {name!r}; known: {', '.join(hand_spec_names())}")
-    text = data_folder("robots").joinpath("hands", f"{name}.json").read_text()
-    return HandSpec.from_dict(json.loads(text))
+    """The spec of a bundled hand or a hand file (see :func:`hand_data`)."""
+    return HandSpec.from_dict(hand_data(name))
 
 
 @dataclass

@@ -26,8 +26,8 @@ def arm_hand(setup, arm_name: str, hand=None, limits: dict | None = None):
     if source is None:
         raise InvalidInputError(f"setup {setup.name}, arm {arm_name}: no hand; give one (--hand-{arm_name})")
     data = hand_data(source) if isinstance(source, str) else dict(source)
+    name = data["name"]                   # the mount is the hand's, whatever limits it is given
     hand = HandModel(HandSpec.from_dict(with_limits(data, limits or {})))
-    name = hand.spec.name.split("+limits-")[0]
     mounts = setup.spec.get("mounts", {})
     if name in mounts:
         tcp_T_hand = np.asarray(mounts[name], dtype=float)
@@ -37,9 +37,9 @@ def arm_hand(setup, arm_name: str, hand=None, limits: dict | None = None):
     if not model.existFrame(hand.spec.root_frame):
         raise InvalidInputError(f"setup {setup.name}, arm {arm_name}: hand {name} is not the arm's own; "
                                 "declare its mount (\"mounts\": {hand: tcp_T_hand}) in the setup")
-    data = model.createData()
-    pin.forwardKinematics(model, data, instance.reference)
-    pin.updateFramePlacements(model, data)
-    world_T_root = data.oMf[model.getFrameId(hand.spec.root_frame)].homogeneous
-    world_T_tcp = data.oMf[arm.tcp_frame_id].homogeneous
+    placements = model.createData()
+    pin.forwardKinematics(model, placements, instance.reference)
+    pin.updateFramePlacements(model, placements)
+    world_T_root = placements.oMf[model.getFrameId(hand.spec.root_frame)].homogeneous
+    world_T_tcp = placements.oMf[arm.tcp_frame_id].homogeneous
     return hand, np.linalg.inv(world_T_root) @ world_T_tcp

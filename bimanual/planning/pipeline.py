@@ -93,6 +93,9 @@ def plan(request: PlanRequest, progress=None) -> dict:
     from bimanual.planning.ranking import check_weights, unified_quality
     from bimanual.planning.scene import Table, hands_touch
     from bimanual.planning.task import PairQuality, hand_space, pair_space, task_direction
+    from bimanual.planning.verify import verify_pair
+    from bimanual.reachability.defaults import default_map
+    from bimanual.reachability.fusion import FusionMaps
     from bimanual.spatial import rigid_pose
     from bimanual.synthesis.build import build_grasps, resolve_object
 
@@ -129,8 +132,9 @@ def plan(request: PlanRequest, progress=None) -> dict:
             with GraspDatabase(request.db, create=False) as database:
                 grasps[name] = database.grasps(name, target.name)[:request.grasps]
     rows = {arm: grasps[hands[arm][0].spec.name] for arm in arms}
-    placed = {arm: PlacedHands.of(hands[arm][0], np.array([g["object_T_hand"] for g in rows[arm]]),
-                                  [g["joints"] for g in rows[arm]]) for arm in arms}
+    object_T_hands = {arm: np.array([g["object_T_hand"] for g in rows[arm]]).reshape(-1, 4, 4) for arm in arms}
+    placed = {arm: PlacedHands.of(hands[arm][0], object_T_hands[arm], [g["joints"] for g in rows[arm]])
+              for arm in arms}
 
     # 2. pairs whose hands do not collide (stored in the database, computed once)
     steps.begin()
@@ -145,27 +149,16 @@ def plan(request: PlanRequest, progress=None) -> dict:
 
     # 3. both arms reach their grasps (the maps)
     steps.begin()
-    maps = {arm: request.maps.get(arm) for arm in arms}
-    for arm in arms:
-        if maps[arm] is None:
-            from bimanual.reachability.defaults import default_map
-
-            maps[arm] = default_map(setup.name, arm)
-    world_T_tcp = {arm: world_T_object @ np.array([g["object_T_hand"] for g in rows[arm]]) @ hands[arm][1]
-                   for arm in arms}
+    maps = {arm: request.maps.get(arm) or default_map(setup.name, arm) for arm in arms}
+    world_T_tcp = {arm: world_T_object @ object_T_hands[arm] @ hands[arm][1] for arm in arms}
     reach = {arm: maps[arm].query(world_T_tcp[arm]) for arm in arms}
     reachable = free & reach["left"][0][:, None] & reach["right"][0][None, :]
     steps.end("reachability", free.sum(), reachable.sum(), document)
 
     # 4. clear of the table
     steps.begin()
-    table = Table.of(setup).body()
-    clear = {}
-    for arm in arms:
-        world_T_bodies = world_T_object @ placed[arm].poses
-        clear[arm] = ~hands_touch(hands[arm][0], world_T_bodies, table)
-        for obstacle in request.obstacles:
-            clear[arm] &= ~hands_touch(hands[arm][0], world_T_bodies, obstacle)
+    obstacles = [Table.of(setup).body(), *request.obstacles]
+    clear = {arm: ~hands_touch(hands[arm][0], world_T_object @ placed[arm].poses, obstacles) for arm in arms}
     kept = reachable & clear["left"][:, None] & clear["right"][None, :]
     steps.end("environment", reachable.sum(), kept.sum(), document)
 
@@ -190,8 +183,6 @@ def plan(request: PlanRequest, progress=None) -> dict:
 
     # 7. R^v of each pair and the unified quality
     steps.begin()
-    from bimanual.reachability.fusion import FusionMaps
-
     fusion = FusionMaps(maps["left"], maps["right"])
     left_tcp, right_tcp = world_T_tcp["left"][pairs[:, 0]], world_T_tcp["right"][pairs[:, 1]]
     if request.fusion == "constrained":
@@ -205,13 +196,11 @@ def plan(request: PlanRequest, progress=None) -> dict:
 
     # 8. IK of both arms in U^Q order; the first free of collision is the plan
     steps.begin()
-    from bimanual.planning.verify import verify_pair
-
     verdicts, chosen, checked = {}, None, 0
     for rank in order[:request.ik_attempts]:
         checked += 1
         verdict, joints = verify_pair(setup, {"left": left_tcp[rank], "right": right_tcp[rank]},
-                                      [table, *request.obstacles], np.random.default_rng(request.seed + int(rank)))
+                                      obstacles, np.random.default_rng(request.seed + int(rank)))
         verdicts[int(rank)] = verdict
         if verdict == "ok":
             chosen = (int(rank), joints)

@@ -45,16 +45,16 @@ class Table:
         return table_body(self.height, self.size, self.center)
 
 
-def hands_touch(hand, world_T_bodies: np.ndarray, obstacle) -> np.ndarray:
+def hands_touch(hand, world_T_bodies: np.ndarray, obstacles: list) -> np.ndarray:
     """(N,) bool: whether the hand (HandModel), its bodies at world_T_bodies (N, G, 4, 4),
-    touches the Body ``obstacle`` (the table, an obstacle mesh)."""
+    touches any of the Bodies ``obstacles`` (the table, obstacle meshes)."""
     from bimanual.geometry.collision import collide
 
     touching = np.zeros(len(world_T_bodies), dtype=bool)
     for n, poses in enumerate(world_T_bodies):
         for geometry, pose in zip(hand.geometries, poses):
             geometry.body.move(pose)
-            if collide(geometry.body, obstacle):
+            if any(collide(geometry.body, obstacle) for obstacle in obstacles):
                 touching[n] = True
                 break
     return touching

@@ -4,6 +4,8 @@ the table), independently of the maps."""
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 
@@ -27,13 +29,9 @@ def verify_pair(setup, world_T_tcps: dict, obstacles: list, rng: np.random.Gener
     return "ok", joints
 
 
-_BODIES: dict = {}
-
-
+@lru_cache(maxsize=4)
 def _exact_bodies(setup):
     """The setup's python-fcl bodies (built once per setup)."""
     from bimanual.reachability.self_collision import ExactBodies
 
-    if setup.name not in _BODIES:
-        _BODIES[setup.name] = ExactBodies(setup, next(iter(setup.arms)))
-    return _BODIES[setup.name]
+    return ExactBodies(setup, next(iter(setup.arms)))

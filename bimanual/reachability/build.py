@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bimanual.defaults import (MAP_BATCH_SIZE, MAP_DIRECTIONS, MAP_PLAIN_BATCHES, MAP_ROLLS, MAP_SAMPLES,
+                               MAP_VOXEL)
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.chain import ArmChain
 from bimanual.reachability.grid import OrientationBins, VoxelGrid
@@ -54,28 +56,14 @@ def workspace_grid(chain: ArmChain, voxel: float, seed: int = 0, probes: int = 2
     return VoxelGrid.covering(positions.min(axis=0) - voxel, positions.max(axis=0) + voxel, voxel)
 
 
-VOXEL = 0.05
-"""Default voxel side, m (seed 003: 5 cm)."""
-DIRECTIONS = 200
-"""Default approach directions per voxel."""
-ROLLS = 50
-"""Default roll bins per direction."""
-SAMPLES = 2_000_000_000
-"""Default sample budget (a build stops earlier when converged)."""
-BATCH_SIZE = 1_000_000
-"""Default configurations per batch."""
-PLAIN_BATCHES = 200
-"""Default batches of plain samples before the orbits of the first joint start."""
-
-
 class MapPlanError(MapFileError):
     """An existing map file was built with another plan (resolution, filtering, batches)."""
 
 
-def build_map(robot: str, arm: str, output: str | Path, voxel: float = VOXEL, directions: int = DIRECTIONS,
-              rolls: int = ROLLS, samples: int = SAMPLES, batch_size: int = BATCH_SIZE, seed: int = 0,
+def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL, directions: int = MAP_DIRECTIONS,
+              rolls: int = MAP_ROLLS, samples: int = MAP_SAMPLES, batch_size: int = MAP_BATCH_SIZE, seed: int = 0,
               workers: int | None = None, checkpoint: int = 50, self_collision: bool = True, explore: float = 0.9,
-              step: float = 0.3, frontier_size: int = 200_000, plain_batches: int = PLAIN_BATCHES, progress=None,
+              step: float = 0.3, frontier_size: int = 200_000, plain_batches: int = MAP_PLAIN_BATCHES, progress=None,
               on_batch=None, restart_other_plan: bool = False) -> ReachabilityMap:
     """Build (or resume) the map of one arm into ``output`` (HDF5); returns the map.
 

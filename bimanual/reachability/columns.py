@@ -23,12 +23,10 @@ class BinColumns:
     """Attributes:
         words: (bins, nx, ny, W) uint64, W = ceil(nz / 64).
         shape: (nx, ny, nz) of the map's grid.
-        nonempty: (bins,) bool, the bins with at least one reached voxel.
     """
 
     words: np.ndarray
     shape: tuple[int, int, int]
-    nonempty: np.ndarray
 
     @classmethod
     def of(cls, reachability) -> "BinColumns":
@@ -36,7 +34,7 @@ class BinColumns:
         nx, ny, nz = (int(v) for v in reachability.grid.shape)
         words = np.zeros((reachability.bins.count, nx, ny, (nz + 63) // 64), dtype=np.uint64)
         _transpose(reachability.reached, nx, ny, nz, words)
-        return cls(words, (nx, ny, nz), words.reshape(len(words), -1).any(axis=1))
+        return cls(words, (nx, ny, nz))
 
     def sparse(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The non-zero columns bin by bin: starts (bins + 1,) into xs, ys (K,) int32, the
@@ -111,35 +109,17 @@ def _shifted_word(column, w, sz):
     return (low >> np.uint64(offset)) | (high << np.uint64(64 - offset))
 
 
-@njit(cache=True, nogil=True)
-def or_and_shifted(first, second, shift, out):
+def or_and_shifted(first, second, shift, out) -> None:
     """out (nx1, ny1, W1) |= first (nx1, ny1, W1) AND second (nx2, ny2, W2) shifted: map-1
-    voxel (ix, iy, iz) meets map-2 voxel (ix + sx, iy + sy, iz + sz)."""
-    nx1, ny1, w1 = first.shape
-    nx2, ny2, w2 = second.shape
-    sx, sy, sz = shift[0], shift[1], shift[2]
-    x0, x1 = max(0, -sx), min(nx1, nx2 - sx)
-    y0, y1 = max(0, -sy), min(ny1, ny2 - sy)
-    if w1 == 1 and w2 == 1:                  # a column in one word: a plain bit shift
-        if sz >= 64 or sz <= -64:
-            return
-        right, left = np.uint64(max(sz, 0)), np.uint64(max(-sz, 0))
-        for ix in range(x0, x1):
-            row_1, row_2, row_out = first[ix, :, 0], second[ix + sx, :, 0], out[ix, :, 0]
-            for iy in range(y0, y1):             # branch-free: the compiler vectorises it
-                row_out[iy] |= row_1[iy] & ((row_2[iy + sy] >> right) << left)
-        return
-    for ix in range(x0, x1):
-        for iy in range(y0, y1):
-            for w in range(w1):
-                missing = first[ix, iy, w] & ~out[ix, iy, w]
-                if missing:
-                    out[ix, iy, w] |= missing & _shifted_word(second[ix + sx, iy + sy], w, sz)
+    voxel (ix, iy, iz) meets map-2 voxel (ix + sx, iy + sy, iz + sz); over first's non-zero
+    columns only."""
+    xs, ys = (axis.astype(np.int32) for axis in np.nonzero(np.asarray(first).any(axis=2)))
+    _or_and_shifted_sparse(first, xs, ys, 0, len(xs), second, np.asarray(shift, dtype=np.int64), out)
 
 
 @njit(cache=True, nogil=True)
 def _or_and_shifted_sparse(first, xs, ys, start, stop, second, shift, out):
-    """or_and_shifted over the non-zero columns (xs, ys)[start:stop] of first only."""
+    """:func:`or_and_shifted` over the columns (xs, ys)[start:stop] of first (its non-zero ones)."""
     w1 = first.shape[2]
     nx2, ny2, w2 = second.shape
     sx, sy, sz = shift[0], shift[1], shift[2]

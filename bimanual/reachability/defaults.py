@@ -45,8 +45,9 @@ def default_map(robot: str, arm: str, progress_label: bool = True) -> Reachabili
 
 def _build_default(robot: str, arm: str, path, spec: dict) -> ReachabilityMap:
     from bimanual.progress import Progress
-    from bimanual.reachability.build import BATCH_SIZE, build_map
+    from bimanual.defaults import MAP_BATCH_SIZE
+    from bimanual.reachability.build import build_map
 
-    with Progress(-(-spec["samples"] // BATCH_SIZE), f"building the default map of {robot} {arm} (once)") as bar:
+    with Progress(-(-spec["samples"] // MAP_BATCH_SIZE), f"building the default map of {robot} {arm} (once)") as bar:
         return build_map(robot, arm, path, voxel=spec["voxel"], directions=spec["directions"], rolls=spec["rolls"],
                          samples=spec["samples"], progress=bar, restart_other_plan=True)   # it is only a cache

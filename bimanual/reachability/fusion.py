@@ -54,7 +54,7 @@ class FusedMap:
             reached[self.occupied, self.orientation >> 3] |= np.uint8(1 << (self.orientation & 7))
         else:
             nx, ny, nz = (int(v) for v in first.grid.shape)
-            reached = BinColumns(self.columns, (nx, ny, nz), np.ones(len(self.columns), bool)).to_reached(self.columns)
+            reached = BinColumns(self.columns, (nx, ny, nz)).to_reached(self.columns)
         return ReachabilityMap(first.identity, first.grid, first.bins, reached, first.samples)
 
 

@@ -3,9 +3,9 @@
 A square grid of spacing delta on each face of the object's bounding box is projected onto
 the surface along the face's inward normal (ray casting). Each surface point gives approach
 directions: the surface's inward normal there (alpha = 0) and, for each alpha > 0,
-``azimuths`` directions tilted by alpha from it. The hand's palm point is placed at standoff theta before the surface
-point along the approach direction, its approach axis along the direction, rolled about it
-by each of N_r angles, in each preshape H_J.
+``azimuths`` directions tilted by alpha from it. The hand's palm point is placed at standoff
+theta before the surface point along the approach direction, its approach axis along the
+direction, rolled about it by each of N_r angles, in each preshape H_J.
 """
 
 from __future__ import annotations

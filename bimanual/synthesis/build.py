@@ -20,13 +20,11 @@ from dataclasses import asdict
 import numpy as np
 
 from bimanual.db import GraspDatabase, grasp_row
+from bimanual.defaults import GRASP_BATCH
 from bimanual.errors import BimanualError, InvalidInputError
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
 
 _WORKER: dict = {}
-
-BATCH = 16
-"""Default hypotheses per batch (one database transaction each)."""
 
 
 def resolve_object(spec):
@@ -95,7 +93,7 @@ def _parameters_dict(parameters: ApproachParameters) -> dict:
 
 
 def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int = 0,
-                 parameters: ApproachParameters | None = None, workers: int | None = None, batch: int = BATCH,
+                 parameters: ApproachParameters | None = None, workers: int | None = None, batch: int = GRASP_BATCH,
                  progress=None) -> dict:
     """Fill the database with ``target_count`` force-closure grasps of a hand on an object.
 

@@ -100,15 +100,14 @@ def finger_points(hand, contacts: list[HandContact]) -> np.ndarray:
     """One point per touching finger for the grasp polygon (seed 001 eq. 8): the mean of the
     contacts on the finger's most distal touching link, the hand's plane fingers first
     (``polygon_fingers`` of the spec), then the others in the spec's order; (k, 3), m."""
-    points = {}
-    for index, finger in enumerate(hand.spec.fingers):
+    points = []
+    for index in hand.spec.polygon_order:
+        links = hand.spec.fingers[index].links
         mine = [c for c in contacts if c.finger == index]
         if mine:
-            distal = max(finger.links.index(c.link) for c in mine)
-            points[finger.name] = np.mean([c.position for c in mine if finger.links.index(c.link) == distal], axis=0)
-    order = [name for name in hand.spec.polygon_fingers if name in points]
-    order += [name for name in points if name not in order]
-    return np.array([points[name] for name in order]).reshape(-1, 3)
+            distal = max(links.index(c.link) for c in mine)
+            points.append(np.mean([c.position for c in mine if links.index(c.link) == distal], axis=0))
+    return np.array(points).reshape(-1, 3)
 
 
 def open_hand_area(hand) -> float | None:
@@ -119,9 +118,6 @@ def open_hand_area(hand) -> float | None:
     if len(hand.spec.fingers) < 3:
         return None
     flat = {joint: float(np.clip(0.0, hand.lower[joint], hand.upper[joint])) for joint in hand.spec.joints}
-    names = {finger.name: index for index, finger in enumerate(hand.spec.fingers)}
-    order = [names[n] for n in hand.spec.polygon_fingers] + [i for i in range(len(names))
-                                                            if hand.spec.fingers[i].name not in hand.spec.polygon_fingers]
     best = 0.0
     abduction = hand.spec.abduction_joints
     for limits in itertools.product(*[(hand.lower[j], hand.upper[j]) for j in abduction]):
@@ -130,7 +126,7 @@ def open_hand_area(hand) -> float | None:
         for geometry, pose in zip(hand.geometries, poses):
             if geometry.finger is not None:
                 tips[geometry.finger] = pose[:3, 3]     # the last body listed is the distal one
-        points = np.array([tips[i] for i in order if i in tips])
+        points = np.array([tips[i] for i in hand.spec.polygon_order if i in tips])
         best = max(best, polygon_area(grasp_polygon(points)))
     return best or None
 
