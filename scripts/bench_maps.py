@@ -14,12 +14,14 @@ The maps are built with self-collision filtering, as `bimanual maps build` does 
 (--no-self-collision: without, several times faster).
 
 Usage: python scripts/bench_maps.py [--samples 2000000000] [--folder bench_maps] [--no-self-collision]
+                                   [--maps LEFT.h5 RIGHT.h5]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import sys
 import time
 from pathlib import Path
@@ -43,13 +45,19 @@ def main() -> None:
                         help="at most this many configurations per arm (the build stops when converged)")
     parser.add_argument("--folder", default="bench_maps", help="where the maps are written (kept)")
     parser.add_argument("--no-self-collision", action="store_true")
+    parser.add_argument("--maps", nargs=2, metavar=("LEFT.h5", "RIGHT.h5"), default=None,
+                        help="time queries and fusion on these Baxter maps (e.g. the default ones in the cache "
+                             "folder) instead of building new ones")
     args = parser.parse_args()
     folder = Path(args.folder)
     folder.mkdir(exist_ok=True)
     maps = {}
-    print("1. Build, Baxter, 5 cm / 200 directions / 50 rolls, all cores, self-colliding samples "
-          + ("kept" if args.no_self_collision else "dropped"))
-    for arm in ("left", "right"):
+    if args.maps:
+        print(f"1. Build: skipped, maps given ({args.maps[0]}, {args.maps[1]})")
+    else:
+        print("1. Build, Baxter, 5 cm / 200 directions / 50 rolls, all cores, self-colliding samples "
+              + ("kept" if args.no_self_collision else "dropped"))
+    for arm in ("left", "right") if not args.maps else ():
         path = folder / f"baxter_{arm}.h5"
         path.unlink(missing_ok=True)
         start = time.perf_counter()
@@ -68,8 +76,8 @@ def main() -> None:
         if arm == "left":
             print("   coverage curve (samples: cells):", ", ".join(f"{s // 1_000_000}M: {c:,}"
                                                              for s, c in coverage[:: max(1, len(coverage) // 8)]))
-    left = ReachabilityMap.load(folder / "baxter_left.h5")
-    right = ReachabilityMap.load(folder / "baxter_right.h5")
+    paths = args.maps or (folder / "baxter_left.h5", folder / "baxter_right.h5")
+    left, right = (ReachabilityMap.load(path) for path in paths)
     rng = np.random.default_rng(0)
     poses = np.repeat(np.eye(4)[None], 100_000, axis=0)
     poses[:, :3, 3] = rng.uniform(left.grid.lower, left.grid.upper, (100_000, 3))
@@ -92,7 +100,11 @@ def main() -> None:
     numba.set_num_threads(1)
     hand_1 = pose(rotation_about([1, 0, 0], np.pi / 2), [0.75, 0.12, 0.15])
     hand_2 = pose(rotation_about([1, 0, 0], -np.pi / 2), [0.75, -0.12, 0.15])
+    FusionMaps(left, right)              # compiles the kernels (cached on disk after the first run)
+    start = time.perf_counter()
     fusion = FusionMaps(left, right)
+    prepare_s = time.perf_counter() - start
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     fusion.constrained(hand_1, hand_2)
     start = time.perf_counter()
     for _ in range(20):
@@ -103,9 +115,16 @@ def main() -> None:
         start = time.perf_counter()
         unconstrained = fusion.unconstrained(hand_1, hand_2)
         unconstrained_s = min(unconstrained_s, time.perf_counter() - start)
-    print(f"\n3. Fusion, hands 0.24 m apart facing each other, one core: R_nt {constrained_ms:.3f} ms "
-          f"(seed 10 ms, target <= 1 ms), {constrained.volume:.3f} m^3; R_n {unconstrained_s:.2f} s "
-          f"(seed 7 s, target <= 0.7 s), {unconstrained.volume:.3f} m^3")
+    batch = 16
+    fusion.unconstrained_volumes(np.repeat(hand_1[None], 2, 0), np.repeat(hand_2[None], 2, 0))
+    start = time.perf_counter()
+    fusion.unconstrained_volumes(np.repeat(hand_1[None], batch, 0), np.repeat(hand_2[None], batch, 0))
+    batch_ms = (time.perf_counter() - start) / batch * 1e3
+    print(f"\n3. Fusion, hands 0.24 m apart facing each other, one core: preparing the two maps "
+          f"{prepare_s:.2f} s (before: 32.5 s), peak memory of this process {peak_mb:,.0f} MB (before: 3.6 GB; "
+          f"target 500 MB); R_nt {constrained_ms:.3f} ms (seed 10 ms, target <= 1 ms), {constrained.volume:.3f} m^3; "
+          f"R_n {unconstrained_s * 1e3:.1f} ms (seed 7 s, before 480-850 ms, target <= 20 ms), "
+          f"{unconstrained.volume:.3f} m^3; R_n in a batch of {batch} pairs {batch_ms:.1f} ms per pair")
 
 
 if __name__ == "__main__":
