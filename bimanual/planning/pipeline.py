@@ -107,6 +107,8 @@ def plan(request: PlanRequest, progress=None) -> dict:
         raise InvalidInputError("fusion must be constrained or unconstrained")
     if not request.safety > 0:
         raise InvalidInputError("the safety factor must be > 0")
+    if request.top < 1 or request.grasps < 1 or request.ik_attempts < 1:
+        raise InvalidInputError("--top, --grasps and the IK attempts must be at least 1")
     arms = ("left", "right")
     if not set(arms) <= set(setup.arms):
         raise InvalidInputError(f"setup {setup.name} needs a left and a right arm")
