@@ -121,7 +121,7 @@ class GraspDatabase:
         elif row[0] != urdf_sha256:
             raise DatabaseError(f"{self.path}: hand {name!r} was recorded from another URDF; use another database")
         elif json.loads(row[1]).get("torque_limits", spec.get("torque_limits")) != spec.get("torque_limits"):
-            raise DatabaseError(f"{self.path}: hand {name!r} was recorded with other torque limits; use another "
+            raise DatabaseError(f"{self.path}: hand {name!r} was recorded with other torque or motor limits; use another "
                                 "database or another hand name")
 
     # -- builds ------------------------------------------------------------------------

@@ -138,7 +138,8 @@ def add_commands(commands) -> None:
     parser.add_argument("--hand-right", default=None,
                         help="the right arm's hand: a bundled one or a hand file H.json (default: the setup's)")
     parser.add_argument("--hand-limits", default=None,
-                        help="F.json {joint: N m, or N for a prismatic joint}: the user's torque limits for the hands")
+                        help="F.json {joint or motor joint: N m, or N if prismatic}: the user's torque limits for the hands "
+                             "(a coupled hand's motor by its motor joint, e.g. hand_left_index_joint)")
     parser.add_argument("--map-left", default=None, help="the left arm's map (default: the setup's default map)")
     parser.add_argument("--map-right", default=None, help="the right arm's map (default: the setup's default map)")
     parser.add_argument("--obstacle", action="append", default=[], metavar="MESH",

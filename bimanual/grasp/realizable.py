@@ -6,6 +6,11 @@ n_i the unit inward normal, both in one frame). Scaling the forces by k scales t
 so the largest k before a joint reaches its limit is ``min_q tau_max_q / |tau_j,q|``; each
 contact of finger j can then apply a normal force of k newtons. With these limits, the GWS
 and Q-alpha carry physical units (N, N m).
+
+A motor behind a rigid coupling (q = c q_m: mimic joints, an underactuated finger's virtual
+joints) is bounded by its own torque instead: by virtual work the unit normal forces of all
+the contacts it drives need ``tau_m = c^T sum_i J_i^T n_i``, so each can apply
+``tau_max / |tau_m|`` newtons (:func:`motor_normal_force`).
 """
 
 from __future__ import annotations
@@ -54,3 +59,28 @@ def realizable_normal_forces(normals, jacobians, torque_limits, fingers=None) ->
             raise InvalidInputError(f"finger {finger!r}: the contact normals load no joint (singular posture)")
         forces[members] = float(np.min(limits[loaded] / torque[loaded]))
     return forces
+
+
+def motor_normal_force(normals, jacobians, coupling, motor_limit: float) -> float:
+    """Largest normal force (N) that each of the contacts driven by one coupled motor can
+    apply, all at once: ``motor_limit / |c^T sum_i J_i^T n_i|``.
+
+    Args:
+        normals: (n, 3) unit inward contact normals; jacobians: (n, 3, q) translational
+            Jacobians of the contact points over the hand joints, in the normals' frame.
+        coupling: (q,) c = dq / dq_m, the joints' motion per unit of motor motion (signed).
+        motor_limit: the motor's torque limit, N m (N for a prismatic motor), > 0.
+
+    A set of pushes that loads no motor torque (a singular posture) is an error.
+    """
+    normals = np.asarray(normals, dtype=float)
+    jacobians = np.asarray(jacobians, dtype=float)
+    coupling = np.asarray(coupling, dtype=float)
+    if jacobians.ndim != 3 or jacobians.shape[0] != len(normals) or coupling.shape != (jacobians.shape[2],):
+        raise InvalidInputError("jacobians must be (n, 3, q) with one coupling ratio per joint")
+    if not (np.isfinite(motor_limit) and motor_limit > 0):
+        raise InvalidInputError("the motor limit must be a finite number > 0 (N m)")
+    motor_torque = abs(float(coupling @ np.einsum("nkq,nk->q", jacobians[:, :3, :], normals)))
+    if motor_torque <= 1e-12:
+        raise InvalidInputError("the contact normals load no motor torque (singular posture)")
+    return float(motor_limit) / motor_torque

@@ -4,10 +4,19 @@ A hand spec (``robots/hands/*.json``) names the example-robot-data model the han
 its root frame (the hand frame of ``object_T_hand``), its joints (all other joints of the
 model are locked), its fingers (links and closing joints), the actuation (which joints each
 actuator drives and with which coupling ratio: the actuation matrix M of seed 003 follows
-from it for every grasp), torque limits with their source, closing directions, the closure
+from it for every grasp), torque limits with their source (per joint, or per motor: see
+below), closing directions, the closure
 rule (seed 001 Table 3), the approach axis and palm point, preshapes, the three fingers whose
 contacts span the grasp polygon's plane and the abduction joints (Q_B2, Q_B3: seed 001 A.0.5),
 and the hand's own Volume_max of Q_C2 (seed 001 A.0.8) with how it was found.
+
+Motors. An actuator may be one motor behind a rigid kinematic coupling (a URDF's mimic joints,
+or the Hey5's underactuated fingers, whose virtual joints follow their motor at q_j = q_m / s_j):
+``"motor_joint"`` names it (the URDF joint that stands for the motor) and ``"motor_limit"`` is
+its torque limit (N m, or N for a prismatic motor). Its ``joints`` then map each driven joint to
+dq_j / dq_m (signed), and by virtual work the motor torque that contact forces need is
+tau_m = sum_j (dq_j / dq_m) tau_j: only the motor's limit bounds them (the coupling carries the
+rest), so the joints it drives need no limit of their own.
 
 Closure rules:
   stop_finger    a contact anywhere on a finger stops all of that finger's closing joints
@@ -59,6 +68,7 @@ class HandSpec:
     palm_point: np.ndarray
     preshapes: dict[str, dict[str, float]]
     reference_posture: str
+    motors: dict[str, tuple[str, float]] = field(default_factory=dict)  # {actuator: (motor joint, limit)}
     polygon_fingers: tuple[str, ...] = ()
     abduction_joints: tuple[str, ...] = ()
     volume_max: float = VOLUME_MAX_SEED_000
@@ -77,6 +87,8 @@ class HandSpec:
                 fingers=fingers, actuators=tuple((a["name"], dict(a["joints"])) for a in data["actuators"]),
                 closing_direction=dict(data["closing_direction"]), closure_rule=data["closure_rule"],
                 torque_limits=dict(data["torque_limits"]), torque_source=data["torque_source"],
+                motors={a["name"]: (str(a["motor_joint"]), float(a["motor_limit"]))
+                        for a in data["actuators"] if "motor_limit" in a},
                 approach_axis=np.asarray(data["approach_axis"], dtype=float),
                 palm_point=np.asarray(data["palm_point"], dtype=float), preshapes=dict(data["preshapes"]),
                 reference_posture=data.get("reference_posture", next(iter(data["preshapes"]))),
@@ -102,8 +114,12 @@ class HandSpec:
         for name, joints in self.actuators:
             if not set(joints) <= known:
                 raise InvalidInputError(f"hand {self.name}: actuator {name} drives unknown joints")
-        if set(self.torque_limits) != known or any(v <= 0 for v in self.torque_limits.values()):
-            raise InvalidInputError(f"hand {self.name}: give a torque limit > 0 for every joint")
+        motored = {joint for name, joints in self.actuators if name in self.motors for joint in joints}
+        if not (known - motored <= set(self.torque_limits) <= known) \
+                or not all(v > 0 for v in self.torque_limits.values()) \
+                or not all(limit > 0 for _, limit in self.motors.values()):
+            raise InvalidInputError(f"hand {self.name}: give a torque limit > 0 for every joint no motor drives, "
+                                    "and for every motor")
         if self.reference_posture not in self.preshapes:
             raise InvalidInputError(f"hand {self.name}: the reference posture must be a preshape")
         names = {finger.name for finger in self.fingers}
@@ -126,6 +142,11 @@ class HandSpec:
     @property
     def closing_joints(self) -> tuple[str, ...]:
         return tuple(joint for finger in self.fingers for joint in finger.closing_joints)
+
+    def motor_coupling(self, actuator: int) -> tuple[dict[str, float], float] | None:
+        """({joint: dq_j / dq_m}, motor limit) of a motor actuator, None for the others."""
+        name, joints = self.actuators[actuator]
+        return (joints, self.motors[name][1]) if name in self.motors else None
 
     def actuator_of_joint(self) -> dict[str, int]:
         """Index of the actuator that drives each joint (the first, if several)."""
@@ -161,6 +182,7 @@ class LinkGeometry:
     cylinder: tuple[float, float] | None = None   # (radius, half length) m when it is a cylinder (axis z)
     bound_centre: np.ndarray | None = None   # (3,) a sphere holding the body, geometry frame, m
     bound_radius: float = np.inf
+    mesh: object = None                  # the body's trimesh (geometry frame) when it is a mesh
 
 
 class HandModel:
@@ -170,7 +192,7 @@ class HandModel:
     def __init__(self, spec: HandSpec):
         import pinocchio as pin
 
-        from bimanual.geometry.collision import Body, pinocchio_geometry_fcl
+        from bimanual.geometry.collision import Body, mesh_geometry, pinocchio_geometry_fcl, pinocchio_geometry_mesh
         from bimanual.kinematics.models import load_robot
 
         self.spec = spec
@@ -202,15 +224,20 @@ class HandModel:
             link = self.model.frames[item.parentFrame].name
             if link not in hand_links:
                 continue
-            shape = pinocchio_geometry_fcl(item.geometry, item.meshPath, np.asarray(item.meshScale))
             kind = type(item.geometry).__name__
+            mesh = None
+            if kind.startswith("BVH"):
+                mesh = pinocchio_geometry_mesh(item.geometry, item.meshPath, np.asarray(item.meshScale))
+                shape = mesh_geometry(mesh.vertices, mesh.faces)
+            else:
+                shape = pinocchio_geometry_fcl(item.geometry, item.meshPath, np.asarray(item.meshScale))
             half = np.asarray(item.geometry.halfSide, dtype=float) if kind == "Box" else None
             cylinder = (float(item.geometry.radius), float(item.geometry.halfLength)) if kind == "Cylinder" else None
             item.geometry.computeLocalAABB()
             self.geometries.append(LinkGeometry(item.name, link, finger_of_link.get(link), item.parentJoint,
                                                 item.placement.homogeneous.copy(), Body(shape, name=item.name), half,
                                                 cylinder, np.array(item.geometry.aabb_center, dtype=float),
-                                                float(item.geometry.aabb_radius)))
+                                                float(item.geometry.aabb_radius), mesh))
         if not self.geometries:
             raise InvalidInputError(f"hand {spec.name}: no collision geometry on its links")
         self._pin = pin
@@ -269,11 +296,23 @@ class HandModel:
         return world_T_root[:3, :3].T @ linear
 
     def torque_limit_vector(self) -> np.ndarray:
-        """Torque limits (nv,) in the model's velocity order (N m, or N for prismatic joints)."""
+        """Torque limits (nv,) in the model's velocity order (N m, or N for prismatic joints);
+        infinite for a joint that only a motor's coupling bounds."""
         limits = np.full(self.model.nv, np.inf)
         for name, index in self.v_index.items():
-            limits[index] = self.spec.torque_limits[name]
+            limits[index] = self.spec.torque_limits.get(name, np.inf)
         return limits
+
+    def coupling_vector(self, actuator: int) -> tuple[np.ndarray, float] | None:
+        """(c (nv,), motor limit): dq / dq_m of a motor actuator in velocity order, or None."""
+        coupling = self.spec.motor_coupling(actuator)
+        if coupling is None:
+            return None
+        ratios, limit = coupling
+        vector = np.zeros(self.model.nv)
+        for joint, ratio in ratios.items():
+            vector[self.v_index[joint]] = ratio
+        return vector, limit
 
 
 def hand_data(source: str) -> dict:
@@ -298,20 +337,26 @@ def hand_data(source: str) -> dict:
 
 
 def with_limits(data: dict, limits: dict) -> dict:
-    """The hand's spec data with the user's torque limits for the joints it has ({joint: N m,
-    or N for a prismatic joint}); the hand gets a name of its own (its grasps differ), and its
-    limits count as the user's."""
+    """The hand's spec data with the user's torque limits for the joints and motors it has
+    ({joint or motor joint: N m, or N for a prismatic one}); the hand gets a name of its own
+    (its grasps differ), and its limits count as the user's."""
     import hashlib
 
-    mine = {joint: value for joint, value in limits.items() if joint in data["joints"]}
+    motor_of = {a["motor_joint"]: index for index, a in enumerate(data["actuators"]) if "motor_limit" in a}
+    mine = {joint: value for joint, value in limits.items() if joint in data["joints"] or joint in motor_of}
     if not mine:
         return data
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v > 0
                for v in mine.values()):
         raise InvalidInputError("hand limits must be finite numbers > 0 (N m, or N for prismatic joints)")
+    actuators = [dict(a) for a in data["actuators"]]
+    for joint, index in motor_of.items():
+        if joint in mine:
+            actuators[index]["motor_limit"] = float(mine[joint])
+    joint_limits = {k: float(v) for k, v in mine.items() if k in data["joints"]}
     digest = hashlib.sha256(json.dumps(mine, sort_keys=True).encode()).hexdigest()[:8]
-    return {**data, "name": f"{data['name']}+limits-{digest}",
-            "torque_limits": {**data["torque_limits"], **{k: float(v) for k, v in mine.items()}},
+    return {**data, "name": f"{data['name']}+limits-{digest}", "actuators": actuators,
+            "torque_limits": {**data["torque_limits"], **joint_limits},
             "limits_source": "user", "torque_source": f"user limits {json.dumps(mine, sort_keys=True)}; "
                                                       f"the rest: {data.get('torque_source', '')}"}
 

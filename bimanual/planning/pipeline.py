@@ -113,9 +113,10 @@ def plan(request: PlanRequest, progress=None) -> dict:
     if not set(arms) <= set(setup.arms):
         raise InvalidInputError(f"setup {setup.name} needs a left and a right arm")
     hands = {arm: arm_hand(setup, arm, request.hands.get(arm), request.hand_limits) for arm in arms}
-    unknown = set(request.hand_limits) - {j for hand, _ in hands.values() for j in hand.spec.joints}
+    known = {j for hand, _ in hands.values() for j in (*hand.spec.joints, *(m for m, _ in hand.spec.motors.values()))}
+    unknown = set(request.hand_limits) - known
     if unknown:
-        raise InvalidInputError(f"hand limits for joints neither hand has: {', '.join(sorted(unknown))}")
+        raise InvalidInputError(f"hand limits for joints or motors neither hand has: {', '.join(sorted(unknown))}")
     wrench = np.array([0, 0, -STANDARD_GRAVITY * target.mass, 0, 0, 0]) if request.task_wrench is None \
         else np.asarray(request.task_wrench, dtype=float)
     direction, magnitude = task_direction(world_T_object, wrench, target.radius)

@@ -122,7 +122,9 @@ def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int =
                                  mesh_sha256(target.mesh), target.source)
         database.register_hand(hand_name, hand.spec.robot, hand.urdf, file_sha256(hand.urdf),
                                {"torque_source": hand.spec.torque_source, "closure_rule": hand.spec.closure_rule,
-                                "torque_limits": hand.spec.torque_limits, "limits_source": hand.spec.limits_source})
+                                "torque_limits": {**hand.spec.torque_limits,
+                                                  **{m: limit for m, limit in hand.spec.motors.values()}},
+                                "limits_source": hand.spec.limits_source})
         build = database.build(hand_name, object_name, seed, parameter_values, len(hypotheses))
         done, grasps, stored = build["hypotheses_done"], build["grasps"], build["force_closure"]
         spans = [(first, min(batch, len(hypotheses) - first)) for first in range(done, len(hypotheses), batch)]

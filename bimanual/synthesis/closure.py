@@ -1,7 +1,8 @@
 """Closing a hand on an object (seed 001, section 3.5), with FCL.
 
 From the preshape, every closing joint moves at the same constant speed in its closing
-direction, scaled by its actuator's coupling ratio. A step that would make a link overlap the
+direction, scaled by its actuator's coupling ratio (relative to the hand's largest ratio, so
+that the fastest joint moves one step at a time). A step that would make a link overlap the
 object is bisected to the last collision-free fraction, so no link ever sinks into the
 object; the links found touching then stop joints by the hand's closure rule (stop_finger or
 stop_proximal, see bimanual.kinematics.hands). Joints also stop at their limits. When nothing
@@ -69,6 +70,8 @@ def close_hand(hand, target, target_body, object_T_hand: np.ndarray, preshape: d
     for _, joints in spec.actuators:
         for joint, ratio in joints.items():
             coupling.setdefault(joint, ratio)
+    fastest = max((abs(ratio) for ratio in coupling.values()), default=1.0)
+    coupling = {joint: ratio / fastest for joint, ratio in coupling.items()}
     moving = {joint: True for joint in spec.closing_joints}
     finger_joints = [list(f.closing_joints) for f in spec.fingers]
     link_joint_rank = _link_ranks(hand)
@@ -143,11 +146,17 @@ def _touching(hand, target_body, object_T_hand, q) -> list[int]:
     return [index for index, g in enumerate(hand.geometries) if collide(g.body, target_body)]
 
 
+MESH_PATCH_TOLERANCE = 2e-3
+"""A mesh body's patch: the object's surface samples within this distance of the body (m);
+about the samples' spacing, since a curved pad touches a faceted surface at few of them."""
+
+
 def _contacts(hand, target, target_body, tolerance: float) -> list[HandContact]:
-    """Contacts of the placed hand. A box- or cylinder-shaped body (a finger pad, a phalanx)
-    touches over a patch: the object's surface samples inside the body grown by the tolerance; the patch is
+    """Contacts of the placed hand. A body touches over a patch: for a box or a cylinder (a
+    finger pad, a phalanx) the object's surface samples inside the body grown by the
+    tolerance, for a mesh the samples within MESH_PATCH_TOLERANCE of its surface. The patch is
     represented by its nearest point and its extremes along its two principal axes, so that a
-    flat jaw resists torsion as a real one does. Other bodies give their nearest point."""
+    flat jaw resists torsion as a real one does."""
     found = []
     samples, sample_normals = target.contact_samples()
     for geometry, pose in zip(hand.geometries, hand.placed_poses):
@@ -155,21 +164,35 @@ def _contacts(hand, target, target_body, tolerance: float) -> list[HandContact]:
         if gap > tolerance:
             continue
         points = [on_object]
-        if geometry.box_half is not None or geometry.cylinder is not None:
-            local = (samples - pose[:3, 3]) @ pose[:3, :3]
-            if geometry.box_half is not None:
-                inside = np.all(np.abs(local) <= geometry.box_half + tolerance, axis=1)
-            else:
-                radius, half_length = geometry.cylinder
-                inside = (np.hypot(local[:, 0], local[:, 1]) <= radius + tolerance) \
-                    & (np.abs(local[:, 2]) <= half_length + tolerance)
-            points.extend(_patch_extremes(samples[inside]))
+        local = (samples - pose[:3, 3]) @ pose[:3, :3]
+        if geometry.box_half is not None:
+            inside = np.all(np.abs(local) <= geometry.box_half + tolerance, axis=1)
+        elif geometry.cylinder is not None:
+            radius, half_length = geometry.cylinder
+            inside = (np.hypot(local[:, 0], local[:, 1]) <= radius + tolerance) \
+                & (np.abs(local[:, 2]) <= half_length + tolerance)
+        elif geometry.mesh is not None:
+            inside = _near_mesh(geometry, local, MESH_PATCH_TOLERANCE)
+        else:
+            inside = np.zeros(len(samples), dtype=bool)
+        points.extend(_patch_extremes(samples[inside]))
         found.extend((geometry, point) for point in points)
     if not found:
         return []
     positions, normals = _surface_normals(target.mesh, np.array([p for _, p in found]))
     return [HandContact(point, normal, geometry.link, geometry.finger, geometry.joint_id)
             for (geometry, _), point, normal in zip(found, positions, normals)]
+
+
+def _near_mesh(geometry, local: np.ndarray, reach: float) -> np.ndarray:
+    """Which points (geometry frame, m) lie within ``reach`` of the body's mesh surface (the
+    bounding sphere culls the rest first)."""
+    near = np.zeros(len(local), dtype=bool)
+    candidates = np.flatnonzero(np.linalg.norm(local - geometry.bound_centre, axis=1) <= geometry.bound_radius + reach)
+    if len(candidates):
+        _, gaps, _ = geometry.mesh.nearest.on_surface(local[candidates])
+        near[candidates[gaps <= reach]] = True
+    return near
 
 
 def _patch_extremes(patch: np.ndarray, minimum_span: float = 2e-3) -> list[np.ndarray]:

@@ -12,7 +12,7 @@ from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.epsilon import epsilon_incremental
 from bimanual.grasp.metrics import (STANDARD_GRAVITY, contact_set_metrics, grasp_polygon, polygon_area, q_b2, q_c3,
                                     q_d1, q_d2, unit_epsilon_s)
-from bimanual.grasp.realizable import realizable_normal_forces
+from bimanual.grasp.realizable import motor_normal_force, realizable_normal_forces
 from bimanual.grasp.wrench_space import GraspWrenchSpace
 from bimanual.synthesis.approach import Hypothesis
 from bimanual.synthesis.closure import HandContact, close_hand
@@ -74,25 +74,35 @@ def contact_force_limits(hand, q: np.ndarray, object_T_hand: np.ndarray,
     Jacobian J_h (3k, nv) in the object frame.
 
     Fingers are scaled finger by finger (their loaded contacts share the joints, seed 003
-    III-B). A contact that no joint pushes (a palm contact, or a pad pressed along its own
-    surface: its push loads no joint) is **passive**: it can only react to what the other
-    contacts push, so it gets no actuated force (limit 0) and is left out of the grasp wrench
-    spaces in newtons; the unit-force metrics (force closure, Group C) still count it.
+    III-B); the contacts of a coupled motor (see bimanual.kinematics.hands) are scaled
+    together, by the motor's torque. A contact that no joint pushes (a palm contact, or a pad
+    pressed along its own surface: its push loads no joint, or no motor) is **passive**: it can
+    only react to what the other contacts push, so it gets no actuated force (limit 0) and is
+    left out of the grasp wrench spaces in newtons; the unit-force metrics (force closure,
+    Group C) still count it.
     """
     jacobians, normals = contact_jacobians(hand, q, object_T_hand, contacts)
     unit_torques = np.einsum("kjq,kj->kq", jacobians, normals)                # J_i^T n_i
-    passive = np.array([c.finger is None for c in contacts]) | (np.abs(unit_torques).max(axis=1) <= UNLOADED_TORQUE)
-    fingers = np.array([-1 if c.finger is None else c.finger for c in contacts])
-    for finger in set(fingers[~passive]):
-        members = (fingers == finger) & ~passive
-        if np.abs(unit_torques[members].sum(axis=0)).max() <= UNLOADED_TORQUE:
-            passive |= members       # the finger's pushes cancel on every joint
+    actuators = contact_actuators(hand, contacts)
+    couplings = {a: hand.coupling_vector(a) for a in set(actuators) if a < len(hand.spec.actuators)}
+    # a group shares one budget: a motor's contacts, or else a finger's
+    groups = np.array([f"motor {a}" if couplings.get(a) is not None else f"finger {c.finger}"
+                       for a, c in zip(actuators, contacts)])
+    loads = np.array([np.abs(couplings[a][0] @ t) if couplings.get(a) is not None else np.abs(t).max()
+                      for a, t in zip(actuators, unit_torques)])
+    passive = np.array([c.finger is None for c in contacts]) | (loads <= UNLOADED_TORQUE)
     limits = np.zeros(len(contacts))
     torque_limits = hand.torque_limit_vector()
-    for finger in set(fingers[~passive]):
-        members = (fingers == finger) & ~passive
-        limits[members] = realizable_normal_forces(normals[members], jacobians[members], torque_limits,
-                                                   fingers=np.zeros(int(members.sum())))
+    for group in set(groups[~passive]):
+        members = (groups == group) & ~passive
+        motor = couplings.get(int(actuators[members][0]))
+        total = unit_torques[members].sum(axis=0)
+        if (abs(motor[0] @ total) if motor is not None else np.abs(total).max()) <= UNLOADED_TORQUE:
+            passive |= members       # the group's pushes cancel on every joint (or on the motor)
+            continue
+        limits[members] = motor_normal_force(normals[members], jacobians[members], *motor) if motor is not None \
+            else realizable_normal_forces(normals[members], jacobians[members], torque_limits,
+                                          fingers=np.zeros(int(members.sum())))
     return limits, passive, jacobians.reshape(-1, hand.model.nv)
 
 
