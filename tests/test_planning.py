@@ -230,7 +230,7 @@ def test_user_hand_limits_scale_the_realizable_forces(tmp_path):
         full, half = database.grasps("panda_gripper"), database.grasps(halved["name"])
         urdf, urdf_sha256 = database.connection.execute(
             "SELECT urdf, urdf_sha256 FROM hands WHERE name = 'panda_gripper'").fetchone()
-        with pytest.raises(DatabaseError, match="torque limits"):      # one name, other limits: refused
+        with pytest.raises(DatabaseError, match="torque or motor limits"):   # one name, other limits: refused
             database.register_hand("panda_gripper", "panda", urdf, urdf_sha256,
                                    {"torque_limits": halved["torque_limits"]})
     assert [g["hypothesis"] for g in full] == [g["hypothesis"] for g in half]

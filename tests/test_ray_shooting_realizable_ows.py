@@ -209,3 +209,29 @@ def test_force_limits_bound_the_normal_force(kind, rng):
     assert q_alpha(GraspWrenchSpace(one, kind, None), tilted).value == pytest.approx(3.0, rel=1e-7)
     normal = one.with_force_limits([3.0], limit_kind="normal")
     assert q_alpha(GraspWrenchSpace(normal, kind, None), tilted).value == pytest.approx(3.0 * np.sqrt(1 + 0.45**2))
+
+
+def test_batch_pair_q_alpha_matches_the_one_pair_algorithm_and_a_linear_program(rng):
+    """The compiled batch gives, per pair, Q-alpha of the two hands' GWS_U together (a primal
+    LP over both hands' explicit wrenches, block actuation) and of a hand alone; grasps
+    without force closure (the origin on their boundary) included."""
+    from bimanual.grasp.ray_batch import PackedSpaces, pair_q_alphas
+    from bimanual.grasp.wrench_space import SupportSum
+    from bimanual.planning.task import pair_contacts
+
+    same_object = {"center_of_mass": np.zeros(3), "torque_scale": 0.05}
+    sets = [force_closure_contacts(rng, 3, actuators=[0, 1, 1], force_limits=[1.0, 2.0, 0.5], **same_object)
+            for _ in range(3)]
+    sets += [random_contacts(rng, 2, actuators=[0, 0], force_limits=[1.5, 1.0], **same_object)
+             for _ in range(2)]                                                                     # no closure
+    spaces = [GraspWrenchSpace(c, "U", 8) for c in sets]
+    packed = PackedSpaces.of(spaces)
+    pairs = np.array([(i, j) for i in range(len(sets)) for j in range(-1, len(sets))])
+    for direction in rng.normal(size=(3, 6)):
+        values = pair_q_alphas(packed, packed, pairs, direction)
+        for (i, j), value in zip(pairs, values):
+            joint = sets[i] if j < 0 else pair_contacts(sets[i], sets[j])
+            reference = q_alpha_linear_program(GraspWrenchSpace(joint, "U", 8), direction)
+            assert value == pytest.approx(reference, rel=1e-7, abs=1e-9)
+            one_pair = q_alpha(spaces[i] if j < 0 else SupportSum(spaces[i], spaces[j]), direction).value
+            assert value == pytest.approx(one_pair, rel=1e-9, abs=1e-12)

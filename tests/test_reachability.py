@@ -404,9 +404,12 @@ def test_packed_columns_round_trip_and_batch_fusion(both_arms):
         hand_1, hand_2 = facing_hands(distance=rng.uniform(0.2, 0.4), center=(0.7, rng.uniform(-0.1, 0.1), 0.2))
         pairs.append((hand_1, hand_2))
     volumes = maps.unconstrained_volumes(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
-    for (hand_1, hand_2), volume in zip(pairs, volumes):
+    translated = maps.constrained_volumes(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
+    for (hand_1, hand_2), volume, constrained in zip(pairs, volumes, translated):
         reference = fuse_per_voxel(left, right, hand_1, hand_2, "unconstrained")
         assert volume == pytest.approx(reference.sum() * 0.1**3)
+        assert constrained == pytest.approx(fuse_per_voxel(left, right, hand_1, hand_2, "constrained").sum() * 0.1**3)
+        assert constrained > 0
     # the kept cells, written as a map, hold per bin what both arms reach
     hand_1, hand_2 = pairs[0]
     fused = maps.unconstrained(hand_1, hand_2, keep_cells=True)
@@ -414,3 +417,23 @@ def test_packed_columns_round_trip_and_batch_fusion(both_arms):
     bits = np.unpackbits(as_map.reached, axis=1, count=left.bins.count, bitorder="little").astype(bool)
     np.testing.assert_array_equal(bits.any(axis=1), fused.occupied)
     assert bits.sum() > fused.voxels
+
+
+def test_a_read_map_keeps_its_columns_beside_it(both_arms, tmp_path):
+    """The columns of a map read from a file are stored beside it once and mapped from disk
+    after, equal to a fresh transposition of its bits; rewriting the file drops the stale ones."""
+    from bimanual.reachability.columns import BinColumns
+
+    left, right = both_arms
+    path = tmp_path / "left.h5"
+    left.save(path)
+    first = BinColumns.of(ReachabilityMap.load(path))
+    cached = list(tmp_path.glob("left.h5.*.columns.npy"))
+    assert len(cached) == 1 and isinstance(first.words, np.ndarray)
+    again = BinColumns.of(ReachabilityMap.load(path))
+    assert isinstance(again.words, np.memmap)
+    np.testing.assert_array_equal(again.words, BinColumns.of(left).words)
+    right.save(path)                                   # another map under the same name
+    replaced = BinColumns.of(ReachabilityMap.load(path))
+    np.testing.assert_array_equal(replaced.words, BinColumns.of(right).words)
+    assert len(list(tmp_path.glob("left.h5.*.columns.npy"))) == 1

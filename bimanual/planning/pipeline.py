@@ -86,13 +86,13 @@ class _Steps:
 def plan(request: PlanRequest, progress=None) -> dict:
     """The plan document (see the README's `bimanual plan`)."""
     from bimanual.db import GraspDatabase
-    from bimanual.grasp.ray_shooting import q_alpha
+    from bimanual.grasp.ray_batch import PackedSpaces, pair_q_alphas
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.hands import arm_hand
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
     from bimanual.planning.ranking import check_weights, unified_quality
     from bimanual.planning.scene import Table, hands_touch
-    from bimanual.planning.task import PairQuality, hand_space, pair_space, task_direction
+    from bimanual.planning.task import PairQuality, hand_space, task_direction
     from bimanual.planning.verify import verify_pair
     from bimanual.reachability.defaults import default_map
     from bimanual.reachability.fusion import FusionMaps
@@ -168,14 +168,15 @@ def plan(request: PlanRequest, progress=None) -> dict:
     # 5. Q-alpha along the task wrench, both hands and each alone
     steps.begin()
     pairs = np.argwhere(kept)
-    spaces, alone = {}, {}
+    packed, alone = {}, {}
     for arm, column in (("left", 0), ("right", 1)):
+        packed[arm] = PackedSpaces.of([hand_space(actuated_contacts(grasp, target.friction, target.center_of_mass,
+                                                                    target.radius)) for grasp in rows[arm]])
         used = np.unique(pairs[:, column])
-        spaces[arm] = {k: hand_space(actuated_contacts(rows[arm][k], target.friction, target.center_of_mass,
-                                                       target.radius)) for k in used}
-        alone[arm] = {k: q_alpha(space, direction).value for k, space in spaces[arm].items()}
-    qualities = [PairQuality(q_alpha(pair_space(spaces["left"][i], spaces["right"][j]), direction).value,
-                             alone["left"][i], alone["right"][j]) for i, j in pairs]
+        alone[arm] = dict(zip(used, pair_q_alphas(packed[arm], packed[arm], np.column_stack([used, -np.ones_like(used)]),
+                                                  direction)))
+    both = pair_q_alphas(packed["left"], packed["right"], pairs, direction)
+    qualities = [PairQuality(float(q), alone["left"][i], alone["right"][j]) for q, (i, j) in zip(both, pairs)]
     steps.end("task quality", len(pairs), len(pairs), document)
 
     # 6. above the required wrench
@@ -189,7 +190,7 @@ def plan(request: PlanRequest, progress=None) -> dict:
     fusion = FusionMaps(maps["left"], maps["right"])
     left_tcp, right_tcp = world_T_tcp["left"][pairs[:, 0]], world_T_tcp["right"][pairs[:, 1]]
     if request.fusion == "constrained":
-        r_v = np.array([fusion.constrained(a, b).volume for a, b in zip(left_tcp, right_tcp)])
+        r_v = fusion.constrained_volumes(left_tcp, right_tcp)
     else:
         r_v = fusion.unconstrained_volumes(left_tcp, right_tcp)
     q_both = np.array([q.both for q in qualities])

@@ -12,10 +12,32 @@ operations, and nothing is unpacked to a byte per cell.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numba import njit, prange
+
+
+def _cache_path(source: Path) -> Path:
+    stat = source.stat()
+    return source.with_name(f"{source.name}.{stat.st_size}-{stat.st_mtime_ns}.columns.npy")
+
+
+def _write_cache(cache: Path, source: Path, words: np.ndarray) -> None:
+    """Store the columns (atomically), dropping those of earlier versions of the map file; a
+    folder that cannot be written only costs the next use the transposition."""
+    partial = cache.with_name(cache.name + f".{os.getpid()}.partial")
+    try:
+        with open(partial, "wb") as handle:
+            np.save(handle, words)
+        os.replace(partial, cache)
+        for old in cache.parent.glob(f"{source.name}.*.columns.npy"):
+            if old != cache:
+                old.unlink(missing_ok=True)
+    except OSError:
+        partial.unlink(missing_ok=True)
 
 
 @dataclass(frozen=True)
@@ -30,10 +52,24 @@ class BinColumns:
 
     @classmethod
     def of(cls, reachability) -> "BinColumns":
-        """The columns of a map (ReachabilityMap)."""
+        """The columns of a map (ReachabilityMap). A map read from a file (``source``) keeps
+        its columns beside it, ``<file>.<size>-<mtime>.columns.npy``, so that later uses map
+        them from disk (numpy memmap) instead of transposing the bits again."""
         nx, ny, nz = (int(v) for v in reachability.grid.shape)
-        words = np.zeros((reachability.bins.count, nx, ny, (nz + 63) // 64), dtype=np.uint64)
+        shape = (reachability.bins.count, nx, ny, (nz + 63) // 64)
+        source = getattr(reachability, "source", None)
+        cache = _cache_path(Path(source)) if source is not None and Path(source).exists() else None
+        if cache is not None and cache.exists():
+            try:
+                words = np.load(cache, mmap_mode="r")
+                if words.shape == shape and words.dtype == np.uint64:
+                    return cls(words, (nx, ny, nz))
+            except (OSError, ValueError):
+                pass                                  # unreadable: transpose again and rewrite it
+        words = np.zeros(shape, dtype=np.uint64)
         _transpose(reachability.reached, nx, ny, nz, words)
+        if cache is not None:
+            _write_cache(cache, Path(source), words)
         return cls(words, (nx, ny, nz))
 
     def sparse(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -156,6 +192,29 @@ def fuse_all_bins(first, starts, xs, ys, second, second_bins, shifts, occupied, 
             occupied |= kept[j]
 
 
+@njit(cache=True, nogil=True)
+def _count_bits(words):
+    total = 0
+    for value in words.ravel():
+        while value:
+            value &= value - np.uint64(1)
+            total += 1
+    return total
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def fuse_pairs_of_bins(first, second, first_bins, second_bins, shifts, counts):
+    """Constrained fusion of P pairs at once: counts[p] = voxels of first[first_bins[p]] AND
+    second[second_bins[p]] shifted by shifts[p] (3,)."""
+    all_columns = np.arange(first.shape[1] * first.shape[2])
+    xs = (all_columns // first.shape[2]).astype(np.int32)
+    ys = (all_columns % first.shape[2]).astype(np.int32)
+    for p in prange(first_bins.shape[0]):
+        occupied = np.zeros(first.shape[1:], dtype=np.uint64)
+        _or_and_shifted_sparse(first[first_bins[p]], xs, ys, 0, len(xs), second[second_bins[p]], shifts[p], occupied)
+        counts[p] = _count_bits(occupied)
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def fuse_many_bins(first, starts, xs, ys, second, second_bins, shifts, counts):
     """Unconstrained fusion of P pairs at once: second_bins (P, bins), shifts (P, bins, 3);
@@ -166,9 +225,4 @@ def fuse_many_bins(first, starts, xs, ys, second, second_bins, shifts, counts):
             if starts[j] < starts[j + 1]:
                 _or_and_shifted_sparse(first[j], xs, ys, starts[j], starts[j + 1], second[second_bins[p, j]],
                                        shifts[p, j], occupied)
-        total = 0
-        for value in occupied.ravel():
-            while value:
-                value &= value - np.uint64(1)
-                total += 1
-        counts[p] = total
+        counts[p] = _count_bits(occupied)

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual.errors import InvalidInputError
-from bimanual.reachability.columns import BinColumns, fuse_all_bins, fuse_many_bins, or_and_shifted
+from bimanual.reachability.columns import (BinColumns, fuse_all_bins, fuse_many_bins, fuse_pairs_of_bins,
+                                           or_and_shifted)
 from bimanual.reachability.maps import ReachabilityMap
 
 
@@ -71,7 +72,14 @@ class FusionMaps:
         self.first, self.second = first, second
         self.bins = first.bins
         self.columns = (BinColumns.of(first), BinColumns.of(second))
-        self.first_columns = self.columns[0].sparse()         # map 1's non-zero columns per bin
+        self._first_columns = None
+
+    @property
+    def first_columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Map 1's non-zero columns per bin (BinColumns.sparse), found on first use."""
+        if self._first_columns is None:
+            self._first_columns = self.columns[0].sparse()
+        return self._first_columns
 
     def _shift(self, offsets: np.ndarray) -> np.ndarray:
         """Whole-voxel shifts (..., 3) int64 of map-2 cells against map-1 cells for hand-2
@@ -88,6 +96,17 @@ class FusionMaps:
         out = np.zeros(first.words.shape[1:], dtype=np.uint64)
         or_and_shifted(first.words[o1], second.words[o2], shift, out)
         return FusedMap(self.first.grid, first.voxels(out), int(o1))
+
+    def constrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray) -> np.ndarray:
+        """R_nt (m^3) of N grasp pairs at once, hand poses (N, 4, 4) each; in parallel over the pairs."""
+        world_T_hand1, world_T_hand2 = _pose_stacks(world_T_hand1, world_T_hand2)
+        first_bins = self.bins.bin_of(world_T_hand1[:, :3, :3]).astype(np.int64)
+        second_bins = self.bins.bin_of(world_T_hand2[:, :3, :3]).astype(np.int64)
+        shifts = self._shift(world_T_hand2[:, :3, 3] - world_T_hand1[:, :3, 3])
+        counts = np.zeros(len(world_T_hand1), dtype=np.int64)
+        first, second = self.columns
+        fuse_pairs_of_bins(first.words, second.words, first_bins, second_bins, shifts, counts)
+        return counts * self.first.grid.voxel**3
 
     def _unconstrained_plan(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray):
         """Per bin j of hand 1 (rotation R_j): hand 2's bin and whole-voxel shift, (bins,), (bins, 3)."""
@@ -106,9 +125,7 @@ class FusionMaps:
 
     def unconstrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray) -> np.ndarray:
         """R_n (m^3) of N grasp pairs at once, hand poses (N, 4, 4) each; in parallel over the pairs."""
-        world_T_hand1, world_T_hand2 = np.asarray(world_T_hand1, float), np.asarray(world_T_hand2, float)
-        if world_T_hand1.shape != world_T_hand2.shape or world_T_hand1.ndim != 3:
-            raise InvalidInputError("give the two hands' poses as two (N, 4, 4) arrays")
+        world_T_hand1, world_T_hand2 = _pose_stacks(world_T_hand1, world_T_hand2)
         plans = [self._unconstrained_plan(a, b) for a, b in zip(world_T_hand1, world_T_hand2)]
         second_bins = np.array([p[0] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count)
         shifts = np.array([p[1] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count, 3)
@@ -116,6 +133,13 @@ class FusionMaps:
         first, second = self.columns
         fuse_many_bins(first.words, *self.first_columns, second.words, second_bins, shifts, counts)
         return counts * self.first.grid.voxel**3
+
+
+def _pose_stacks(world_T_hand1, world_T_hand2) -> tuple[np.ndarray, np.ndarray]:
+    world_T_hand1, world_T_hand2 = np.asarray(world_T_hand1, float), np.asarray(world_T_hand2, float)
+    if world_T_hand1.shape != world_T_hand2.shape or world_T_hand1.ndim != 3:
+        raise InvalidInputError("give the two hands' poses as two (N, 4, 4) arrays")
+    return world_T_hand1, world_T_hand2
 
 
 def fuse_per_voxel(first: ReachabilityMap, second: ReachabilityMap, world_T_hand1: np.ndarray,

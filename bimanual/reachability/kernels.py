@@ -146,3 +146,22 @@ def query(reachability, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
            bins.direction_table, bins.table_side, bins.reference_x, bins.reference_y, bins.rolls, reachability.reached,
            reachability.voxel_index(), found, values)
     return found, values
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _bit_counts(bits, out):
+    for row in prange(bits.shape[0]):
+        total = 0
+        for byte in range(bits.shape[1]):
+            value = bits[row, byte]
+            while value:
+                value &= value - np.uint8(1)
+                total += 1
+        out[row] = total
+
+
+def bit_counts(bits: np.ndarray) -> np.ndarray:
+    """Set bits per row (N,) int64 of a packed bit array (N, B) uint8."""
+    out = np.zeros(len(bits), dtype=np.int64)
+    _bit_counts(np.ascontiguousarray(bits, dtype=np.uint8), out)
+    return out

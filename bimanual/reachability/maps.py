@@ -65,12 +65,15 @@ class ReachabilityMap:
 
     # -- reading -----------------------------------------------------------------------
     def reached_cells(self) -> int:
-        return int(np.unpackbits(self.reached, axis=1, count=self.bins.count, bitorder="little").sum()) if self.reached.size else 0
+        from bimanual.reachability.kernels import bit_counts
+
+        return int(bit_counts(self.reached).sum()) if self.reached.size else 0
 
     def reachability_index(self) -> np.ndarray:
         """Per voxel, the share (0..1) of its orientation bins reached, (voxels,)."""
-        counts = np.unpackbits(self.reached, axis=1, count=self.bins.count, bitorder="little").sum(axis=1)
-        return counts / self.bins.count
+        from bimanual.reachability.kernels import bit_counts
+
+        return bit_counts(self.reached) / self.bins.count
 
     def voxel_index(self) -> np.ndarray:
         """The reachability index per voxel, computed once (the map is not changed after)."""
@@ -79,8 +82,10 @@ class ReachabilityMap:
         return self._index
 
     def forget_index(self) -> None:
-        """Drop the cached reachability index (the bits were changed)."""
+        """Drop the cached reachability index (the bits were changed, and no longer are the
+        file's they were read from)."""
         self._index = None
+        self.source = None
 
     def query(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Reachable (N,) bool and the voxel's reachability index (N,) for TCP poses (N, 4, 4)."""
@@ -171,4 +176,6 @@ class ReachabilityMap:
             raise MapFileError(f"{path}: the reached bits do not match the grid and bins; the file is corrupt")
         if expected is not None:
             expected.check(identity, path)
-        return cls(identity, grid, bins, reached, samples, coverage, self_collision, frontier)
+        loaded = cls(identity, grid, bins, reached, samples, coverage, self_collision, frontier)
+        loaded.source = path            # the file it holds (BinColumns keeps its columns beside it)
+        return loaded
