@@ -46,6 +46,10 @@ CREATE TABLE IF NOT EXISTS grasps (
     contacts TEXT NOT NULL, force_closure INTEGER NOT NULL, metrics TEXT NOT NULL, parameters TEXT NOT NULL,
     UNIQUE (build, hypothesis));
 CREATE INDEX IF NOT EXISTS grasps_by_pair ON grasps (hand, object);
+CREATE TABLE IF NOT EXISTS transfer (
+    grasp INTEGER NOT NULL REFERENCES grasps(id), second_hand TEXT NOT NULL, parameters TEXT NOT NULL,
+    tq_mq REAL NOT NULL, tq_gq REAL, tq_sa REAL NOT NULL, tq_np REAL NOT NULL, q_p REAL NOT NULL, q_g REAL NOT NULL,
+    q_i REAL NOT NULL, PRIMARY KEY (grasp, second_hand, parameters));
 CREATE TABLE IF NOT EXISTS pairs (
     left_grasp INTEGER NOT NULL REFERENCES grasps(id), right_grasp INTEGER NOT NULL REFERENCES grasps(id),
     hands_collide INTEGER NOT NULL, PRIMARY KEY (left_grasp, right_grasp));
@@ -197,6 +201,33 @@ class GraspDatabase:
             db.executemany("INSERT OR REPLACE INTO pairs VALUES (?, ?, ?)",
                            [(int(a), int(b), int(collide[i, j])) for i, a in enumerate(left_ids)
                             for j, b in enumerate(right_ids)])
+
+    TRANSFER_COLUMNS = ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP", "Q_p", "Q_g", "Q_i")
+
+    def transfer_qualities(self, grasp_ids, second_hand: str | None = None, parameters: dict | None = None) -> dict:
+        """{grasp id: {TQ_MQ, TQ_GQ (None: infinite), TQ_SA, TQ_NP, Q_p, Q_g, Q_i}} of the stored
+        transfer qualities (for this second hand and parameters; else the latest of each grasp)."""
+        found = {}
+        ids = [int(i) for i in grasp_ids]
+        for start in range(0, len(ids), 500):             # SQLite's limit on bound variables
+            chunk = ids[start:start + 500]
+            query = f"SELECT grasp, tq_mq, tq_gq, tq_sa, tq_np, q_p, q_g, q_i FROM transfer WHERE grasp IN " \
+                    f"({','.join('?' * len(chunk))})"
+            arguments = list(chunk)
+            if second_hand is not None:
+                query += " AND second_hand = ? AND parameters = ?"
+                arguments += [second_hand, json.dumps(parameters, sort_keys=True)]
+            for row in self.connection.execute(query + " ORDER BY rowid", arguments):
+                found[row[0]] = dict(zip(self.TRANSFER_COLUMNS, row[1:]))
+        return found
+
+    def store_transfer_qualities(self, second_hand: str, parameters: dict, values: dict) -> None:
+        """Record {grasp id: {TQ_MQ, ...}} (one transaction; a grasp computed again is replaced)."""
+        key = json.dumps(parameters, sort_keys=True)
+        with self.transaction() as db:
+            db.executemany("INSERT OR REPLACE INTO transfer VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                           [(int(grasp), second_hand, key, *(v[c] for c in self.TRANSFER_COLUMNS))
+                            for grasp, v in values.items()])
 
     def object_row(self, name: str) -> dict | None:
         row = self.connection.execute("SELECT name, mass, center_of_mass, friction, torque_scale FROM objects "

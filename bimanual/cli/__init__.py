@@ -7,9 +7,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from bimanual.cli import catalogue, grasps, maps, plan, quality
+from bimanual.cli import catalogue, grasps, maps, plan, quality, transfer
 
-GROUPS = (quality, catalogue, grasps, maps, plan)
+GROUPS = (quality, catalogue, grasps, maps, plan, transfer)
 
 
 def build_parser() -> argparse.ArgumentParser:

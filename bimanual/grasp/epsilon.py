@@ -13,7 +13,7 @@ and 0 otherwise (no force closure). Two ways to get it:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -33,6 +33,7 @@ class EpsilonResult:
     value: float
     direction: np.ndarray
     iterations: int
+    vertices: np.ndarray | None = field(default=None, compare=False, repr=False)   # the inner hull's, at the end
 
     @property
     def force_closure(self) -> bool:
@@ -78,7 +79,7 @@ class _InnerHull:
 
 
 def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations: int = 2000,
-                        batch: int = 10) -> EpsilonResult:
+                        batch: int = 10, start: np.ndarray | None = None) -> EpsilonResult:
     """Q-epsilon by incremental hull growth along the weakest facet (see the module doc).
 
     Args:
@@ -89,6 +90,8 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
             ask them for about 1e-4.
         max_iterations: hull rebuilds before returning the lower bound reached.
         batch: facets grown per rebuild, the weakest first (1: the plain one-facet method).
+        start: (k, d) points known to lie in K, added to the start set (e.g. the vertices of a
+            larger set's hull that K keeps: the loop then only checks and mends that hull).
     """
     dimension = space.dimension
     directions = start_directions(dimension)
@@ -96,7 +99,7 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
     size = float(np.max(np.abs(values)))
     if size <= 0.0:
         return EpsilonResult(0.0, directions[0], 0)
-    points = np.vstack([points, np.zeros((1, dimension))])
+    points = np.vstack([points, np.zeros((1, dimension)), *([] if start is None else [np.asarray(start, float)])])
     if np.min(values) <= tolerance * size:
         # Some direction u has h(u) <= 0: the origin is on the boundary of K.
         worst = int(np.argmin(values))
@@ -127,7 +130,7 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
         # grow along the few weakest facets at once: fewer qhull rebuilds, the same end
         growing = values - offsets[weakest] > tolerance * size
         hull.add(np.unique(points[growing], axis=0))
-    return EpsilonResult(max(lower, 0.0) if upper > tolerance * size else 0.0, best_normal, iteration)
+    return EpsilonResult(max(lower, 0.0) if upper > tolerance * size else 0.0, best_normal, iteration, hull.points)
 
 
 def epsilon_qhull(points: np.ndarray) -> float:

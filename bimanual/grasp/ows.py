@@ -1,7 +1,8 @@
 """The Object Wrench Space and the OWS-relative quality of seed 003 (Alg. 1 and 2).
 
 The OWS is the convex hull of the wrenches of unit normal forces at every potential contact
-point on the object's surface, ``(n_i, (p_i - c) x n_i / rho)``. Ray shooting in it gives
+point on the object's surface, ``(n_i, (p_i - c) x n_i / rho)`` (seed 003); seed 002's lets
+each point push with a unit force anywhere in its friction cone. Ray shooting in it gives
 Q-alpha_OWS, the largest wrench along a direction that some normal push on the object could
 cause; the seed's grasp quality is Q-alpha - Q-alpha_OWS.
 """
@@ -15,8 +16,11 @@ from bimanual.grasp.ray_shooting import RayResult, q_alpha
 from bimanual.grasp.wrench_space import PointSet, Support
 
 
-def object_wrenches(points, normals, center_of_mass, torque_scale: float) -> np.ndarray:
-    """Unit normal-force wrenches of surface points, (N, 6).
+def object_wrenches(points, normals, center_of_mass, torque_scale: float, friction: float | None = None,
+                    edges: int = 8) -> np.ndarray:
+    """Unit-force wrenches of surface points: (N, 6) of normal pushes, or, given a friction
+    coefficient, (N, edges, 6) of unit forces along the edges of each point's linearised
+    friction cone (seed 002's OWS, as Simox builds it).
 
     Args:
         points: (N, 3) surface points, metres, object frame.
@@ -33,14 +37,24 @@ def object_wrenches(points, normals, center_of_mass, torque_scale: float) -> np.
     lengths = np.linalg.norm(normals, axis=1, keepdims=True)
     if np.any(lengths < 1e-12):
         raise InvalidInputError("a surface normal is a zero vector")
+    if friction is not None:
+        from bimanual.grasp.contacts import ContactSet
+        from bimanual.grasp.wrench_space import contact_wrench_generators
+
+        contacts = ContactSet.create(points, normals, friction, center_of_mass=center_of_mass,
+                                     torque_scale=torque_scale, limit_kind="magnitude")
+        return contact_wrench_generators(contacts, edges)
     unit = normals / lengths
     torques = np.cross(points - np.asarray(center_of_mass, dtype=float), unit) / float(torque_scale)
     return np.hstack([unit, torques])
 
 
-def object_wrench_space(points, normals, center_of_mass, torque_scale: float) -> PointSet:
-    """The OWS as a support object (the zero push is included: the origin is in it)."""
-    return PointSet(object_wrenches(points, normals, center_of_mass, torque_scale), include_origin=True)
+def object_wrench_space(points, normals, center_of_mass, torque_scale: float, friction: float | None = None,
+                        edges: int = 8) -> PointSet:
+    """The OWS as a support object (the zero push is included: the origin is in it); normal
+    pushes (seed 003), or unit forces in friction cones given ``friction`` (seed 002)."""
+    wrenches = object_wrenches(points, normals, center_of_mass, torque_scale, friction, edges)
+    return PointSet(wrenches.reshape(-1, 6), include_origin=True)
 
 
 def q_alpha_ows(points, normals, direction, center_of_mass, torque_scale: float) -> RayResult:

@@ -183,6 +183,7 @@ class LinkGeometry:
     bound_centre: np.ndarray | None = None   # (3,) a sphere holding the body, geometry frame, m
     bound_radius: float = np.inf
     mesh: object = None                  # the body's trimesh (geometry frame) when it is a mesh
+    surface: object = None               # its surface as a trimesh (geometry frame), primitives tessellated
 
 
 class HandModel:
@@ -225,19 +226,17 @@ class HandModel:
             if link not in hand_links:
                 continue
             kind = type(item.geometry).__name__
-            mesh = None
-            if kind.startswith("BVH"):
-                mesh = pinocchio_geometry_mesh(item.geometry, item.meshPath, np.asarray(item.meshScale))
-                shape = mesh_geometry(mesh.vertices, mesh.faces)
-            else:
-                shape = pinocchio_geometry_fcl(item.geometry, item.meshPath, np.asarray(item.meshScale))
+            surface = pinocchio_geometry_mesh(item.geometry, item.meshPath, np.asarray(item.meshScale))
+            mesh = surface if kind.startswith("BVH") else None
+            shape = mesh_geometry(mesh.vertices, mesh.faces) if mesh is not None \
+                else pinocchio_geometry_fcl(item.geometry, item.meshPath, np.asarray(item.meshScale))
             half = np.asarray(item.geometry.halfSide, dtype=float) if kind == "Box" else None
             cylinder = (float(item.geometry.radius), float(item.geometry.halfLength)) if kind == "Cylinder" else None
             item.geometry.computeLocalAABB()
             self.geometries.append(LinkGeometry(item.name, link, finger_of_link.get(link), item.parentJoint,
                                                 item.placement.homogeneous.copy(), Body(shape, name=item.name), half,
                                                 cylinder, np.array(item.geometry.aabb_center, dtype=float),
-                                                float(item.geometry.aabb_radius), mesh))
+                                                float(item.geometry.aabb_radius), mesh, surface))
         if not self.geometries:
             raise InvalidInputError(f"hand {spec.name}: no collision geometry on its links")
         self._pin = pin
@@ -282,6 +281,12 @@ class HandModel:
         self.placed_poses = object_T_hand @ self.geometry_poses(q)
         for geometry, pose in zip(self.geometries, self.placed_poses):
             geometry.body.move(pose)
+
+    def surface_vertices(self, object_T_hand: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """The vertices (K, 3) of all the hand's collision surfaces at joints q, in the frame
+        of object_T_hand (m): the hand as a point cloud whose hull is the hand's."""
+        poses = object_T_hand @ self.geometry_poses(q)
+        return np.vstack([g.surface.vertices @ pose[:3, :3].T + pose[:3, 3] for g, pose in zip(self.geometries, poses)])
 
     def point_jacobian(self, q: np.ndarray, joint_id: int, point_in_hand: np.ndarray) -> np.ndarray:
         """Translational Jacobian (3, nv) in the hand frame of a point moving with joint_id."""

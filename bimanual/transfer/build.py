@@ -1,0 +1,88 @@
+"""Computing the transfer qualities of a database's grasps: what is missing, on all local cores.
+
+Workers each build the object's TransferScene once (P_g, its OWS, Q_g) and the hand model,
+then evaluate batches of grasps; the main process alone writes, one transaction per batch, so
+a killed run keeps every batch it committed and the same command continues.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+
+from bimanual.errors import BimanualError, InvalidInputError
+
+BATCH = 8
+_WORKER: dict = {}
+
+
+def _setup(hand_data: dict, object_spec, points: int, seed: int, parent_pid: int | None = None) -> None:
+    from bimanual.kinematics.hands import hand_model_of
+    from bimanual.synthesis.build import resolve_object
+    from bimanual.transfer.quality import TransferScene
+    from bimanual.workers import exit_with_parent
+
+    if parent_pid is not None:
+        exit_with_parent(parent_pid)
+    _WORKER.update(hand=hand_model_of(hand_data), scene=TransferScene(resolve_object(object_spec), points, seed))
+
+
+def _run_batch(grasps: list[dict]) -> dict:
+    return {g["id"]: _WORKER["scene"].quality(_WORKER["hand"], g).as_dict() for g in grasps}
+
+
+def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | None = None, points: int = 5000,
+                       seed: int = 0, workers: int | None = None, progress=None) -> tuple[list[dict], dict]:
+    """The four TQ of every grasp of ``hand`` (a bundled hand or a hand file) on the object
+    (a catalogue name, a mesh file or an object spec, as for ``grasps build``) in the database,
+    computing the missing ones; returns ([{"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}], the parameters)."""
+    from bimanual.db import GraspDatabase
+    from bimanual.kinematics.hands import hand_data
+    from bimanual.synthesis.build import resolve_object
+
+    target = resolve_object(object_spec)
+    data = hand_data(hand)
+    second = second_hand or data["name"]
+    hand_data(second)                                   # an unknown second hand is refused here
+    with GraspDatabase(db_path, create=False) as database:
+        grasps = database.grasps(data["name"], target.name)
+        if not grasps:
+            raise InvalidInputError(f"{db_path}: no grasps of {data['name']} on {target.name}; build them first "
+                                    f"(bimanual grasps build --hand {hand} --object {target.name} --db {db_path})")
+        object_row = database.object_row(target.name)
+        if isinstance(object_spec, str):       # the catalogue object with the friction its grasps were built for
+            object_spec = {"catalogue": object_spec, "friction": object_row["friction"]}
+        parameters = {"points": int(points), "seed": int(seed), "edges": 8, "friction": float(object_row["friction"])}
+        done = database.transfer_qualities([g["id"] for g in grasps], second, parameters)
+        missing = [g for g in grasps if g["id"] not in done]
+        if progress is not None:
+            progress.total = len(grasps)
+            progress.update_to(len(grasps) - len(missing))
+        if missing:
+            batches = [missing[k:k + BATCH] for k in range(0, len(missing), BATCH)]
+            workers = max(1, min(workers or os.cpu_count() or 1, len(batches)))
+            arguments = (data, object_spec, points, seed)
+            pool = None
+            if workers == 1:
+                _setup(*arguments)
+                results = map(_run_batch, batches)
+            else:
+                pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                           initializer=_setup, initargs=(*arguments, os.getpid()))
+                results = pool.map(_run_batch, batches)
+            try:
+                for values in results:
+                    database.store_transfer_qualities(second, parameters, values)
+                    done.update(values)
+                    if progress is not None:
+                        progress.update(len(values))
+            except BrokenProcessPool:
+                raise BimanualError("a transfer worker died; the database holds every batch stored before it, "
+                                    "rerun the same command to continue") from None
+            finally:
+                if pool is not None:
+                    pool.shutdown(wait=True, cancel_futures=True)
+    return [{"id": g["id"], **{k: done[g["id"]][k] for k in ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP")}} for g in grasps], \
+        {**parameters, "second_hand": second}
