@@ -77,3 +77,35 @@ def plot_plan(document: dict, object_mesh, output: str | Path) -> None:
     figure.tight_layout()
     figure.savefig(output, dpi=110)
     plt.close(figure)
+
+
+def plot_transfer(document: dict, object_mesh, output: str | Path) -> None:
+    """The hand-over scene of a transfer plan: the object where it was (grey) and where it is
+    passed (blue), the giver's and the receiver's TCPs there, the table top (world frame, m)."""
+    plt = pyplot()
+    figure = plt.figure(figsize=(6, 5))
+    scene = figure.add_subplot(1, 1, 1, projection="3d")
+    faces = np.asarray(object_mesh.faces)
+    for key, colour, label in (("world_T_object", "lightgrey", "object at the start"),
+                               ("world_T_object_handover", "tab:blue", "object at the hand-over")):
+        if document.get(key) is None:
+            continue
+        pose = np.asarray(document[key], dtype=float)
+        vertices = np.asarray(object_mesh.vertices) @ pose[:3, :3].T + pose[:3, 3]
+        scene.plot_trisurf(vertices[:, 0], vertices[:, 1], vertices[:, 2], triangles=faces, color=colour, alpha=0.5,
+                           linewidth=0)
+        scene.scatter(*pose[:3, 3], color=colour, s=10, label=label)
+    for role, colour in (("giver", "tab:green"), ("receiver", "tab:orange")):
+        if document.get(role):
+            tcp = np.asarray(document[role]["world_T_tcp"])
+            scene.scatter(*tcp[:3, 3], color=colour, marker="^", s=50, label=f"{role} TCP ({document[role]['arm']})")
+            scene.quiver(*tcp[:3, 3], *(0.08 * tcp[:3, 2]), color=colour)
+    start = np.asarray(document["world_T_object"], dtype=float)
+    low = float((np.asarray(object_mesh.vertices) @ start[:3, :3].T + start[:3, 3])[:, 2].min())
+    corners = start[:2, 3] + np.array([[-0.3, -0.4], [0.3, -0.4], [0.3, 0.4], [-0.3, 0.4], [-0.3, -0.4]])
+    scene.plot(corners[:, 0], corners[:, 1], np.full(5, low), color="saddlebrown", label="table top")
+    scene.set_title(f"{document['setup']}, {document['object']}: {document['from']} to {document['to']} hand")
+    scene.legend(fontsize=6, loc="upper left")
+    figure.tight_layout()
+    figure.savefig(output, dpi=110)
+    plt.close(figure)

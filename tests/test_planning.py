@@ -289,3 +289,42 @@ def test_an_obstacle_around_the_object_leaves_no_pair(pandas_plan, tmp_path):
     import json
 
     assert json.loads(far.stdout)["plan"]["left"]["grasp"] == document["plan"]["left"]["grasp"]
+
+
+def test_a_transfer_plan_passes_between_hands_that_do_not_meet(pandas_plan):
+    """The hand-over: a translation of the object from where it was, both arms' FK on their
+    grasps there (<= 1 mm, 0.01 rad), and the receiver's hand clear of the giver's (python-fcl
+    on every pair of their bodies, not the box)."""
+    import pinocchio as pin
+
+    from bimanual.db import GraspDatabase
+    from bimanual.geometry.collision import collide
+    from bimanual.kinematics.hands import HandModel, hand_spec
+    from bimanual.planning.hands import arm_hand
+    from bimanual.transfer.plan import TransferRequest, plan_transfer
+
+    setup, request, _, folder = pandas_plan
+    maps = request.maps
+    document = plan_transfer(TransferRequest("two_pandas", "cookie_box", request.world_T_object, "left",
+                                             request.db, grasps=30, points=800, maps=maps))
+    assert [s["step"] for s in document["steps"]] == ["giver grasps", "receiver grasps", "hand-over and ik"]
+    start, handover = np.asarray(document["world_T_object"]), np.asarray(document["world_T_object_handover"])
+    np.testing.assert_allclose(handover[:3, :3], start[:3, :3], atol=1e-12)
+    assert document["giver"]["arm"] == "left" and document["receiver"]["arm"] == "right"
+    for role in ("giver", "receiver"):
+        entry = document[role]
+        _, hand_T_tcp = arm_hand(setup, entry["arm"])
+        target = handover @ np.asarray(entry["object_T_hand"]) @ hand_T_tcp
+        q_arm = np.array([entry["arm_joints"][j] for j in setup.arm(entry["arm"]).joints])
+        reached = setup.tcp_poses(entry["arm"], q_arm[None])[0]
+        assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) <= 1e-3
+        assert np.linalg.norm(pin.log3(reached[:3, :3].T @ target[:3, :3])) <= 0.01
+    with GraspDatabase(request.db, create=False) as database:
+        by_id = {g["id"]: g for g in database.grasps("panda_gripper", "cookie_box")}
+    hands = [HandModel(hand_spec("panda_gripper")), HandModel(hand_spec("panda_gripper"))]
+    for hand, role in zip(hands, ("giver", "receiver")):
+        grasp = by_id[document[role]["grasp"]]
+        hand.place(np.asarray(grasp["object_T_hand"]), hand.configuration(grasp["joints"]))
+    assert not any(collide(a.body, b.body) for a in hands[0].geometries for b in hands[1].geometries)
+    assert set(document["giver"]["transfer_quality"]) == {"TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}
+    assert min(document["reachability_index"].values()) > 0

@@ -99,3 +99,34 @@ def test_the_area_outside_a_box_is_the_analytic_one():
     assert area_outside(mesh, cutter) == pytest.approx(expected, rel=1e-9)
     tilted = Box(np.eye(4), np.array([0.05, 0.05, 0.05]))
     assert area_outside(mesh, tilted) == pytest.approx(mesh.area, rel=1e-12)      # wholly inside: nothing cut
+
+
+def test_transfer_quality_command_stores_and_exports_the_four_values(tmp_path):
+    """`bimanual transfer quality --json` gives one record per grasp; a second run reads them
+    from the database (the same values), and `grasps export` carries them."""
+    import csv
+    import json
+    import subprocess
+    import sys
+
+    from bimanual.db import GraspDatabase
+    from bimanual.synthesis.build import build_grasps
+
+    db = tmp_path / "g.db"
+    build_grasps("panda_gripper", "cylinder_193g", str(db), 3, seed=1, workers=1)
+    command = [sys.executable, "-m", "bimanual.cli", "transfer", "quality", "--db", str(db), "--hand", "panda_gripper",
+               "--object", "cylinder_193g", "--points", "400", "--workers", "1", "--json"]
+    first = json.loads(subprocess.run(command, capture_output=True, text=True, check=True).stdout)
+    with GraspDatabase(db, create=False) as database:
+        ids = [g["id"] for g in database.grasps("panda_gripper", "cylinder_193g")]
+    assert [r["id"] for r in first] == ids
+    assert all(set(r) == {"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"} for r in first)
+    assert all(0 <= r["TQ_MQ"] <= 1 and 0 < r["TQ_NP"] < 1 and 0 < r["TQ_SA"] < 1 for r in first)
+    assert json.loads(subprocess.run(command, capture_output=True, text=True, check=True).stdout) == first
+    output = tmp_path / "g.csv"
+    subprocess.run([sys.executable, "-m", "bimanual.cli", "grasps", "export", "--db", str(db), "--hand", "panda_gripper",
+                    "--object", "cylinder_193g", "--output", str(output)], check=True, capture_output=True)
+    rows = list(csv.DictReader(output.open()))
+    assert [float(r["TQ_NP"]) for r in rows] == pytest.approx([r["TQ_NP"] for r in first])
+    bad = subprocess.run([*command[:10], "no_such_object", "--json"], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1

@@ -29,8 +29,69 @@ def _transfer_quality(args) -> int:
     return 0
 
 
+TRANSFER_PLAN_HELP = """\
+Pass the object from one hand to the other. The giver's grasps (from the database, built when
+missing) that its arm reaches where the object is, clear of the table, are ranked by a
+transfer quality of the transfer paper (--measure); for each, the receiver's grasps whose
+hand does not meet the giver's, best quality first; for such a pair the hand-over pose is the
+translation of the object at which both arms reach their grasps (the constrained fusion of
+the two maps) with the highest smaller reachability index of the two, clear of the table;
+both arms' IK there, free of collision, makes the plan.
+
+Exit status 0 with a plan, 3 when none is found (the message names the step), 2 on bad input.
+"""
+
+
+def _transfer_plan(args) -> int:
+    import json
+    import sys
+    from pathlib import Path
+
+    from bimanual.cli.plan import default_db, object_pose
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.planning.pipeline import NoPlanError
+    from bimanual.progress import Progress
+    from bimanual.synthesis.build import resolve_object
+    from bimanual.transfer.plan import TransferRequest, plan_transfer
+
+    setup = robot_setup(args.setup)
+    target = resolve_object(args.object)
+    request = TransferRequest(setup.name, args.object, object_pose(args.object_pose, setup, target), args.giver,
+                              args.db or default_db(), grasps=args.grasps, measure=args.measure, points=args.points,
+                              seed=args.seed)
+    status = 0
+    with Progress(args.grasps, f"grasps of the hands on {target.name}") as bar:
+        try:
+            document = plan_transfer(request, progress=bar)
+        except NoPlanError as error:
+            print(f"bimanual: no transfer: {error}", file=sys.stderr)
+            document, status = error.document, 3
+    if args.output:
+        Path(args.output).write_text(json.dumps(document, indent=1))
+    if args.picture:
+        from bimanual.viz import plot_transfer
+
+        plot_transfer(document, target.mesh, args.picture)
+    emit(document, args.json, _transfer_summary)
+    return status
+
+
+def _transfer_summary(document: dict) -> str:
+    lines = [f"{document['setup']}, {document['object']}: from the {document['from']} hand to the {document['to']}"]
+    lines += [f"  {s['step']:17} {s['in']:7} -> {s['out']:7}  {s['seconds']:.3f} s" for s in document["steps"]]
+    if document["giver"]:
+        giver, receiver = document["giver"], document["receiver"]
+        where = document["world_T_object_handover"]
+        lines.append(f"giver grasp {giver['grasp']} ({document['measure']} "
+                     f"{giver['transfer_quality'][document['measure']] or float('inf'):.3f}), receiver grasp "
+                     f"{receiver['grasp']} (Q {receiver['quality']:.3f}); hand-over at "
+                     f"({where[0][3]:.2f}, {where[1][3]:.2f}, {where[2][3]:.2f}) m, reachability "
+                     f"{document['reachability_index']['giver']:.2f} / {document['reachability_index']['receiver']:.2f}")
+    return "\n".join(lines)
+
+
 def add_commands(commands) -> None:
-    transfer = commands.add_parser("transfer", help="hand-to-hand transfer: the transfer qualities of grasps")
+    transfer = commands.add_parser("transfer", help="hand-to-hand transfer: transfer qualities of grasps, transfer plans")
     actions = transfer.add_subparsers(dest="action", metavar="ACTION")
     quality = actions.add_parser(
         "quality", help="TQ_MQ, TQ_GQ, TQ_SA, TQ_NP of every grasp of a hand on an object (the missing ones computed "
@@ -45,3 +106,23 @@ def add_commands(commands) -> None:
     quality.add_argument("--json", action="store_true",
                          help='print [{"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}] (TQ_GQ null: infinite)')
     quality.set_defaults(run=_transfer_quality)
+    import argparse
+
+    plan = actions.add_parser("plan", help="plan a hand-to-hand transfer: giver grasp, hand-over pose, receiver grasp",
+                              description=TRANSFER_PLAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    plan.add_argument("--setup", required=True, help="a setup of 'bimanual robots list'")
+    plan.add_argument("--object", required=True, help="an object of 'bimanual objects list'")
+    plan.add_argument("--from", dest="giver", required=True, choices=("left", "right"), help="the arm that gives")
+    plan.add_argument("--object-pose", default=None,
+                      help="x,y,z,roll,pitch,yaw (m, rad) or F.json with world_T_object (default: resting on the "
+                           "setup's table, in front)")
+    plan.add_argument("--db", default=None, help="grasp database (default: the user's cache folder)")
+    plan.add_argument("--grasps", type=int, default=200, help="grasps per hand (default 200)")
+    plan.add_argument("--measure", choices=("MQ", "GQ", "SA", "NP"), default="GQ",
+                      help="the transfer quality ranking the giver's grasps (default GQ)")
+    plan.add_argument("--points", type=int, default=5000, help="object points of the transfer qualities (default 5000)")
+    plan.add_argument("--seed", type=int, default=0)
+    plan.add_argument("--json", action="store_true", help="print the plan document as JSON")
+    plan.add_argument("--output", default=None, help="write the plan document to F.json")
+    plan.add_argument("--picture", default=None, help="write a PNG of the hand-over scene")
+    plan.set_defaults(run=_transfer_plan)

@@ -66,7 +66,10 @@ def actuated_contacts(grasp: dict, friction: float, center_of_mass, torque_scale
                              links=[c["link"] for c in active])
 
 
-class _Steps:
+class Steps:
+    """The per-step record of a plan: pairs in and out and seconds; a step that leaves none
+    raises NoPlanError naming it."""
+
     def __init__(self):
         self.records, self.start = [], None
 
@@ -123,7 +126,7 @@ def plan(request: PlanRequest, progress=None) -> dict:
     required = request.safety * magnitude
     document = {"setup": setup.name, "object": target.name, "world_T_object": world_T_object.tolist(),
                 "task_wrench": wrench.tolist(), "required": required, "plan": None}
-    steps = _Steps()
+    steps = Steps()
 
     # 1. unimanual grasps, built where the database has too few
     grasps = {}

@@ -33,6 +33,15 @@ CONE_EDGES = 8
 MEASURES = ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP")
 
 
+def unit_grasp_quality(target, contacts: list[dict], edges: int = CONE_EDGES) -> float:
+    """Q (eq. 1) of a stored grasp's contacts ([{position, normal}], object frame) with unit
+    forces in the object's friction cones, torques scaled by its radius: the OWS's scale."""
+    contact_set = ContactSet.create([c["position"] for c in contacts], [c["normal"] for c in contacts],
+                                    target.friction, center_of_mass=target.center_of_mass,
+                                    torque_scale=target.radius, limit_kind="magnitude")
+    return epsilon_incremental(GraspWrenchSpace(contact_set, "S", edges)).value
+
+
 @dataclass(frozen=True)
 class TransferQuality:
     """The four measures of one grasp and what they are made of (Q in N per unit force, the
@@ -90,11 +99,8 @@ class TransferScene:
                                    start=self.hull_wrenches[mask[self.hull_points]]).value
 
     def grasp_quality(self, contacts: list[dict]) -> float:
-        """Q_i: eq. 1 on the grasp's contacts with unit forces in their friction cones."""
-        contact_set = ContactSet.create([c["position"] for c in contacts], [c["normal"] for c in contacts],
-                                        self.target.friction, center_of_mass=self.target.center_of_mass,
-                                        torque_scale=self.target.radius, limit_kind="magnitude")
-        return epsilon_incremental(GraspWrenchSpace(contact_set, "S", self.edges)).value
+        """Q_i of a grasp's contacts (see :func:`unit_grasp_quality`)."""
+        return unit_grasp_quality(self.target, contacts, self.edges)
 
     def quality(self, hand, grasp: dict) -> TransferQuality:
         """The four TQ of a stored grasp (a row of the database) of the HandModel ``hand``."""

@@ -1,0 +1,192 @@
+"""Planning a hand-to-hand transfer: which grasp the giver takes, where the object is passed,
+and which grasp the receiver takes there, checked by IK and collision.
+
+    1 giver grasps reachable at the object's pose (the giver's map) and clear of the table,
+      ranked by a transfer quality of seed 002 (--measure)  ->  2 receiver grasps whose hand
+    does not meet the giver's (python-fcl, all links)  ->  3 a hand-over pose: constrained
+    fusion of the two arms' maps for the pair gives every translation of the object at which
+    both arms reach their grasps; the one whose smaller reachability index of the two arms is
+    highest, with the object and both hands clear of the table  ->  4 IK of both arms there,
+    joint limits, no self-, arm-arm or arm-table collision: the first pair that passes, giver
+    grasps in TQ order and for each its receiver grasps by quality, is the plan.
+
+The receiver's quality is Q (eq. 1 on unit frictional forces, the scale of the TQ).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bimanual.errors import InvalidInputError
+from bimanual.planning.pipeline import Steps
+
+MEASURES = {"MQ": "TQ_MQ", "GQ": "TQ_GQ", "SA": "TQ_SA", "NP": "TQ_NP"}
+
+
+@dataclass
+class TransferRequest:
+    """What to plan: setup, object and its pose (world_T_object), the giving arm, the grasp
+    database and grasps per hand, the TQ measure ranking the giver's grasps, the object points
+    of the TQ, how many pairs get a hand-over search and IK at most, and the arms' maps."""
+
+    setup: str
+    object: str
+    world_T_object: np.ndarray
+    giver: str
+    db: str
+    grasps: int = 200
+    measure: str = "GQ"
+    points: int = 5000
+    seed: int = 0
+    attempts: int = 30
+    handover_candidates: int = 5
+    maps: dict = field(default_factory=dict)        # {arm: ReachabilityMap}; default: the default maps
+
+
+def plan_transfer(request: TransferRequest, progress=None) -> dict:
+    """The transfer plan document (see the README's `bimanual transfer plan`)."""
+    from bimanual.db import GraspDatabase
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.planning.hands import arm_hand
+    from bimanual.planning.pairs import PlacedHands, colliding_pairs
+    from bimanual.planning.scene import Table, hands_touch
+    from bimanual.planning.verify import verify_pair
+    from bimanual.reachability.defaults import default_map
+    from bimanual.spatial import rigid_pose
+    from bimanual.synthesis.build import build_grasps, resolve_object
+    from bimanual.transfer.build import transfer_qualities
+    from bimanual.transfer.quality import unit_grasp_quality
+
+    setup = robot_setup(request.setup)
+    target = resolve_object(request.object)
+    world_T_object = rigid_pose(request.world_T_object, "the object pose world_T_object")
+    if request.giver not in ("left", "right"):
+        raise InvalidInputError("--from takes left or right (the arm that gives)")
+    if request.measure not in MEASURES:
+        raise InvalidInputError(f"--measure takes one of {', '.join(MEASURES)}")
+    if request.grasps < 1 or request.attempts < 1:
+        raise InvalidInputError("--grasps and the attempts must be at least 1")
+    receiver = "right" if request.giver == "left" else "left"
+    arms = {"giver": request.giver, "receiver": receiver}
+    hands = {role: arm_hand(setup, arm) for role, arm in arms.items()}
+    table = Table.of(setup)
+    obstacles = [table.body()]
+    document = {"setup": setup.name, "object": target.name, "from": request.giver, "to": receiver,
+                "measure": MEASURES[request.measure], "world_T_object": world_T_object.tolist(),
+                "world_T_object_handover": None, "giver": None, "receiver": None}
+    steps = Steps()
+
+    rows = {}
+    for role in ("giver", "receiver"):
+        name = hands[role][0].spec.name
+        build_grasps(hands[role][0].spec.data, request.object, request.db, request.grasps, seed=request.seed,
+                     progress=progress)
+        with GraspDatabase(request.db, create=False) as database:
+            rows[role] = database.grasps(name, target.name)[:request.grasps]
+    values, _ = transfer_qualities(request.db, hands["giver"][0].spec.data["name"], request.object,
+                                   hands["receiver"][0].spec.name, request.points, request.seed)
+    tq = {v["id"]: v for v in values}
+
+    # 1. the giver's grasps: reachable where the object is, clear of the table, by TQ
+    steps.begin()
+    maps = {role: request.maps.get(arm) or default_map(setup.name, arm) for role, arm in arms.items()}
+    object_T_hands = {role: np.array([g["object_T_hand"] for g in rows[role]]).reshape(-1, 4, 4) for role in rows}
+    placed = {role: PlacedHands.of(hands[role][0], object_T_hands[role], [g["joints"] for g in rows[role]])
+              for role in rows}
+    giver_tcp = world_T_object @ object_T_hands["giver"] @ hands["giver"][1]
+    reachable = maps["giver"].query(giver_tcp)[0] & ~hands_touch(hands["giver"][0], world_T_object @ placed["giver"].poses,
+                                                                  obstacles)
+    score = np.array([_score(tq[g["id"]][MEASURES[request.measure]]) for g in rows["giver"]])
+    givers = [int(k) for k in np.flatnonzero(reachable)[np.argsort(-score[reachable], kind="stable")]]
+    steps.end("giver grasps", len(rows["giver"]), len(givers), document)
+
+    # 2. receiver grasps whose hand does not meet the giver's
+    steps.begin()
+    collide = colliding_pairs(hands["giver"][0], placed["giver"], hands["receiver"][0], placed["receiver"])
+    quality = np.array([unit_grasp_quality(target, g["contacts"]) for g in rows["receiver"]])
+    pairs = [(i, int(j)) for i in givers for j in np.argsort(-quality, kind="stable") if not collide[i, j]]
+    steps.end("receiver grasps", len(givers) * len(rows["receiver"]), len(pairs), document)
+
+    # 3. and 4. a hand-over pose for each pair in turn, and IK there
+    steps.begin()
+    handovers, tried, chosen = 0, [], None
+    rng = np.random.default_rng(request.seed)
+    for i, j in pairs[:request.attempts]:
+        candidates = handover_poses(maps, hands, rows["giver"][i], rows["receiver"][j], world_T_object, target.mesh,
+                                    table, obstacles, request.handover_candidates)
+        handovers += bool(candidates)
+        verdict = "no hand-over pose"
+        for world_T_handover, indices in candidates:
+            tcps = {arms[role]: world_T_handover @ np.asarray(rows[role][k]["object_T_hand"]) @ hands[role][1]
+                    for role, k in (("giver", i), ("receiver", j))}
+            verdict, joints = verify_pair(setup, tcps, obstacles, rng)
+            if verdict == "ok":
+                chosen = (i, j, world_T_handover, indices, tcps, joints)
+                break
+        tried.append({"giver": rows["giver"][i]["id"], "receiver": rows["receiver"][j]["id"], "result": verdict})
+        if chosen is not None:
+            break
+    document["tried"] = tried
+    steps.end("hand-over and ik", min(len(pairs), request.attempts), int(chosen is not None), document)
+    document["steps"] = steps.records
+
+    i, j, world_T_handover, indices, tcps, joints = chosen
+    document["world_T_object_handover"] = world_T_handover.tolist()
+    document["reachability_index"] = {"giver": indices[0], "receiver": indices[1]}
+    for role, k in (("giver", i), ("receiver", j)):
+        grasp, arm = rows[role][k], arms[role]
+        document[role] = {"arm": arm, "hand": hands[role][0].spec.name, "grasp": grasp["id"],
+                          "object_T_hand": grasp["object_T_hand"], "world_T_tcp": tcps[arm].tolist(),
+                          "arm_joints": {n: float(v) for n, v in zip(setup.arm(arm).joints, joints[arm])},
+                          "hand_joints": grasp["joints"]}
+    document["giver"]["transfer_quality"] = {m: tq[rows["giver"][i]["id"]][m] for m in MEASURES.values()}
+    document["receiver"]["quality"] = float(quality[j])
+    return document
+
+
+def _score(value) -> float:
+    """A TQ value for ranking (TQ_GQ None: infinite)."""
+    return np.inf if value is None else float(value)
+
+
+def handover_poses(maps: dict, hands: dict, giver: dict, receiver: dict, world_T_object: np.ndarray, mesh, table,
+                   obstacles: list, count: int) -> list[tuple[np.ndarray, tuple[float, float]]]:
+    """Up to ``count`` object poses (world_T_object, translated from the given one) where both
+    arms reach their grasps, best first by the smaller of the two reachability indices, with
+    the object and both hands clear of the table (ties: the least moved from the given pose):
+    [(world_T_object, (index giver, index receiver))]."""
+    from bimanual.planning.pairs import PlacedHands
+    from bimanual.planning.scene import hands_touch
+    from bimanual.reachability.fusion import FusionMaps
+
+    object_T = {role: np.asarray(g["object_T_hand"], dtype=float) for role, g in (("giver", giver), ("receiver", receiver))}
+    tcp = {role: world_T_object @ object_T[role] @ hands[role][1] for role in object_T}
+    fused = FusionMaps(maps["giver"], maps["receiver"]).constrained(tcp["giver"], tcp["receiver"])
+    voxels = np.flatnonzero(fused.occupied)
+    if len(voxels) == 0:
+        return []
+    shifts = maps["giver"].grid.center_of(voxels) - tcp["giver"][:3, 3]            # object translations
+    lowest = (mesh.vertices @ world_T_object[:3, :3].T + world_T_object[:3, 3])[:, 2].min()
+    shifts = shifts[lowest + shifts[:, 2] >= table.height + 0.02]                    # the object above the table
+    if len(shifts) == 0:
+        return []
+    moved = {role: np.repeat(tcp[role][None], len(shifts), axis=0) for role in tcp}
+    for role in moved:
+        moved[role][:, :3, 3] += shifts
+    indices = np.stack([maps[role].query(moved[role])[1] for role in ("giver", "receiver")], axis=1)
+    order = np.lexsort((np.linalg.norm(shifts, axis=1), -indices.min(axis=1)))   # ties: the nearest the start
+    found = []
+    for k in order:
+        pose = world_T_object.copy()
+        pose[:3, 3] += shifts[k]
+        clear = all(not hands_touch(hands[role][0], pose @ PlacedHands.of(hands[role][0], object_T[role][None],
+                                                                           [g["joints"]]).poses, obstacles)[0]
+                    for role, g in (("giver", giver), ("receiver", receiver)))
+        if clear:
+            found.append((pose, (float(indices[k, 0]), float(indices[k, 1]))))
+            if len(found) == count:
+                break
+    return found
+

@@ -1,0 +1,143 @@
+#!/usr/bin/env python3
+"""Seed 002, section 6 (Tables 1 and 2, Fig. 7): do the transfer qualities of a right-hand
+grasp predict how good a left-hand grasp can still be made?
+
+Per object (detergent bottle, coffee mug, cookie box, feeding bottle, milk box): 30 grasps of
+the right Allegro hand and 500 of the left (force closure, our synthesis, where the paper used
+Simox's random grasps); the four TQ of each right grasp; and the paper's auxiliary TQ*
+(eqs. 10-12): the left grasps compatible with right grasp j are those whose hand (every
+collision body, python-fcl) does not meet MBB-P_h of j; Q_pmax is the best quality Q among them,
+Q_gmax the best of all 500, so TQ*_MQ = Q_pmax / Q_gmax, TQ*_GQ = Q_pmax / Q_j (Q_j: right grasp
+j's quality), TQ*_RS = (compatible) / 500. Q is eq. 1 on unit frictional forces, the scale of
+the TQ (bimanual.transfer.quality). Printed: Table 1 for the detergent bottle (10 grasps), the
+Pearson correlations TQ-TQ* next to the paper's Table 2, and a scatter PNG like Fig. 7.
+
+Usage: python scripts/reproduce_seed002.py [--db seed002.db] [--right 30] [--left 500] [--points 5000]
+       [--objects detergent_bottle,...] [--picture seed002.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bimanual.db import GraspDatabase  # noqa: E402
+from bimanual.kinematics.hands import hand_model  # noqa: E402
+from bimanual.progress import Progress  # noqa: E402
+from bimanual.synthesis.build import build_grasps, resolve_object  # noqa: E402
+from bimanual.transfer.build import transfer_qualities  # noqa: E402
+from bimanual.transfer.quality import TransferScene  # noqa: E402
+
+OBJECTS = ("detergent_bottle", "coffee_mug", "cookie_box", "feeding_bottle", "milk_box")
+PAPER_TABLE_2 = {"detergent_bottle": (76.09, 80.00, 81.86, 81.31), "coffee_mug": (85.81, 72.52, 66.98, 64.50),
+                 "cookie_box": (55.39, 95.69, 77.52, 78.34), "feeding_bottle": (97.94, 91.16, 60.47, 57.57),
+                 "milk_box": (80.66, 81.70, 76.01, 77.21)}
+PAIRS = (("TQ_MQ", "TQ*_MQ"), ("TQ_GQ", "TQ*_GQ"), ("TQ_SA", "TQ*_RS"), ("TQ_NP", "TQ*_RS"))
+
+
+def compatible(left_hand, left_grasps: list[dict], box) -> np.ndarray:
+    """Which left grasps keep every collision body of the hand off the box (python-fcl)."""
+    from bimanual.geometry.collision import Body, box_geometry, collide
+
+    body = Body(box_geometry(box.extents), box.object_T_box)
+    keep = np.zeros(len(left_grasps), dtype=bool)
+    for k, grasp in enumerate(left_grasps):
+        left_hand.place(np.asarray(grasp["object_T_hand"]), left_hand.configuration(grasp["joints"]))
+        keep[k] = not any(collide(g.body, body) for g in left_hand.geometries)
+    return keep
+
+
+def pearson(x, y) -> float:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.std() == 0 or y.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(x, y)[0, 1])
+
+
+def study(object_name: str, args) -> dict:
+    for hand, count in (("allegro_right", args.right), ("allegro_left", args.left)):
+        with Progress(count, f"{hand} on {object_name}") as bar:
+            build_grasps(hand, object_name, args.db, count, progress=bar)
+    with Progress(1, f"TQ of the right grasps on {object_name}") as bar:
+        values, _ = transfer_qualities(args.db, "allegro_right", object_name, "allegro_left", args.points, progress=bar)
+    values = values[:args.right]
+    target = resolve_object(object_name)
+    scene = TransferScene(target, args.points)
+    right_hand, left_hand = hand_model("allegro_right"), hand_model("allegro_left")
+    with GraspDatabase(args.db, create=False) as database:
+        right = {g["id"]: g for g in database.grasps("allegro_right", target.name)}
+        left = database.grasps("allegro_left", target.name)[:args.left]
+        stored = database.transfer_qualities([v["id"] for v in values])
+    left_q = np.array([scene.grasp_quality(g["contacts"]) for g in left])
+    rows = []
+    for value in values:
+        grasp = right[value["id"]]
+        box = scene.quality(right_hand, grasp).box
+        keep = compatible(left_hand, left, box)
+        q_pmax = float(left_q[keep].max()) if keep.any() else 0.0
+        q_j = stored[value["id"]]["Q_i"]
+        rows.append({**value, "TQ*_MQ": q_pmax / left_q.max(), "TQ*_GQ": q_pmax / q_j if q_j > 0 else np.nan,
+                     "TQ*_RS": float(keep.mean())})
+    correlations = {f"{a}-{b}": pearson([r[a] if r[a] is not None else np.nan for r in rows], [r[b] for r in rows])
+                    for a, b in PAIRS}
+    return {"rows": rows, "correlations": correlations}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--db", default="seed002.db")
+    parser.add_argument("--right", type=int, default=30)
+    parser.add_argument("--left", type=int, default=500)
+    parser.add_argument("--points", type=int, default=5000)
+    parser.add_argument("--objects", default=",".join(OBJECTS))
+    parser.add_argument("--picture", default="seed002.png")
+    args = parser.parse_args()
+    results = {name: study(name, args) for name in args.objects.split(",")}
+
+    if "detergent_bottle" in results:
+        print("\nTable 1, detergent bottle (ours; the paper's: TQ_MQ 0.97-0.99, TQ_GQ 2.4-3.9, TQ_SA 0.63-0.77, "
+              "TQ_NP 0.39-0.76)")
+        print(f"{'grasp':>5} {'TQ_MQ':>7} {'TQ_GQ':>7} {'TQ_SA':>7} {'TQ_NP':>7} {'TQ*_MQ':>7} {'TQ*_GQ':>7} {'TQ*_RS':>7}")
+        for k, r in enumerate(results["detergent_bottle"]["rows"][:10], 1):
+            print(f"{k:>5} {r['TQ_MQ']:7.3f} {r['TQ_GQ'] or float('inf'):7.3f} {r['TQ_SA']:7.3f} {r['TQ_NP']:7.3f} "
+                  f"{r['TQ*_MQ']:7.3f} {r['TQ*_GQ']:7.3f} {r['TQ*_RS']:7.3f}")
+    print("\nTable 2, Pearson correlations TQ-TQ* in % (ours | the paper's)")
+    print(f"{'object':18}" + "".join(f"{a + '-' + b:>22}" for a, b in PAIRS))
+    strong = 0
+    for name, result in results.items():
+        ours = [100 * result["correlations"][f"{a}-{b}"] for a, b in PAIRS]
+        paper = PAPER_TABLE_2.get(name, (np.nan,) * 4)
+        print(f"{name:18}" + "".join(f"{o:>13.1f} | {p:>6.2f}" for o, p in zip(ours, paper)))
+        strong += ours[0] >= 60 and ours[1] >= 60
+    print(f"\nobjects with TQ_MQ and TQ_GQ correlations >= 60 %: {strong} of {len(results)} (target: 4 of 5)")
+    _scatter(results, args.picture)
+    print(f"scatter plot (like the paper's Fig. 7): {args.picture}")
+
+
+def _scatter(results: dict, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 4, figsize=(16, 4))
+    for axis, (a, b) in zip(axes, PAIRS):
+        for name, result in results.items():
+            rows = result["rows"]
+            axis.scatter([r[a] if r[a] is not None else np.nan for r in rows], [r[b] for r in rows], s=12,
+                         label=f"{name} ({100 * result['correlations'][f'{a}-{b}']:.0f} %)")
+        axis.set_xlabel(a)
+        axis.set_ylabel(b)
+        axis.legend(fontsize=6)
+    figure.suptitle("Transfer qualities of right-hand grasps against the best compatible left-hand grasp (TQ*)")
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+
+
+if __name__ == "__main__":
+    main()
