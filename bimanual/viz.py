@@ -58,9 +58,7 @@ def plot_plan(document: dict, object_mesh, output: str | Path) -> None:
         axis.set_xlabel("pair (left/right grasp id)", fontsize=8)
     scene = figure.add_subplot(1, 4, 4, projection="3d")
     world_T_object = np.asarray(document["world_T_object"], dtype=float)
-    vertices = np.asarray(object_mesh.vertices) @ world_T_object[:3, :3].T + world_T_object[:3, 3]
-    scene.plot_trisurf(vertices[:, 0], vertices[:, 1], vertices[:, 2], triangles=np.asarray(object_mesh.faces),
-                       color="lightgrey", alpha=0.5, linewidth=0)
+    vertices = _draw_object(scene, object_mesh, world_T_object, "lightgrey")
     if plan:
         for arm, colour in (("left", "tab:green"), ("right", "tab:orange")):
             points = np.array([c["position"] for c in plan[arm]["contacts"]]) @ world_T_object[:3, :3].T \
@@ -68,10 +66,7 @@ def plot_plan(document: dict, object_mesh, output: str | Path) -> None:
             tcp = np.asarray(plan[arm]["world_T_tcp"])[:3, 3]
             scene.scatter(*points.T, color=colour, s=12, label=f"{arm} contacts")
             scene.scatter(*tcp, color=colour, marker="^", s=40, label=f"{arm} TCP")
-    centre = world_T_object[:3, 3]
-    corners = centre[:2] + np.array([[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3], [-0.3, -0.3]])
-    table_height = float(vertices[:, 2].min())
-    scene.plot(corners[:, 0], corners[:, 1], np.full(5, table_height), color="saddlebrown", label="table top")
+    _draw_table_top(scene, world_T_object[:2, 3], float(vertices[:, 2].min()))
     scene.set_title(f"{document['setup']}, {document['object']}")
     scene.legend(fontsize=6, loc="upper left")
     figure.tight_layout()
@@ -85,27 +80,36 @@ def plot_transfer(document: dict, object_mesh, output: str | Path) -> None:
     plt = pyplot()
     figure = plt.figure(figsize=(6, 5))
     scene = figure.add_subplot(1, 1, 1, projection="3d")
-    faces = np.asarray(object_mesh.faces)
+    lowest = np.inf
     for key, colour, label in (("world_T_object", "lightgrey", "object at the start"),
                                ("world_T_object_handover", "tab:blue", "object at the hand-over")):
         if document.get(key) is None:
             continue
         pose = np.asarray(document[key], dtype=float)
-        vertices = np.asarray(object_mesh.vertices) @ pose[:3, :3].T + pose[:3, 3]
-        scene.plot_trisurf(vertices[:, 0], vertices[:, 1], vertices[:, 2], triangles=faces, color=colour, alpha=0.5,
-                           linewidth=0)
+        lowest = min(lowest, float(_draw_object(scene, object_mesh, pose, colour)[:, 2].min()))
         scene.scatter(*pose[:3, 3], color=colour, s=10, label=label)
     for role, colour in (("giver", "tab:green"), ("receiver", "tab:orange")):
         if document.get(role):
             tcp = np.asarray(document[role]["world_T_tcp"])
             scene.scatter(*tcp[:3, 3], color=colour, marker="^", s=50, label=f"{role} TCP ({document[role]['arm']})")
             scene.quiver(*tcp[:3, 3], *(0.08 * tcp[:3, 2]), color=colour)
-    start = np.asarray(document["world_T_object"], dtype=float)
-    low = float((np.asarray(object_mesh.vertices) @ start[:3, :3].T + start[:3, 3])[:, 2].min())
-    corners = start[:2, 3] + np.array([[-0.3, -0.4], [0.3, -0.4], [0.3, 0.4], [-0.3, 0.4], [-0.3, -0.4]])
-    scene.plot(corners[:, 0], corners[:, 1], np.full(5, low), color="saddlebrown", label="table top")
+    _draw_table_top(scene, np.asarray(document["world_T_object"], dtype=float)[:2, 3], lowest)
     scene.set_title(f"{document['setup']}, {document['object']}: {document['from']} to {document['to']} hand")
     scene.legend(fontsize=6, loc="upper left")
     figure.tight_layout()
     figure.savefig(output, dpi=110)
     plt.close(figure)
+
+
+def _draw_object(scene, mesh, world_T_object: np.ndarray, colour: str) -> np.ndarray:
+    """Draw the mesh at world_T_object on a 3D axis; returns its world vertices (V, 3), m."""
+    vertices = np.asarray(mesh.vertices) @ world_T_object[:3, :3].T + world_T_object[:3, 3]
+    scene.plot_trisurf(vertices[:, 0], vertices[:, 1], vertices[:, 2], triangles=np.asarray(mesh.faces),
+                       color=colour, alpha=0.5, linewidth=0)
+    return vertices
+
+
+def _draw_table_top(scene, centre_xy: np.ndarray, height: float, half: float = 0.3) -> None:
+    """A square outline of the table top around (x, y) at z = height (world frame, m)."""
+    corners = np.asarray(centre_xy) + half * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]])
+    scene.plot(corners[:, 0], corners[:, 1], np.full(5, height), color="saddlebrown", label="table top")

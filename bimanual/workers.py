@@ -10,11 +10,13 @@ twice a second whether the parent is still the one that started it, and ends the
 from __future__ import annotations
 
 import ctypes
+import multiprocessing
 import os
 import signal
 import sys
 import threading
 import time
+from contextlib import contextmanager
 
 PR_SET_PDEATHSIG = 1
 POLL_SECONDS = 0.5
@@ -36,3 +38,34 @@ def exit_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+@contextmanager
+def batch_results(setup, arguments: tuple, run, batches: list, workers: int, what: str):
+    """The results of ``run(batch)`` for each batch, in order: in this process after
+    ``setup(*arguments)`` when ``workers`` is 1, else from a pool of spawned processes that
+    each run ``setup(*arguments, parent pid)`` once (and so end with this process, see
+    :func:`exit_with_parent`). A worker that dies is a BimanualError saying that the batches
+    stored before it are kept and the same command continues (``what``: "build",
+    "transfer"); the pool is shut down however the caller leaves."""
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    from bimanual.errors import BimanualError
+
+    pool = None
+    if workers == 1:
+        setup(*arguments)
+        results = map(run, batches)
+    else:
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=setup,
+                                   initargs=(*arguments, os.getpid()))
+        results = pool.map(run, batches)
+    try:
+        yield results
+    except BrokenProcessPool:
+        raise BimanualError(f"a {what} worker died; the database holds every batch stored before it, "
+                            "rerun the same command to continue") from None
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)

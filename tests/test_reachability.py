@@ -129,17 +129,22 @@ def test_the_map_holds_exactly_the_cells_its_samples_sweep(swept_map):
     assert np.mean(np.all(np.abs(np.diff(sampled[:2000], axis=0)) < 1.0, axis=1)) < 0.5
 
 
+def recorded_build(robot, path, samples, batch_size, self_collision):
+    """A small left-arm map (0.1 m, 40 x 8 bins, one worker) and the configurations it sampled."""
+    recorded = []
+    built = build_map(robot, "left", path, voxel=0.1, directions=40, rolls=8, samples=samples, batch_size=batch_size,
+                      workers=1, self_collision=self_collision, plain_batches=1, on_batch=recorded.append)
+    return built, np.vstack(recorded)
+
+
 def test_a_map_without_the_roll_sweep_holds_the_cells_of_its_samples(tmp_path):
     """TIAGo++'s last joint turns its TCP about x, so each sample gives one cell."""
     from bimanual.reachability.sampling import sweeps_roll
 
-    recorded = []
-    reachability = build_map("tiago_dual", "left", tmp_path / "t.h5", voxel=0.1, directions=40, rolls=8,
-                             samples=20_000, batch_size=5000, workers=1, self_collision=False, plain_batches=1,
-                             on_batch=recorded.append)
+    reachability, q = recorded_build("tiago_dual", tmp_path / "t.h5", 20_000, 5000, False)
     setup = robot_setup("tiago_dual")
     assert sweeps_roll(ArmChain.from_setup(setup, "left")) == 0
-    cells = independent_cells(setup.tcp_poses("left", np.vstack(recorded)), reachability)   # pinocchio
+    cells = independent_cells(setup.tcp_poses("left", q), reachability)   # pinocchio
     assert cell_set(reachability) == set(cells[cells >= 0].tolist())
 
 
@@ -343,13 +348,9 @@ def test_the_sphere_cover_misses_no_collision_fcl_sees(name):
 def test_a_self_collision_filtered_map_holds_only_cells_of_free_samples(tmp_path):
     from bimanual.reachability.self_collision import sphere_cover
 
-    recorded = []
-    filtered = build_map("two_pandas", "left", tmp_path / "f.h5", voxel=0.1, directions=40, rolls=8,
-                         samples=6000, batch_size=2000, workers=1, self_collision=True, plain_batches=1,
-                         on_batch=recorded.append)
+    filtered, q = recorded_build("two_pandas", tmp_path / "f.h5", 6000, 2000, True)
     setup = robot_setup("two_pandas")
     chain = ArmChain.from_setup(setup, "left")
-    q = np.vstack(recorded)
     free = swept_cells(chain, q, filtered, cover=sphere_cover(setup, "left"))
     everything = swept_cells(chain, q, filtered)
     held = cell_set(filtered)

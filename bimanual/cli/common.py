@@ -1,4 +1,5 @@
-"""What every command group shares: reading JSON files, printing a result as JSON or a table."""
+"""What every command group shares: reading JSON files, printing a result as JSON or a table,
+running a planner."""
 
 from __future__ import annotations
 
@@ -52,3 +53,28 @@ def number_list(text: str, what: str) -> tuple[float, ...]:
     if not values or not all(math.isfinite(v) for v in values):
         raise InvalidInputError(f"{what} must be finite numbers")
     return values
+
+
+def run_planner(make_plan, total: int, label: str, args, draw, summary, failure: str) -> int:
+    """Run a planner with a progress bar (``make_plan(bar) -> document``), write
+    ``args.output`` and ``args.picture`` (``draw(document, path)``), print the document (JSON
+    with ``args.json``, else ``summary``); exit status 0, or 3 when no plan is found (the
+    one-line message starts with ``failure``, the document still written)."""
+    import sys
+
+    from bimanual.planning.pipeline import NoPlanError
+    from bimanual.progress import Progress
+
+    status = 0
+    with Progress(total, label) as bar:
+        try:
+            document = make_plan(bar)
+        except NoPlanError as error:
+            print(f"bimanual: {failure}: {error}", file=sys.stderr)
+            document, status = error.document, 3
+    if args.output:
+        Path(args.output).write_text(json.dumps(document, indent=1))
+    if args.picture:
+        draw(document, args.picture)
+    emit(document, args.json, summary)
+    return status

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import sys
 from pathlib import Path
 
-from bimanual.cli.common import emit, number_list, pose_file, read_json
+from bimanual.cli.common import number_list, pose_file, read_json, run_planner
 
 PLAN_HELP = """\
 With which two grasps should this robot pick up this object, placed here, for this task, and
@@ -65,8 +63,7 @@ def run(args) -> int:
 
     from bimanual.errors import InvalidInputError
     from bimanual.kinematics.robots import robot_setup
-    from bimanual.planning.pipeline import NoPlanError, PlanRequest, plan
-    from bimanual.progress import Progress
+    from bimanual.planning.pipeline import PlanRequest, plan
     from bimanual.reachability.maps import ReachabilityMap
     from bimanual.synthesis.build import resolve_object
 
@@ -96,21 +93,13 @@ def run(args) -> int:
                           weights=weights, fusion=args.fusion, top=args.top,
                           hands={arm: h for arm, h in (("left", args.hand_left), ("right", args.hand_right)) if h},
                           hand_limits=limits, maps=maps, seed=args.seed, obstacles=obstacles)
-    status = 0
-    with Progress(args.grasps, f"grasps of the hands on {target.name}") as bar:
-        try:
-            document = plan(request, progress=bar)
-        except NoPlanError as error:
-            print(f"bimanual: no plan: {error}", file=sys.stderr)
-            document, status = error.document, 3
-    if args.output:
-        Path(args.output).write_text(json.dumps(document, indent=1))
-    if args.picture:
+    def draw(document, path):
         from bimanual.viz import plot_plan
 
-        plot_plan(document, target.mesh, args.picture)
-    emit(document, args.json, _summary)
-    return status
+        plot_plan(document, target.mesh, path)
+
+    return run_planner(lambda bar: plan(request, progress=bar), args.grasps, f"grasps of the hands on {target.name}",
+                       args, draw, _summary, "no plan")
 
 
 def _summary(document: dict) -> str:

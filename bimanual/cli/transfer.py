@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bimanual.cli.common import emit
+from bimanual.cli.common import emit, run_planner
 
 
 def _transfer_quality(args) -> int:
@@ -43,14 +43,8 @@ Exit status 0 with a plan, 3 when none is found (the message names the step), 2 
 
 
 def _transfer_plan(args) -> int:
-    import json
-    import sys
-    from pathlib import Path
-
     from bimanual.cli.plan import default_db, object_pose
     from bimanual.kinematics.robots import robot_setup
-    from bimanual.planning.pipeline import NoPlanError
-    from bimanual.progress import Progress
     from bimanual.synthesis.build import resolve_object
     from bimanual.transfer.plan import TransferRequest, plan_transfer
 
@@ -59,21 +53,13 @@ def _transfer_plan(args) -> int:
     request = TransferRequest(setup.name, args.object, object_pose(args.object_pose, setup, target), args.giver,
                               args.db or default_db(), grasps=args.grasps, measure=args.measure, points=args.points,
                               seed=args.seed)
-    status = 0
-    with Progress(args.grasps, f"grasps of the hands on {target.name}") as bar:
-        try:
-            document = plan_transfer(request, progress=bar)
-        except NoPlanError as error:
-            print(f"bimanual: no transfer: {error}", file=sys.stderr)
-            document, status = error.document, 3
-    if args.output:
-        Path(args.output).write_text(json.dumps(document, indent=1))
-    if args.picture:
+    def draw(document, path):
         from bimanual.viz import plot_transfer
 
-        plot_transfer(document, target.mesh, args.picture)
-    emit(document, args.json, _transfer_summary)
-    return status
+        plot_transfer(document, target.mesh, path)
+
+    return run_planner(lambda bar: plan_transfer(request, progress=bar), args.grasps,
+                       f"grasps of the hands on {target.name}", args, draw, _transfer_summary, "no transfer")
 
 
 def _transfer_summary(document: dict) -> str:

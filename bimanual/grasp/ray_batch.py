@@ -21,8 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from bimanual.grasp.ray_shooting import (_aligned_simplex_directions, _rotated_simplex_directions,
-                                         regular_simplex_directions, unit_direction)
+from bimanual.grasp.ray_shooting import (aligned_simplex_directions, regular_simplex_directions,
+                                         rotated_simplex_directions, unit_direction)
+from bimanual.errors import InvalidInputError
 from bimanual.grasp.wrench_space import GraspWrenchSpace
 
 FAILED = -1.0          # a pair the compiled pass leaves to the general algorithm
@@ -43,13 +44,13 @@ class PackedSpaces:
     def of(cls, spaces: list[GraspWrenchSpace]) -> "PackedSpaces":
         generators, groups, starts = [], [], [0]
         for space in spaces:
-            if space.kind != "U" or space._generators is None:
-                raise ValueError("packing needs GWS_U with linearised cones")
+            if space.kind != "U" or space.generators is None:
+                raise InvalidInputError("packing needs GWS_U with linearised cones")
             row_of_contact = np.argmax(space.actuation_matrix, axis=0)              # each contact's actuator
-            per_contact = space._generators.shape[1]
-            generators.append(space._flat_generators)
+            count, per_contact = space.generators.shape[:2]
+            generators.append(space.generators.reshape(-1, 6))
             groups.append(np.repeat(row_of_contact, per_contact))
-            starts.append(starts[-1] + len(space._flat_generators))
+            starts.append(starts[-1] + count * per_contact)
         return cls(np.ascontiguousarray(np.vstack(generators) if generators else np.zeros((0, 6))),
                    np.ascontiguousarray(np.concatenate(groups) if groups else np.zeros(0), dtype=np.int64),
                    np.array(starts, dtype=np.int64), tuple(spaces))
@@ -65,8 +66,8 @@ def pair_q_alphas(left: PackedSpaces, right: PackedSpaces, pairs: np.ndarray, di
 
     direction = unit_direction(direction)
     pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2)
-    starts = np.stack([_aligned_simplex_directions(direction), regular_simplex_directions(6),
-                       *_rotated_simplex_directions(6)])
+    starts = np.stack([aligned_simplex_directions(direction), regular_simplex_directions(6),
+                       *rotated_simplex_directions(6)])
     values = np.empty(len(pairs))
     _shoot_pairs(left.generators, left.groups, left.starts, right.generators, right.groups, right.starts, pairs,
                  direction, np.ascontiguousarray(starts), tolerance, max_iterations, values)

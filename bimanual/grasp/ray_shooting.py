@@ -71,7 +71,7 @@ def regular_simplex_directions(dimension: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=8)
-def _rotated_simplex_directions(dimension: int, count: int = 3) -> tuple[np.ndarray, ...]:
+def rotated_simplex_directions(dimension: int, count: int = 3) -> tuple[np.ndarray, ...]:
     """Fixed pseudo-random rotations of the regular simplex, to retry a flat start."""
     rotations = np.random.default_rng(0)
     regular = regular_simplex_directions(dimension)
@@ -95,7 +95,7 @@ def _barycentric_inverse(vertices: np.ndarray) -> np.ndarray:
     return inverse
 
 
-def _aligned_simplex_directions(direction: np.ndarray) -> np.ndarray:
+def aligned_simplex_directions(direction: np.ndarray) -> np.ndarray:
     """Regular simplex directions reflected so that the first one is the ray's direction."""
     directions = regular_simplex_directions(len(direction))
     mirror = directions[0] - direction
@@ -117,8 +117,8 @@ def _simplex_around_origin(space: Support, direction: np.ndarray, tolerance: flo
     """
     dimension = space.dimension
     size = 1e-300
-    starts = (_aligned_simplex_directions(direction), regular_simplex_directions(dimension),
-              *_rotated_simplex_directions(dimension))
+    starts = (aligned_simplex_directions(direction), regular_simplex_directions(dimension),
+              *rotated_simplex_directions(dimension))
     for start in starts:   # a flat start (support points repeat) is retried rotated
         _, vertices = space.support(start)
         vertices = np.array(vertices)

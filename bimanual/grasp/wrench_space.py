@@ -105,6 +105,11 @@ class GraspWrenchSpace:
         # per actuator row, the contacts it drives (for the one-direction hot path of GWS_U)
         self._driven = [np.flatnonzero(row) for row in self.actuation_matrix if row.any()]
 
+    @property
+    def generators(self) -> np.ndarray | None:
+        """The primitive wrenches (n, g, 6) of the linearised cones (None for exact cones)."""
+        return self._generators
+
     # -- per contact -------------------------------------------------------------------
     def contact_support(self, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Support of each W_i: values (k, n) and maximisers (k, n, 6)."""

@@ -10,19 +10,17 @@ force-closure grasps (the last batch is cut at that grasp) or when the hypothese
 from __future__ import annotations
 
 import hashlib
-import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict
 
 import numpy as np
 
 from bimanual.db import GraspDatabase, grasp_row
 from bimanual.defaults import GRASP_BATCH
-from bimanual.errors import BimanualError, InvalidInputError
+from bimanual.errors import InvalidInputError
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
+from bimanual.workers import batch_results
 
 _WORKER: dict = {}
 
@@ -133,15 +131,7 @@ def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int =
         if stored < target_count and spans:
             workers = max(1, workers or os.cpu_count() or 1)
             arguments = (spec_data, object_spec, parameter_values, seed)
-            if workers == 1:
-                _setup(*arguments)
-                results = map(_run_batch, spans)
-                pool = None
-            else:
-                pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                           initializer=_setup, initargs=(*arguments, os.getpid()))
-                results = pool.map(_run_batch, spans)
-            try:
+            with batch_results(_setup, arguments, _run_batch, spans, workers, "build") as results:
                 for first, count, outcomes, seconds in results:
                     rows, closed, used = [], 0, count
                     for index, is_grasp, row in outcomes:
@@ -157,12 +147,6 @@ def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int =
                         progress.update_to(stored)
                     if stored >= target_count:
                         break
-            except BrokenProcessPool:
-                raise BimanualError("a build worker died; the database holds every batch committed before it, "
-                                    "rerun the same command to continue") from None
-            finally:
-                if pool is not None:
-                    pool.shutdown(wait=True, cancel_futures=True)
         build = database.build(hand_name, object_name, seed, parameter_values, len(hypotheses))
     return {"hypotheses": build["hypotheses_done"], "grasps": build["grasps"],
             "force_closure": build["force_closure"], "seconds": round(build["seconds"], 3),

@@ -7,12 +7,10 @@ a killed run keeps every batch it committed and the same command continues.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 
-from bimanual.errors import BimanualError, InvalidInputError
+from bimanual.errors import InvalidInputError
+from bimanual.workers import batch_results
 
 BATCH = 8
 _WORKER: dict = {}
@@ -63,26 +61,12 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
         if missing:
             batches = [missing[k:k + BATCH] for k in range(0, len(missing), BATCH)]
             workers = max(1, min(workers or os.cpu_count() or 1, len(batches)))
-            arguments = (data, object_spec, points, seed)
-            pool = None
-            if workers == 1:
-                _setup(*arguments)
-                results = map(_run_batch, batches)
-            else:
-                pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                           initializer=_setup, initargs=(*arguments, os.getpid()))
-                results = pool.map(_run_batch, batches)
-            try:
+            with batch_results(_setup, (data, object_spec, points, seed), _run_batch, batches, workers,
+                               "transfer") as results:
                 for values in results:
                     database.store_transfer_qualities(second, parameters, values)
                     done.update(values)
                     if progress is not None:
                         progress.update(len(values))
-            except BrokenProcessPool:
-                raise BimanualError("a transfer worker died; the database holds every batch stored before it, "
-                                    "rerun the same command to continue") from None
-            finally:
-                if pool is not None:
-                    pool.shutdown(wait=True, cancel_futures=True)
     return [{"id": g["id"], **{k: done[g["id"]][k] for k in ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP")}} for g in grasps], \
         {**parameters, "second_hand": second}
