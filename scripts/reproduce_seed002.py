@@ -133,6 +133,9 @@ def _scatter(results: dict, path: str) -> None:
                          label=f"{name} ({100 * result['correlations'][f'{a}-{b}']:.0f} %)")
         axis.set_xlabel(a)
         axis.set_ylabel(b)
+        if a == "TQ_GQ":                        # ratios over two orders of magnitude
+            axis.set_xscale("log")
+            axis.set_yscale("log")
         axis.legend(fontsize=6)
     figure.suptitle("Transfer qualities of right-hand grasps against the best compatible left-hand grasp (TQ*)")
     figure.tight_layout()
