@@ -77,7 +77,8 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
     import numba
 
     from bimanual.kinematics.robots import robot_setup
-    from bimanual.reachability.sampling import CellSampler, configurations
+    from bimanual.reachability.configurations import configurations
+    from bimanual.reachability.sampling import CellSampler
     from bimanual.reachability.self_collision import sphere_cover
 
     if samples < 1 or batch_size < 1:

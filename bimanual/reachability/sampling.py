@@ -28,14 +28,17 @@ blocks of configurations on all numba threads; the answer does not depend on the
 from __future__ import annotations
 
 import copy
+from collections import namedtuple
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit, prange
 
 from bimanual.errors import InvalidInputError
+from bimanual.reachability.fk import axis_rotation, forward_frames, rotate_into, turn_about
 from bimanual.reachability.kernels import cell_of, roll_of
-from bimanual.reachability.self_collision import SphereCover, cover_arrays, pair_hits, place
+from bimanual.reachability.self_collision import SphereCover
+from bimanual.reachability.sphere_tests import PairBuffers, cover_arrays, pair_buffers, pair_hits
 
 MAX_ROLLS = 64
 _BLOCK = 2048
@@ -97,64 +100,6 @@ def _no_cover() -> SphereCover:
                        np.zeros(1, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 2), np.int64))
 
 
-@njit(cache=True, nogil=True)
-def _rotate_into(pose, axis, angle, frame, rotation):
-    """frame = pose @ (rotation by angle about the unit axis), rows 0..2; rotation: 3 x 3 work."""
-    _axis_rotation(axis, angle, rotation)
-    for i in range(3):
-        a, b, c = pose[i, 0], pose[i, 1], pose[i, 2]
-        for j in range(3):
-            frame[i, j] = a * rotation[0, j] + b * rotation[1, j] + c * rotation[2, j]
-        frame[i, 3] = pose[i, 3]
-
-
-@njit(cache=True, nogil=True)
-def _forward(q, n, first_angle, last_angle, constants, axes, frames, pose, before_last, rotation):
-    """FK of configuration q[n] with its first joint at ``first_angle`` and its last at
-    ``last_angle`` (unless that is NaN): frames[k], the world frame of joint k after its motion;
-    pose, world_T_tcp; before_last, the frame of the last joint before its motion (rows 0..2
-    of each). rotation: 3 x 3 work."""
-    dof = axes.shape[0]
-    for i in range(3):
-        for j in range(4):
-            pose[i, j] = constants[0, i, j]
-    for k in range(dof):
-        angle = q[n, k]
-        if k == 0:
-            angle = first_angle
-        elif k == dof - 1 and not np.isnan(last_angle):
-            angle = last_angle
-        if k == dof - 1:
-            for i in range(3):
-                for j in range(4):
-                    before_last[i, j] = pose[i, j]
-        _rotate_into(pose, axes[k], angle, frames[k], rotation)
-        place(frames[k], constants[k + 1], pose)
-
-
-@njit(cache=True, nogil=True)
-def _turn_about(pose, rotation, origin):
-    """pose = (rotation about the line through origin) @ pose, in place (rows 0..2)."""
-    for j in range(4):
-        a, b, c = pose[0, j], pose[1, j], pose[2, j]
-        if j == 3:
-            a, b, c = a - origin[0], b - origin[1], c - origin[2]
-        for i in range(3):
-            value = rotation[i, 0] * a + rotation[i, 1] * b + rotation[i, 2] * c
-            pose[i, j] = value + origin[i] if j == 3 else value
-
-
-@njit(cache=True, nogil=True)
-def _axis_rotation(axis, angle, out):
-    """out (3 x 3) = the rotation by angle (rad) about the unit axis."""
-    x, y, z = axis[0], axis[1], axis[2]
-    cosine, sine = np.cos(angle), np.sin(angle)
-    versine = 1.0 - cosine
-    out[0, 0], out[0, 1], out[0, 2] = cosine + versine * x * x, versine * x * y - sine * z, versine * x * z + sine * y
-    out[1, 0], out[1, 1], out[1, 2] = versine * x * y + sine * z, cosine + versine * y * y, versine * y * z - sine * x
-    out[2, 0], out[2, 1], out[2, 2] = versine * x * z - sine * y, versine * y * z + sine * x, cosine + versine * z * z
-
-
 def orbit_angles(lower: float, upper: float, steps: int, first: np.ndarray) -> np.ndarray:
     """The first joint's angles (N, steps) rad of the orbits of configurations whose first
     joint is ``first`` (N,): both limits and, between them, steps - 2 angles a step
@@ -177,17 +122,43 @@ def _reached_rolls(reached, voxel, direction, rolls):
     return mask
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _hits(frames, c, which, count, first_only, first_moved, world, moved, bound, state, hits, work):
-    return pair_hits(frames, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13],
-                     c[14], c[15], which, count, first_only, first_moved, world, moved, bound, state, hits, work[0],
-                     work[1], work[2])
+ChainArrays = namedtuple("ChainArrays", [
+    "constants",        # (n + 1, 4, 4) float: the chain's fixed transforms (see bimanual.reachability.fk)
+    "axes",             # (n, 3) float: joint axes
+    "lower_first",      # float: the first joint's limits, rad
+    "upper_first",
+    "steps",            # int: poses per orbit of the first joint (1: no orbit)
+    "axis_first",       # (3,) float: the first joint's axis, world frame
+    "origin_first",     # (3,) float: a point on it, world frame, m
+    "lower_last",       # float: the last joint's limits, rad
+    "upper_last",
+])
+
+Binning = namedtuple("Binning", [
+    "grid_lower",       # (3,) float: the voxel grid's corner, m
+    "inv_voxel",        # float: 1 / voxel side, 1/m
+    "shape",            # (3,) int: voxels along x, y, z
+    "lookup",           # the direction table of grid.OrientationBins
+    "side",             # its side
+    "reference_x",      # (D, 3) float: per direction bin, the roll references
+    "reference_y",
+    "rolls",            # int: roll bins
+])
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _new_cells(q, constants, axes, lower_first, upper_first, steps, axis_first, origin_first, lower, upper_last,
-               grid_lower, inv_voxel, shape, lookup, side, reference_x, reference_y, rolls, reached, sweep_sign, check,
-               whole, proximal, swept, hand, keys, masks):
+def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, swept, hand, keys, masks):
+    """The cells not reached yet of configurations q (N, n) rad and their orbits, free of
+    self-collision when ``check`` (covers: CoverArrays, the whole one and, for a roll sweep,
+    its proximal, swept and hand parts); keys (N, steps) int and masks (N, steps) uint64 out,
+    see :meth:`CellSampler.new_cells`. ``reached``: the map's bits (see bimanual.reachability.bits)."""
+    constants, axes, steps = chain.constants, chain.axes, chain.steps
+    lower_first, upper_first, axis_first, origin_first = chain.lower_first, chain.upper_first, chain.axis_first, \
+        chain.origin_first
+    lower, upper_last = chain.lower_last, chain.upper_last
+    grid_lower, inv_voxel, shape, lookup, side = binning.grid_lower, binning.inv_voxel, binning.shape, binning.lookup, \
+        binning.side
+    reference_x, reference_y, rolls = binning.reference_x, binning.reference_y, binning.rolls
     samples, dof = q.shape
     slots = keys.shape[1]
     nx, ny, nz = shape[0], shape[1], shape[2]
@@ -195,7 +166,7 @@ def _new_cells(q, constants, axes, lower_first, upper_first, steps, axis_first, 
     directions = reference_x.shape[0]
     span = (upper_last - lower) * roll_scale            # the last joint's range, in roll bins
     step = (upper_first - lower_first) / max(steps - 2, 1)    # between the orbit's inner angles
-    bodies = whole[0].shape[0]
+    bodies = whole.joint.shape[0]
     last_angle = lower if sweep_sign != 0 else np.nan
     for block in prange((samples + _BLOCK - 1) // _BLOCK):
         frames = np.zeros((dof, 4, 4))
@@ -204,27 +175,22 @@ def _new_cells(q, constants, axes, lower_first, upper_first, steps, axis_first, 
         fk_pose = np.zeros((4, 4))
         before_last = np.zeros((4, 4))
         turn, inner_turn = np.zeros((3, 3)), np.zeros((3, 3))
-        _axis_rotation(axis_first, step, inner_turn)
-        world = np.zeros((bodies, 4, 4))
-        moved = np.empty((max(whole[2].shape[0], 1), 3))
-        bound = np.empty((bodies, 3))
-        state = np.zeros(bodies, dtype=np.uint8)
+        axis_rotation(axis_first, step, inner_turn)
+        buffers = pair_buffers(whole)
         # the swept cover lays its spheres out otherwise: its own moved spheres, states and lists
-        swept_moved = np.empty((max(swept[2].shape[0], 1), 3))
-        swept_state = np.zeros(bodies, dtype=np.uint8)
-        every = np.arange(max(whole[7].shape[0], 1))
-        flagged = np.empty(max(whole[7].shape[0], 1), dtype=np.int64)
-        scratch = np.empty(max(whole[7].shape[0], 1), dtype=np.int64)
-        spheres = max(whole[2].shape[0], 1)
-        work = (np.empty(spheres, dtype=np.int64), np.empty(spheres, dtype=np.int64), np.zeros(bodies, dtype=np.int64))
-        swept_work = (np.empty(spheres, dtype=np.int64), np.empty(spheres, dtype=np.int64),
-                      np.zeros(bodies, dtype=np.int64))
+        spheres = max(whole.centres.shape[0], 1)
+        swept_buffers = PairBuffers(buffers.world, np.empty((max(swept.centres.shape[0], 1), 3)), buffers.bound,
+                                    np.zeros(bodies, dtype=np.uint8), np.empty(spheres, dtype=np.int64),
+                                    np.empty(spheres, dtype=np.int64), np.zeros(bodies, dtype=np.int64))
+        every = np.arange(max(whole.pairs.shape[0], 1))
+        flagged = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
+        scratch = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
         for n in range(block * _BLOCK, min(samples, (block + 1) * _BLOCK)):
             for k in range(slots):
                 keys[n, k], masks[n, k] = -1, np.uint64(0)
             share = min(max((q[n, 0] - lower_first) / (upper_first - lower_first), 0.0), 1.0 - 2.0 ** -53)
             angle = q[n, 0] if steps == 1 else lower_first     # one step: no orbit, the sampled angle
-            _forward(q, n, angle, last_angle, constants, axes, frames, pose, before_last, turn)
+            forward_frames(q, n, angle, last_angle, constants, axes, frames, pose, before_last, turn)
             for i in range(4):
                 for j in range(4):
                     base[i, j] = pose[i, j]
@@ -234,18 +200,18 @@ def _new_cells(q, constants, axes, lower_first, upper_first, steps, axis_first, 
                 if orbit == 0:
                     pass
                 elif orbit == 1:
-                    _axis_rotation(axis_first, share * step, turn)
-                    _turn_about(pose, turn, origin_first)
+                    axis_rotation(axis_first, share * step, turn)
+                    turn_about(pose, turn, origin_first)
                     angle = lower_first + share * step
                 elif orbit == steps - 1:
-                    _axis_rotation(axis_first, upper_first - lower_first, turn)
+                    axis_rotation(axis_first, upper_first - lower_first, turn)
                     for i in range(3):
                         for j in range(4):
                             pose[i, j] = base[i, j]
-                    _turn_about(pose, turn, origin_first)
+                    turn_about(pose, turn, origin_first)
                     angle = upper_first
                 elif orbit > 1:
-                    _turn_about(pose, inner_turn, origin_first)
+                    turn_about(pose, inner_turn, origin_first)
                     angle = lower_first + (orbit - 1 + share) * step
                 voxel, orientation = cell_of(pose, grid_lower, inv_voxel, nx, ny, nz, lookup, side, half,
                                              reference_x, reference_y, rolls, roll_scale)
@@ -269,18 +235,16 @@ def _new_cells(q, constants, axes, lower_first, upper_first, steps, axis_first, 
                     continue
                 if check:
                     if orbit > 0:     # the joint frames of this angle, for the collision test
-                        _forward(q, n, angle, last_angle, constants, axes, frames, fk_pose, before_last, turn)
+                        forward_frames(q, n, angle, last_angle, constants, axes, frames, fk_pose, before_last, turn)
                     if sweep_sign == 0:
-                        if _hits(frames, whole, every, whole[7].shape[0], True, 0, world, moved, bound, state, scratch,
-                                 work):
+                        if pair_hits(frames, whole, every, whole.pairs.shape[0], True, 0, buffers, scratch):
                             mask = np.uint64(0)
-                    elif _hits(frames, proximal, every, proximal[7].shape[0], True, 0, world, moved, bound, state,
-                               scratch, work):
+                    elif pair_hits(frames, proximal, every, proximal.pairs.shape[0], True, 0, buffers, scratch):
                         mask = np.uint64(0)
                     else:
                         # the pairs the hand's swept solids may touch; only those are tested per bin
-                        touching = _hits(frames, swept, every, swept[7].shape[0], False, 0, world, swept_moved, bound,
-                                         swept_state, flagged, swept_work)
+                        touching = pair_hits(frames, swept, every, swept.pairs.shape[0], False, 0, swept_buffers,
+                                             flagged)
                         if touching:
                             for m in range(int(np.floor(low)), int(np.floor(high)) + 1):
                                 bit = np.uint64(1) << np.uint64(m % rolls)
@@ -288,57 +252,12 @@ def _new_cells(q, constants, axes, lower_first, upper_first, steps, axis_first, 
                                     continue
                                 middle = 0.5 * (max(low, m) + min(high, m + 1.0))
                                 turned = lower + (middle - start) / (sweep_sign * roll_scale)
-                                _rotate_into(before_last, axes[dof - 1], turned, frames[dof - 1], turn)
-                                if _hits(frames, hand, flagged, touching, True, dof - 1, world, moved, bound, state,
-                                         scratch, work):
+                                rotate_into(before_last, axes[dof - 1], turned, frames[dof - 1], turn)
+                                if pair_hits(frames, hand, flagged, touching, True, dof - 1, buffers, scratch):
                                     mask &= ~bit
                 if mask and filled < slots:
                     keys[n, filled], masks[n, filled] = voxel * directions + direction, mask
                     filled += 1
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _uniform(key, counter):
-    """A uniform number in [0, 1) for (key, counter): the splitmix64 hash, so every value of a
-    batch is fixed by its seed and index whatever the thread count."""
-    z = key + counter * np.uint64(0x9E3779B97F4A7C15)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    z = z ^ (z >> np.uint64(31))
-    return (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def _configurations(key, uniform_count, lower, upper, frontier, step, q):
-    samples, dof = q.shape
-    per_sample = np.uint64(2 + 3 * dof)
-    for n in prange(samples):
-        base = np.uint64(n) * per_sample
-        if n < uniform_count or frontier.shape[0] == 0:
-            for j in range(dof):
-                q[n, j] = lower[j] + _uniform(key, base + np.uint64(j)) * (upper[j] - lower[j])
-            continue
-        parent = min(int(_uniform(key, base) * frontier.shape[0]), frontier.shape[0] - 1)
-        scale = step * np.exp(np.log(0.1) * _uniform(key, base + np.uint64(1)))
-        for j in range(dof):
-            first = 1.0 - _uniform(key, base + np.uint64(2 + 2 * j))          # (0, 1]
-            second = _uniform(key, base + np.uint64(3 + 2 * j))
-            normal = np.sqrt(-2.0 * np.log(first)) * np.cos(2.0 * np.pi * second)
-            q[n, j] = min(max(frontier[parent, j] + scale * normal, lower[j]), upper[j])
-
-
-def configurations(chain, seed: int, batch: int, size: int, frontier: np.ndarray, explore: float,
-                   step: float) -> np.ndarray:
-    """The configurations (size, n) of batch number ``batch``: the first share ``1 - explore``
-    uniform within the limits, the rest Gaussian steps from random ``frontier`` configurations
-    with a log-uniform scale from step / 10 to step rad, clipped to the limits (all uniform
-    without a frontier). Fixed by (seed, batch), whatever the thread count."""
-    key = np.uint64((seed * 1_000_003 + batch) * 0xD1B54A32D192ED03 % 2**64)
-    uniform_count = size - int(round(size * explore)) if len(frontier) else size
-    q = np.empty((size, chain.dof))
-    _configurations(key, uniform_count, chain.lower.astype(np.float64), chain.upper.astype(np.float64),
-                    np.ascontiguousarray(frontier, dtype=np.float64).reshape(-1, chain.dof), float(step), q)
-    return q
 
 
 @njit(cache=True, nogil=True)
@@ -412,12 +331,14 @@ class CellSampler:
         keys = np.empty((len(q), self.steps), dtype=np.int64)
         masks = np.empty((len(q), self.steps), dtype=np.uint64)
         first = chain.constants[0]
-        _new_cells(np.ascontiguousarray(q, dtype=np.float64), chain.constants, chain.axes, float(chain.lower[0]),
-                   float(chain.upper[0]), self.steps, first[:3, :3] @ chain.axes[0], first[:3, 3].copy(),
-                   float(chain.lower[-1]), float(chain.upper[-1]), np.asarray(grid.lower, dtype=np.float64),
-                   1.0 / grid.voxel, np.asarray(grid.shape, dtype=np.int64), bins.direction_table, bins.table_side,
-                   bins.reference_x, bins.reference_y, bins.rolls, self.reachability.reached, self.sweep_sign,
-                   self.check, *self._covers, keys, masks)
+        orbit = ChainArrays(chain.constants, chain.axes, float(chain.lower[0]), float(chain.upper[0]), self.steps,
+                            first[:3, :3] @ chain.axes[0], first[:3, 3].copy(), float(chain.lower[-1]),
+                            float(chain.upper[-1]))
+        binning = Binning(np.asarray(grid.lower, dtype=np.float64), 1.0 / grid.voxel,
+                          np.asarray(grid.shape, dtype=np.int64), bins.direction_table, bins.table_side,
+                          bins.reference_x, bins.reference_y, bins.rolls)
+        _new_cells(np.ascontiguousarray(q, dtype=np.float64), orbit, binning, self.reachability.reached,
+                   self.sweep_sign, self.check, *self._covers, keys, masks)
         return keys, masks
 
     def mark(self, keys: np.ndarray, masks: np.ndarray) -> int:

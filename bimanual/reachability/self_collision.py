@@ -19,6 +19,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numba import njit
 
+from bimanual.reachability.sphere_tests import FIELD_UNIT, colliding
+
 
 @dataclass
 class SphereCover:
@@ -193,7 +195,6 @@ def without_fixed_pairs(cover: SphereCover) -> SphereCover:
     return replace(cover, pairs=cover.pairs[keep])
 
 
-_FIELD_UNIT = 0.001    # m per level of the distance fields
 
 
 def with_distance_fields(cover: SphereCover, step: float = 0.02, reach: float = 0.255) -> SphereCover:
@@ -219,7 +220,7 @@ def with_distance_fields(cover: SphereCover, step: float = 0.02, reach: float = 
         for b in partners:
             _lower_distances(distances[group], lower, step, _world_centres(cover, b),
                              cover.radii[cover.offsets[b]:cover.offsets[b + 1]], reach)
-    levels = np.clip(np.floor(distances / _FIELD_UNIT), 0, 255).astype(np.uint8)     # rounded down: still a lower bound
+    levels = np.clip(np.floor(distances / FIELD_UNIT), 0, 255).astype(np.uint8)     # rounded down: still a lower bound
     return replace(cover, body_field=body_field, fields=levels, field_lower=lower, field_step=float(step))
 
 
@@ -277,19 +278,6 @@ def _lower_distances(grid, lower, step, centres, radii, reach):
                         grid[i, j, k] = gap
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _clear_of_static(fields, group, lower, step, x, y, z, radius) -> bool:
-    """Whether a sphere (centre x, y, z; radius, m) surely misses the static spheres of the
-    field group: the nearest node's lower bound minus the distance to that node exceeds radius."""
-    i = int(np.floor((x - lower[0]) / step + 0.5))
-    j = int(np.floor((y - lower[1]) / step + 0.5))
-    k = int(np.floor((z - lower[2]) / step + 0.5))
-    if i < 0 or j < 0 or k < 0 or i >= fields.shape[1] or j >= fields.shape[2] or k >= fields.shape[3]:
-        return False     # outside the field: no bound, test the spheres
-    dx, dy, dz = x - (lower[0] + i * step), y - (lower[1] + j * step), z - (lower[2] + k * step)
-    return fields[group, i, j, k] * _FIELD_UNIT - np.sqrt(dx * dx + dy * dy + dz * dz) > radius
-
-
 def _kept_pairs(setup, arm_name, cover, named, count, seed) -> np.ndarray:
     """Indices of the pairs kept, the ones the calibration samples hit most often first."""
     from bimanual.reachability.chain import ArmChain
@@ -311,213 +299,3 @@ def _kept_pairs(setup, arm_name, cover, named, count, seed) -> np.ndarray:
     keep[suspicious[~exact_hits.any(axis=0)]] = False
     order = np.argsort(-sphere_hits.mean(axis=0), kind="stable")      # the likeliest first: tests stop early
     return order[keep[order]]
-
-
-@njit(cache=True, nogil=True, inline="always")
-def place(frame, transform, out):
-    """out = frame @ transform for rigid 4 x 4 transforms (rows 0..2), no allocation."""
-    for i in range(3):
-        for j in range(4):
-            value = frame[i, 0] * transform[0, j] + frame[i, 1] * transform[1, j] + frame[i, 2] * transform[2, j]
-            out[i, j] = value + frame[i, 3] if j == 3 else value
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _placed(b, frames, joint, joint_T_body, bound_centres, world, bound, state):
-    """Pose body b in the world (once per configuration: state bit 1)."""
-    if not state[b] & 1:
-        if joint[b] >= 0:
-            place(frames[joint[b]], joint_T_body[b], world[b])
-        else:
-            world[b, :3] = joint_T_body[b, :3]
-        for i in range(3):
-            bound[b, i] = world[b, i, 3] + world[b, i, 0] * bound_centres[b, 0] \
-                + world[b, i, 1] * bound_centres[b, 1] + world[b, i, 2] * bound_centres[b, 2]
-        state[b] |= 1
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _spheres_placed(b, centres, offsets, world, moved, state):
-    """Move body b's spheres into the world (once per configuration: state bit 2)."""
-    if not state[b] & 2:
-        for s in range(offsets[b], offsets[b + 1]):
-            for i in range(3):
-                moved[s, i] = world[b, i, 3] + world[b, i, 0] * centres[s, 0] \
-                    + world[b, i, 1] * centres[s, 1] + world[b, i, 2] * centres[s, 2]
-        state[b] |= 2
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _touch(moved, radii, s, t) -> bool:
-    reach = radii[s] + radii[t]
-    e0, e1, e2 = moved[s, 0] - moved[t, 0], moved[s, 1] - moved[t, 1], moved[s, 2] - moved[t, 2]
-    return e0 * e0 + e1 * e1 + e2 * e2 < reach * reach
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _near_bound(moved, radii, s, bound, bound_radii, body) -> bool:
-    f0, f1, f2 = moved[s, 0] - bound[body, 0], moved[s, 1] - bound[body, 1], moved[s, 2] - bound[body, 2]
-    reach = radii[s] + bound_radii[body]
-    return f0 * f0 + f1 * f1 + f2 * f2 <= reach * reach
-
-
-@njit(cache=True, nogil=True)
-def _pair_hit(a, c, radii, offsets, bound, bound_radii, moved, candidates) -> bool:
-    """Two bodies' spheres (moved) overlap: c's spheres near a's bound, then a's near c's."""
-    near = 0
-    for t in range(offsets[c], offsets[c + 1]):
-        if _near_bound(moved, radii, t, bound, bound_radii, a):
-            candidates[near] = t
-            near += 1
-    if near:
-        for s in range(offsets[a], offsets[a + 1]):
-            if _near_bound(moved, radii, s, bound, bound_radii, c):
-                for k in range(near):
-                    if _touch(moved, radii, s, candidates[k]):
-                        return True
-    return False
-
-
-@njit(cache=True, nogil=True)
-def _open_spheres(moving, radii, offsets, moved, fields, group, field_lower, field_step, open_spheres) -> int:
-    """Write the spheres of a moving body that its distance field cannot clear to
-    open_spheres[offsets[moving]:]; returns how many."""
-    count = 0
-    for s in range(offsets[moving], offsets[moving + 1]):
-        if not _clear_of_static(fields, group, field_lower, field_step, moved[s, 0], moved[s, 1], moved[s, 2],
-                                radii[s]):
-            open_spheres[offsets[moving] + count] = s
-            count += 1
-    return count
-
-
-@njit(cache=True, nogil=True)
-def _static_pair_hit(moving, other, radii, offsets, bound, bound_radii, moved, open_spheres, open_count,
-                     cluster_offsets, cluster_spheres, cluster_centres, cluster_radii) -> bool:
-    """A moving body's spheres against a static body's: only its open spheres (those the
-    distance field cannot clear) near the static body's bound meet the spheres of the static
-    body's clusters they reach."""
-    base = offsets[other]
-    for k in range(offsets[moving], offsets[moving] + open_count):
-        s = open_spheres[k]
-        if not _near_bound(moved, radii, s, bound, bound_radii, other):
-            continue
-        for g in range(cluster_offsets[other], cluster_offsets[other + 1]):
-            reach = radii[s] + cluster_radii[g]
-            e0, e1, e2 = moved[s, 0] - cluster_centres[g, 0], moved[s, 1] - cluster_centres[g, 1], \
-                moved[s, 2] - cluster_centres[g, 2]
-            if e0 * e0 + e1 * e1 + e2 * e2 > reach * reach:
-                continue
-            for t in range(base + cluster_spheres[g, 0], base + cluster_spheres[g, 1]):
-                if _touch(moved, radii, s, t):
-                    return True
-    return False
-
-
-@njit(cache=True, nogil=True)
-def pair_hits(frames, joint, joint_T_body, centres, radii, offsets, bound_centres, bound_radii, pairs, body_field,
-              fields, field_lower, field_step, cluster_offsets, cluster_spheres, cluster_centres, cluster_radii, which,
-              count, first_only, first_moved, world, moved, bound, state, hits, candidates, open_spheres,
-              open_count) -> int:
-    """The pairs ``pairs[which[:count]]`` whose spheres overlap for one configuration (its arm
-    joint frames (n, 4, 4)), written to ``hits``; returns how many (stops at the first one when
-    ``first_only``). Bodies on arm joints before ``first_moved`` keep their placement from the
-    call before with the same buffers (their joints have not moved). ``world`` (B, 4, 4),
-    ``moved`` (S, 3), ``bound`` (B, 3), ``state`` (B, zeros when new), ``candidates`` (S,),
-    ``open_spheres`` (S,) and ``open_count`` (B,) are work
-    buffers, to be used with covers of the same static bodies only.
-
-    Per configuration and moving body with a distance field: first its bounding sphere against
-    the field (state bits 4, 8: clear), then, once, the list of its spheres the field cannot
-    clear (bit 16); its pairs with static bodies test only those."""
-    for b in range(joint.shape[0]):
-        if joint[b] >= first_moved:
-            state[b] = 0      # static bodies (joint -1) never move: placed once per set of buffers
-    found = 0
-    for k in range(count):
-        p = which[k]
-        a, c = pairs[p, 0], pairs[p, 1]
-        # every call guarded by its state bit: an inlined call costs ~60 ns even when it does nothing
-        if not state[a] & 1:
-            _placed(a, frames, joint, joint_T_body, bound_centres, world, bound, state)
-        if not state[c] & 1:
-            _placed(c, frames, joint, joint_T_body, bound_centres, world, bound, state)
-        gap = bound_radii[a] + bound_radii[c]
-        d0, d1, d2 = bound[a, 0] - bound[c, 0], bound[a, 1] - bound[c, 1], bound[a, 2] - bound[c, 2]
-        if d0 * d0 + d1 * d1 + d2 * d2 > gap * gap:
-            continue
-        moving = c if joint[a] < 0 else (a if joint[c] < 0 else -1)
-        if moving >= 0 and body_field[moving] >= 0:
-            group = body_field[moving]
-            if not state[moving] & 4:     # once per configuration (bit 4): is its bounding sphere clear (bit 8)?
-                clear = _clear_of_static(fields, group, field_lower, field_step, bound[moving, 0], bound[moving, 1],
-                                         bound[moving, 2], bound_radii[moving])
-                state[moving] |= 12 if clear else 4
-            if state[moving] & 8:
-                continue
-            if not state[moving] & 16:
-                if not state[moving] & 2:
-                    _spheres_placed(moving, centres, offsets, world, moved, state)
-                open_count[moving] = _open_spheres(moving, radii, offsets, moved, fields, group, field_lower,
-                                                   field_step, open_spheres)
-                state[moving] |= 16
-            if open_count[moving] == 0:
-                continue
-            other = a + c - moving
-            if not state[other] & 2:
-                _spheres_placed(other, centres, offsets, world, moved, state)
-            hit = _static_pair_hit(moving, other, radii, offsets, bound, bound_radii, moved, open_spheres,
-                                   open_count[moving], cluster_offsets, cluster_spheres, cluster_centres, cluster_radii)
-        else:
-            if not state[a] & 2:
-                _spheres_placed(a, centres, offsets, world, moved, state)
-            if not state[c] & 2:
-                _spheres_placed(c, centres, offsets, world, moved, state)
-            hit = _pair_hit(a, c, radii, offsets, bound, bound_radii, moved, candidates)
-        if hit:
-            hits[found] = p
-            found += 1
-            if first_only:
-                return found
-    return found
-
-
-@njit(cache=True, nogil=True)
-def _colliding(frames, c, result):
-    """result[n]: whether configuration n (its arm joint frames) self-collides; c: cover_arrays."""
-    bodies, spheres, pairs = c[0].shape[0], c[2].shape[0], c[7].shape[0]
-    world = np.zeros((bodies, 4, 4))
-    moved = np.empty((spheres, 3))
-    bound = np.empty((bodies, 3))
-    state = np.zeros(bodies, dtype=np.uint8)
-    which = np.arange(pairs)
-    hits = np.empty(pairs, dtype=np.int64)
-    candidates = np.empty(spheres, dtype=np.int64)
-    open_spheres = np.empty(spheres, dtype=np.int64)
-    open_count = np.zeros(bodies, dtype=np.int64)
-    for n in range(frames.shape[0]):
-        result[n] = pair_hits(frames[n], c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11],
-                              c[12], c[13], c[14], c[15], which, pairs, True, 0, world, moved, bound, state, hits,
-                              candidates, open_spheres, open_count) > 0
-
-
-def colliding(cover: SphereCover, joint_frames: np.ndarray) -> np.ndarray:
-    """(N,) True where the configuration (its arm joint frames (N, n, 4, 4)) self-collides."""
-    result = np.empty(len(joint_frames), dtype=np.bool_)
-    _colliding(np.ascontiguousarray(joint_frames), cover_arrays(cover), result)
-    return result
-
-
-def cover_arrays(cover: SphereCover) -> tuple:
-    """The arrays of a cover in the order of the compiled tests. A cover without distance
-    fields or clusters gets stand-ins that change nothing (no field, one cluster per body)."""
-    bodies = len(cover.joint)
-    body_field = cover.body_field if len(cover.body_field) == bodies else np.full(bodies, -1)
-    clusters = (cover.cluster_offsets, cover.cluster_spheres, cover.cluster_centres, cover.cluster_radii)
-    if len(cover.cluster_offsets) != bodies + 1:
-        clusters = (np.arange(bodies + 1, dtype=np.int64), np.stack([np.zeros(bodies, np.int64),
-                                                                      np.diff(cover.offsets)], axis=1),
-                    np.zeros((bodies, 3)), np.full(bodies, np.inf))
-    return (cover.joint, cover.joint_T_body, cover.centres, cover.radii, cover.offsets, cover.bound_centres,
-            cover.bound_radii, cover.pairs, body_field.astype(np.int64), cover.fields, cover.field_lower,
-            float(cover.field_step), *clusters)
