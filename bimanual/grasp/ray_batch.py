@@ -180,7 +180,10 @@ def _shoot(gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, direction
     target[:6] = direction
     value = 0.0
     for _ in range(max_iterations):
-        x = inverse @ target
+        x = np.zeros(7)
+        for r in range(7):                           # inverse @ target, target = (direction, 0)
+            for k in range(6):
+                x[r] += inverse[r, k] * target[k]
         limit = -1e-15 * np.max(np.abs(x))
         j, value = -1, np.inf
         for k in range(7):

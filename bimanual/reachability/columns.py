@@ -1,8 +1,7 @@
 """A map's bits per orientation bin: voxel columns packed 64 voxels to a word along z.
 
-A map stores, per voxel, the bits of its orientation bins (``ReachabilityMap.reached``:
-(voxels, ceil(bins / 8)) uint8, bin b in byte b >> 3, bit b & 7; voxel index
-(ix ny + iy) nz + iz). Fusion (Sundaram et al. Alg. 3, 4) works the other way round: per
+A map stores, per voxel, the bits of its orientation bins (``ReachabilityMap.reached``, the
+layout of :mod:`bimanual.reachability.bits`). Fusion (Sundaram et al. Alg. 3, 4) works the other way round: per
 orientation bin, the AND of map 1's voxels with map 2's voxels shifted by a whole number of
 voxels. :class:`BinColumns` holds the same bits transposed, ``words`` (bins, nx, ny, W) uint64
 with voxel iz in bit iz & 63 of word iz >> 6, so that a shift along x or y is an index offset
@@ -18,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 from numba import njit, prange
+
+from bimanual.reachability.bits import bin_of, empty_bits, set_cell
 
 
 def _cache_path(source: Path) -> Path:
@@ -95,7 +96,7 @@ class BinColumns:
     def to_reached(self, words: np.ndarray) -> np.ndarray:
         """The map layout (voxels, ceil(bins / 8)) uint8 of per-bin columns (bins, nx, ny, W)."""
         nx, ny, nz = self.shape
-        reached = np.zeros((nx * ny * nz, (len(words) + 7) // 8), dtype=np.uint8)
+        reached = empty_bits(nx * ny * nz, len(words))
         _untranspose(words, nx, ny, nz, reached)
         return reached
 
@@ -116,7 +117,7 @@ def _transpose(reached, nx, ny, nz, words):
                         continue
                     for bit in range(8):
                         if (value >> bit) & 1:
-                            words[byte * 8 + bit, ix, iy, word] |= flag
+                            words[bin_of(byte, bit), ix, iy, word] |= flag
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -128,7 +129,7 @@ def _untranspose(words, nx, ny, nz, reached):
                 shift = np.uint64(iz & 63)
                 for b in range(words.shape[0]):
                     if (words[b, ix, iy, iz >> 6] >> shift) & np.uint64(1):
-                        reached[voxel, b >> 3] |= np.uint8(1 << (b & 7))
+                        set_cell(reached, voxel, b)
 
 
 @njit(cache=True, nogil=True, inline="always")

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual.errors import InvalidInputError
+from bimanual.reachability.bits import empty_bits, set_bin
 from bimanual.reachability.columns import (BinColumns, fuse_all_bins, fuse_many_bins, fuse_pairs_of_bins,
                                            or_and_shifted)
 from bimanual.reachability.maps import ReachabilityMap
@@ -51,8 +52,8 @@ class FusedMap:
     def to_map(self, first: ReachabilityMap) -> ReachabilityMap:
         """The fused cells as a map with the grid, bins and identity of hand 1's map ``first``."""
         if self.columns is None:
-            reached = np.zeros((first.grid.count, (first.bins.count + 7) // 8), dtype=np.uint8)
-            reached[self.occupied, self.orientation >> 3] |= np.uint8(1 << (self.orientation & 7))
+            reached = empty_bits(first.grid.count, first.bins.count)
+            set_bin(reached, self.occupied, self.orientation)
         else:
             nx, ny, nz = (int(v) for v in first.grid.shape)
             reached = BinColumns(self.columns, (nx, ny, nz)).to_reached(self.columns)

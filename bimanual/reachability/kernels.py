@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from bimanual.reachability.bits import has_cell
+
 _QUERY_BLOCK = 512
 
 
@@ -123,7 +125,7 @@ def _query(poses, lower, inv_voxel, shape, lookup, side, reference_x, reference_
                 values[n] = 0.0
             else:
                 values[n] = index[voxel]     # a small array: an empty voxel needs no read of the bits
-                found[n] = values[n] > 0.0 and (reached[voxel, orientation >> 3] >> (orientation & 7)) & 1 == 1
+                found[n] = values[n] > 0.0 and has_cell(reached, voxel, orientation)
 
 
 def cells(grid, bins, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from bimanual.errors import BimanualError, InvalidInputError
+from bimanual.reachability.bits import bits_shape, empty_bits
 from bimanual.reachability.grid import OrientationBins, VoxelGrid
 
 FORMAT = "bimanual-reachability-map"
@@ -61,7 +62,7 @@ class ReachabilityMap:
 
     @classmethod
     def empty(cls, identity: MapIdentity, grid: VoxelGrid, bins: OrientationBins) -> "ReachabilityMap":
-        return cls(identity, grid, bins, np.zeros((grid.count, (bins.count + 7) // 8), dtype=np.uint8))
+        return cls(identity, grid, bins, empty_bits(grid.count, bins.count))
 
     # -- reading -----------------------------------------------------------------------
     def reached_cells(self) -> int:
@@ -172,7 +173,7 @@ class ReachabilityMap:
             raise
         except (OSError, KeyError, ValueError) as error:
             raise MapFileError(f"{path}: corrupt or unreadable map file ({error})") from None
-        if reached.shape != (grid.count, (bins.count + 7) // 8):
+        if reached.shape != bits_shape(grid.count, bins.count):
             raise MapFileError(f"{path}: the reached bits do not match the grid and bins; the file is corrupt")
         if expected is not None:
             expected.check(identity, path)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from bimanual.reachability.bits import unpacked
 from bimanual.reachability.maps import ReachabilityMap
 
 
@@ -24,7 +25,7 @@ def export_reuleaux(reachability: ReachabilityMap, output: str | Path) -> tuple[
     index = reachability.reachability_index()
     voxels = np.flatnonzero(index > 0)
     centers = reachability.grid.center_of(voxels)
-    bits = np.unpackbits(reachability.reached[voxels], axis=1, count=reachability.bins.count, bitorder="little")
+    bits = unpacked(reachability.reached[voxels], reachability.bins.count)
     rows, orientations = np.nonzero(bits)
     quaternions = Rotation.from_matrix(reachability.bins.rotation_of(orientations)).as_quat()     # x, y, z, w
     spheres = np.hstack([centers, 100.0 * index[voxels, None]])

@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit, prange
 
 from bimanual.errors import InvalidInputError
+from bimanual.reachability.bits import has_cell, set_cell
 from bimanual.reachability.fk import axis_rotation, forward_frames, rotate_into, turn_about
 from bimanual.reachability.kernels import cell_of, roll_of
 from bimanual.reachability.self_collision import SphereCover
@@ -117,7 +118,7 @@ def _reached_rolls(reached, voxel, direction, rolls):
     first = direction * rolls
     for r in range(rolls):
         bit = first + r
-        if (reached[voxel, bit >> 3] >> (bit & 7)) & 1:
+        if has_cell(reached, voxel, bit):
             mask |= np.uint64(1) << np.uint64(r)
     return mask
 
@@ -270,10 +271,7 @@ def _mark(reached, keys, masks, directions, rolls):
         voxel, direction = keys[n] // directions, keys[n] % directions
         for r in range(rolls):
             if (masks[n] >> np.uint64(r)) & np.uint64(1):
-                bit = direction * rolls + r
-                byte, flag = bit >> 3, np.uint8(1 << (bit & 7))
-                if not reached[voxel, byte] & flag:
-                    reached[voxel, byte] |= flag
+                if set_cell(reached, voxel, direction * rolls + r):
                     new += 1
     return new
 

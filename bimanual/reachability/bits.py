@@ -1,0 +1,54 @@
+"""The packed-bit layout of a map's cells, owned here and nowhere else.
+
+A map's ``reached`` is (voxels, ceil(bins / 8)) uint8: orientation bin b of voxel v is bit
+b & 7 (least significant first) of byte b >> 3 of row v, voxel v = (ix ny + iy) nz + iz of the
+grid. Everything that reads or writes cells goes through these helpers (compiled ones for
+kernels); :mod:`bimanual.reachability.columns` transposes the same bits per orientation bin.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+def bits_shape(voxels: int, bins: int) -> tuple[int, int]:
+    """The shape of ``reached`` for a grid of ``voxels`` and ``bins`` orientation bins."""
+    return int(voxels), (int(bins) + 7) // 8
+
+
+def empty_bits(voxels: int, bins: int) -> np.ndarray:
+    """A ``reached`` with no cell set."""
+    return np.zeros(bits_shape(voxels, bins), dtype=np.uint8)
+
+
+def unpacked(rows: np.ndarray, bins: int) -> np.ndarray:
+    """Rows of ``reached`` (k, ceil(bins / 8)) as booleans (k, bins)."""
+    return np.unpackbits(rows, axis=1, count=bins, bitorder="little").astype(bool)
+
+
+def set_bin(reached: np.ndarray, voxels: np.ndarray, b: int) -> None:
+    """Set orientation bin b of the voxels (a mask or indices)."""
+    reached[voxels, b >> 3] |= np.uint8(1 << (b & 7))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def has_cell(reached, voxel, b) -> bool:
+    """Whether bin b of voxel is set."""
+    return (reached[voxel, b >> 3] >> (b & 7)) & 1 == 1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def set_cell(reached, voxel, b) -> bool:
+    """Set bin b of voxel; whether it was new."""
+    byte, flag = b >> 3, np.uint8(1 << (b & 7))
+    if reached[voxel, byte] & flag:
+        return False
+    reached[voxel, byte] |= flag
+    return True
+
+
+@njit(cache=True, nogil=True, inline="always")
+def bin_of(byte, bit) -> int:
+    """The orientation bin of bit ``bit`` of byte ``byte`` of a row."""
+    return byte * 8 + bit
