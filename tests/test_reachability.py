@@ -316,7 +316,8 @@ def _poses_from_rows(rows):
 
 @pytest.mark.parametrize("name", ["baxter", "two_pandas"])
 def test_the_sphere_cover_misses_no_collision_fcl_sees(name):
-    from bimanual.reachability.self_collision import ExactBodies, colliding, sphere_cover
+    from bimanual.reachability.exact_bodies import ExactBodies
+    from bimanual.reachability.self_collision import colliding, sphere_cover
 
     setup = robot_setup(name)
     cover = sphere_cover(setup, "left")
@@ -360,7 +361,7 @@ def test_a_self_collision_filtered_map_holds_only_cells_of_free_samples(tmp_path
     assert filtered.self_collision and ReachabilityMap.load(tmp_path / "f.h5").self_collision
     from bimanual.reachability.ik_check import ik_check
 
-    from bimanual.reachability.self_collision import ExactBodies
+    from bimanual.reachability.exact_bodies import ExactBodies
 
     result = ik_check(filtered, setup, "left", count=8, seed=2)      # python-fcl decides what is free
     assert_ik_check_is_right(result, filtered, setup, "left", exact=ExactBodies(setup, "left"))

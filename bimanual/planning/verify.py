@@ -32,6 +32,6 @@ def verify_pair(setup, world_T_tcps: dict, obstacles: list, rng: np.random.Gener
 @lru_cache(maxsize=4)
 def _exact_bodies(setup):
     """The setup's python-fcl bodies (built once per setup)."""
-    from bimanual.reachability.self_collision import ExactBodies
+    from bimanual.reachability.exact_bodies import ExactBodies
 
     return ExactBodies(setup, next(iter(setup.arms)))

@@ -70,7 +70,7 @@ def solve_ik(setup, arm_name: str, target: np.ndarray, rng: np.random.Generator,
 
 def ik_check(reachability, setup, arm_name: str, count: int = 400, seed: int = 0, progress=None) -> IKCheck:
     """Compare the map's answers with IK on ``count`` poses (see the module doc)."""
-    from bimanual.reachability.self_collision import ExactBodies
+    from bimanual.reachability.exact_bodies import ExactBodies
 
     rng = np.random.default_rng(seed)
     chain = ArmChain.from_setup(setup, arm_name)

@@ -1,0 +1,68 @@
+"""The setup's collision bodies in python-fcl, placed by pinocchio: the exact reference that the
+sphere cover of :mod:`bimanual.reachability.self_collision` is calibrated and tested against, and
+the collision check of the planners' IK solutions."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class ExactBodies:
+    """The setup's collision bodies in python-fcl, posed by pinocchio: the exact reference."""
+
+    def __init__(self, setup, arm_name: str):
+        import pinocchio as pin
+
+        from bimanual.geometry.collision import Body, pinocchio_geometry_fcl
+
+        self._pin, self.setup, self.arm_name = pin, setup, arm_name
+        self.bodies = {}
+        for name, instance in setup.instances.items():
+            for number, item in enumerate(instance.collision_model.geometryObjects):
+                shape = pinocchio_geometry_fcl(item.geometry, item.meshPath, item.meshScale)
+                self.bodies[(name, number)] = Body(shape)
+
+    def place(self, q_arm: np.ndarray) -> None:
+        """This arm at q_arm (rad), every other joint at the reference posture."""
+        self.place_arms({self.arm_name: q_arm})
+
+    def place_arms(self, q_arms: dict[str, np.ndarray]) -> None:
+        """The arms at their angles {arm: q_arm} (rad), every other joint at the reference."""
+        pin = self._pin
+        configurations = self.setup.robot_configurations(q_arms)
+        for name, instance in self.setup.instances.items():
+            data = instance.model.createData()
+            geometry_data = pin.GeometryData(instance.collision_model)
+            pin.updateGeometryPlacements(instance.model, data, instance.collision_model, geometry_data,
+                                         configurations[name])
+            for number, placement in enumerate(geometry_data.oMg):
+                self.bodies[(name, number)].move(instance.world_T_base @ placement.homogeneous)
+
+    def collides(self, q_arm: np.ndarray) -> bool:
+        """Whether the arm at q_arm (rad) hits the robot: any of the setup's pairs, by FCL."""
+        self.place(q_arm)
+        return any(self.pair_collides(pair) for pair in self.setup.collision_pairs)
+
+    def colliding_pairs(self, q_arms: dict[str, np.ndarray]) -> list[tuple[str, int, str, int]]:
+        """The setup's pairs (self-collision and arm against arm) that overlap with the arms
+        at {arm: q_arm} (rad)."""
+        self.place_arms(q_arms)
+        return [pair for pair in self.setup.collision_pairs if self.pair_collides(pair)]
+
+    def touching(self, other, fixed_to_base: bool = False) -> list[tuple[str, int]]:
+        """The bodies (robot, geometry index) that overlap the Body ``other`` (e.g. the table),
+        as last placed; bodies fixed to a robot's base are skipped unless ``fixed_to_base``."""
+        from bimanual.geometry.collision import collide
+
+        found = []
+        for (name, number), body in self.bodies.items():
+            item = self.setup.instances[name].collision_model.geometryObjects[number]
+            if (fixed_to_base or item.parentJoint != 0) and collide(body, other):
+                found.append((name, number))
+        return found
+
+    def pair_collides(self, pair) -> bool:
+        from bimanual.geometry.collision import collide
+
+        first_robot, first, second_robot, second = pair
+        return collide(self.bodies[(first_robot, first)], self.bodies[(second_robot, second)])
