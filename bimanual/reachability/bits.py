@@ -9,7 +9,7 @@ kernels); :mod:`bimanual.reachability.columns` transposes the same bits per orie
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 
 def bits_shape(voxels: int, bins: int) -> tuple[int, int]:
@@ -52,3 +52,22 @@ def set_cell(reached, voxel, b) -> bool:
 def bin_of(byte, bit) -> int:
     """The orientation bin of bit ``bit`` of byte ``byte`` of a row."""
     return byte * 8 + bit
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _bit_counts(bits, out):
+    for row in prange(bits.shape[0]):
+        total = 0
+        for byte in range(bits.shape[1]):
+            value = bits[row, byte]
+            while value:
+                value &= value - np.uint8(1)
+                total += 1
+        out[row] = total
+
+
+def bit_counts(bits: np.ndarray) -> np.ndarray:
+    """Set bits per row (N,) int64 of a packed bit array (N, B) uint8."""
+    out = np.zeros(len(bits), dtype=np.int64)
+    _bit_counts(np.ascontiguousarray(bits, dtype=np.uint8), out)
+    return out

@@ -8,12 +8,31 @@ use it. Compiled on first use and cached on disk.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit, prange
 
 from bimanual.reachability.bits import has_cell
 
 _QUERY_BLOCK = 512
+
+Binning = namedtuple("Binning", [
+    "grid_lower",       # (3,) float: the voxel grid's corner, m
+    "inv_voxel",        # float: 1 / voxel side, 1/m
+    "shape",            # (3,) int: voxels along x, y, z
+    "lookup",           # the direction table of grid.OrientationBins (cube-map cells -> direction bin)
+    "side",             # int: its cells per cube face side
+    "reference_x",      # (D, 3) float: per direction bin, the axes the roll is measured from
+    "reference_y",
+    "rolls",            # int: roll bins
+])
+
+
+def binning_of(grid, bins) -> Binning:
+    """The binning of a VoxelGrid and OrientationBins as the kernels take it."""
+    return Binning(np.asarray(grid.lower, dtype=np.float64), 1.0 / grid.voxel, np.asarray(grid.shape, dtype=np.int64),
+                   bins.direction_table, bins.table_side, bins.reference_x, bins.reference_y, bins.rolls)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -54,13 +73,17 @@ def _orientation(rotation, lookup, side, half, reference_x, reference_y, rolls, 
 
 
 @njit(cache=True, nogil=True, inline="always")
-def cell_of(pose, lower, inv_voxel, nx, ny, nz, lookup, side, half, reference_x, reference_y, rolls, roll_scale):
-    """(voxel or -1, orientation bin) of one pose (4 x 4)."""
+def cell_of(pose, binning):
+    """(voxel or -1, orientation bin) of one pose (4 x 4), by a Binning."""
+    lower, inv_voxel, shape = binning.grid_lower, binning.inv_voxel, binning.shape
+    nx, ny, nz = shape[0], shape[1], shape[2]
     ix = int(np.floor((pose[0, 3] - lower[0]) * inv_voxel))
     iy = int(np.floor((pose[1, 3] - lower[1]) * inv_voxel))
     iz = int(np.floor((pose[2, 3] - lower[2]) * inv_voxel))
     voxel = (ix * ny + iy) * nz + iz if (0 <= ix < nx and 0 <= iy < ny and 0 <= iz < nz) else -1
-    return voxel, _orientation(pose, lookup, side, half, reference_x, reference_y, rolls, roll_scale)
+    side, rolls = binning.side, binning.rolls
+    return voxel, _orientation(pose, binning.lookup, side, side / 2.0, binning.reference_x, binning.reference_y,
+                               rolls, rolls / (2.0 * np.pi))
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -94,19 +117,13 @@ def direction_bins(bins, axes: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _cells(poses, lower, inv_voxel, shape, lookup, side, reference_x, reference_y, rolls, voxels, orientations):
-    nx, ny, nz = shape[0], shape[1], shape[2]
-    half, roll_scale = side / 2.0, rolls / (2.0 * np.pi)
+def _cells(poses, binning, voxels, orientations):
     for n in prange(poses.shape[0]):
-        voxels[n], orientations[n] = cell_of(poses[n], lower, inv_voxel, nx, ny, nz, lookup, side, half, reference_x,
-                                           reference_y, rolls, roll_scale)
+        voxels[n], orientations[n] = cell_of(poses[n], binning)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _query(poses, lower, inv_voxel, shape, lookup, side, reference_x, reference_y, rolls, reached, index,
-           found, values):
-    nx, ny, nz = shape[0], shape[1], shape[2]
-    half, roll_scale = side / 2.0, rolls / (2.0 * np.pi)
+def _query(poses, binning, reached, index, found, values):
     samples = poses.shape[0]
     # in blocks: first the cells, then the reads of the bits, which are then independent of each
     # other, so the processor overlaps their cache misses
@@ -115,9 +132,7 @@ def _query(poses, lower, inv_voxel, shape, lookup, side, reference_x, reference_
         voxels = np.empty(stop - start, dtype=np.int64)
         orientations = np.empty(stop - start, dtype=np.int64)
         for n in range(start, stop):
-            voxels[n - start], orientations[n - start] = cell_of(poses[n], lower, inv_voxel, nx, ny, nz, lookup,
-                                                                 side, half, reference_x, reference_y, rolls,
-                                                                 roll_scale)
+            voxels[n - start], orientations[n - start] = cell_of(poses[n], binning)
         for n in range(start, stop):
             voxel, orientation = voxels[n - start], orientations[n - start]
             if voxel < 0:
@@ -133,8 +148,7 @@ def cells(grid, bins, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     poses = np.ascontiguousarray(poses, dtype=np.float64)
     voxels = np.empty(len(poses), dtype=np.int64)
     orientations = np.empty(len(poses), dtype=np.int64)
-    _cells(poses, np.asarray(grid.lower, dtype=np.float64), 1.0 / grid.voxel, np.asarray(grid.shape, dtype=np.int64),
-           bins.direction_table, bins.table_side, bins.reference_x, bins.reference_y, bins.rolls, voxels, orientations)
+    _cells(poses, binning_of(grid, bins), voxels, orientations)
     return voxels, orientations
 
 
@@ -144,26 +158,5 @@ def query(reachability, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     grid, bins = reachability.grid, reachability.bins
     found = np.empty(len(poses), dtype=np.bool_)
     values = np.empty(len(poses), dtype=np.float64)
-    _query(poses, np.asarray(grid.lower, dtype=np.float64), 1.0 / grid.voxel, np.asarray(grid.shape, dtype=np.int64),
-           bins.direction_table, bins.table_side, bins.reference_x, bins.reference_y, bins.rolls, reachability.reached,
-           reachability.voxel_index(), found, values)
+    _query(poses, binning_of(grid, bins), reachability.reached, reachability.voxel_index(), found, values)
     return found, values
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def _bit_counts(bits, out):
-    for row in prange(bits.shape[0]):
-        total = 0
-        for byte in range(bits.shape[1]):
-            value = bits[row, byte]
-            while value:
-                value &= value - np.uint8(1)
-                total += 1
-        out[row] = total
-
-
-def bit_counts(bits: np.ndarray) -> np.ndarray:
-    """Set bits per row (N,) int64 of a packed bit array (N, B) uint8."""
-    out = np.zeros(len(bits), dtype=np.int64)
-    _bit_counts(np.ascontiguousarray(bits, dtype=np.uint8), out)
-    return out

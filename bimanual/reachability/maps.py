@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from bimanual.errors import BimanualError, InvalidInputError
-from bimanual.reachability.bits import bits_shape, empty_bits
+from bimanual.reachability.bits import bit_counts, bits_shape, empty_bits
 from bimanual.reachability.grid import OrientationBins, VoxelGrid
 
 FORMAT = "bimanual-reachability-map"
@@ -66,14 +66,10 @@ class ReachabilityMap:
 
     # -- reading -----------------------------------------------------------------------
     def reached_cells(self) -> int:
-        from bimanual.reachability.kernels import bit_counts
-
         return int(bit_counts(self.reached).sum()) if self.reached.size else 0
 
     def reachability_index(self) -> np.ndarray:
         """Per voxel, the share (0..1) of its orientation bins reached, (voxels,)."""
-        from bimanual.reachability.kernels import bit_counts
-
         return bit_counts(self.reached) / self.bins.count
 
     def voxel_index(self) -> np.ndarray:

@@ -37,7 +37,7 @@ from numba import njit, prange
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.bits import has_cell, set_cell
 from bimanual.reachability.fk import axis_rotation, forward_frames, rotate_into, turn_about
-from bimanual.reachability.kernels import cell_of, roll_of
+from bimanual.reachability.kernels import binning_of, cell_of, roll_of
 from bimanual.reachability.self_collision import SphereCover
 from bimanual.reachability.sphere_tests import PairBuffers, cover_arrays, pair_buffers, pair_hits
 
@@ -135,18 +135,6 @@ ChainArrays = namedtuple("ChainArrays", [
     "upper_last",
 ])
 
-Binning = namedtuple("Binning", [
-    "grid_lower",       # (3,) float: the voxel grid's corner, m
-    "inv_voxel",        # float: 1 / voxel side, 1/m
-    "shape",            # (3,) int: voxels along x, y, z
-    "lookup",           # the direction table of grid.OrientationBins
-    "side",             # its side
-    "reference_x",      # (D, 3) float: per direction bin, the roll references
-    "reference_y",
-    "rolls",            # int: roll bins
-])
-
-
 @njit(cache=True, nogil=True, parallel=True)
 def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, swept, hand, keys, masks):
     """The cells not reached yet of configurations q (N, n) rad and their orbits, free of
@@ -157,13 +145,10 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
     lower_first, upper_first, axis_first, origin_first = chain.lower_first, chain.upper_first, chain.axis_first, \
         chain.origin_first
     lower, upper_last = chain.lower_last, chain.upper_last
-    grid_lower, inv_voxel, shape, lookup, side = binning.grid_lower, binning.inv_voxel, binning.shape, binning.lookup, \
-        binning.side
     reference_x, reference_y, rolls = binning.reference_x, binning.reference_y, binning.rolls
     samples, dof = q.shape
     slots = keys.shape[1]
-    nx, ny, nz = shape[0], shape[1], shape[2]
-    half, roll_scale = side / 2.0, rolls / (2.0 * np.pi)
+    roll_scale = rolls / (2.0 * np.pi)
     directions = reference_x.shape[0]
     span = (upper_last - lower) * roll_scale            # the last joint's range, in roll bins
     step = (upper_first - lower_first) / max(steps - 2, 1)    # between the orbit's inner angles
@@ -214,8 +199,7 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
                 elif orbit > 1:
                     turn_about(pose, inner_turn, origin_first)
                     angle = lower_first + (orbit - 1 + share) * step
-                voxel, orientation = cell_of(pose, grid_lower, inv_voxel, nx, ny, nz, lookup, side, half,
-                                             reference_x, reference_y, rolls, roll_scale)
+                voxel, orientation = cell_of(pose, binning)
                 if voxel < 0:
                     continue
                 direction = orientation // rolls
@@ -332,10 +316,7 @@ class CellSampler:
         orbit = ChainArrays(chain.constants, chain.axes, float(chain.lower[0]), float(chain.upper[0]), self.steps,
                             first[:3, :3] @ chain.axes[0], first[:3, 3].copy(), float(chain.lower[-1]),
                             float(chain.upper[-1]))
-        binning = Binning(np.asarray(grid.lower, dtype=np.float64), 1.0 / grid.voxel,
-                          np.asarray(grid.shape, dtype=np.int64), bins.direction_table, bins.table_side,
-                          bins.reference_x, bins.reference_y, bins.rolls)
-        _new_cells(np.ascontiguousarray(q, dtype=np.float64), orbit, binning, self.reachability.reached,
+        _new_cells(np.ascontiguousarray(q, dtype=np.float64), orbit, binning_of(grid, bins), self.reachability.reached,
                    self.sweep_sign, self.check, *self._covers, keys, masks)
         return keys, masks
 
