@@ -13,9 +13,12 @@ def _hands_list(args) -> int:
         rows.append({"name": name, "robot": model.spec.robot, "urdf": model.urdf, "root_frame": model.spec.root_frame,
                      "joints": list(model.spec.joints),
                      "actuators": len(model.spec.actuators), "closure_rule": model.spec.closure_rule,
-                     "torque_limits": model.spec.torque_limits, "torque_source": model.spec.torque_source})
+                     "torque_limits": model.spec.torque_limits,
+                     "motor_limits": {motor: limit for motor, limit in model.spec.motors.values()},
+                     "torque_source": model.spec.torque_source, "limits_source": model.spec.limits_source})
     emit(rows, args.json, lambda rs: "\n".join(f"{r['name']:20} {r['robot']:20} {len(r['joints']):3} joints  "
-                                                  f"{r['actuators']:3} actuators  {r['closure_rule']}" for r in rs))
+                                                  f"{r['actuators']:3} actuators  {r['closure_rule']:13} "
+                                                  f"limits: {r['limits_source']}" for r in rs))
     return 0
 
 
