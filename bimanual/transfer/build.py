@@ -33,7 +33,7 @@ def _run_batch(grasps: list[dict]) -> dict:
 
 def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | None = None, points: int = 5000,
                        seed: int = 0, workers: int | None = None, progress=None) -> tuple[list[dict], dict]:
-    """The four TQ of every grasp of ``hand`` (a bundled hand or a hand file) on the object
+    """The four TQ of every grasp of ``hand`` (a bundled hand, a hand file or spec data) on the object
     (a catalogue name, a mesh file or an object spec, as for ``grasps build``) in the database,
     computing the missing ones; returns ([{"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}], the parameters)."""
     from bimanual.db import GraspDatabase
@@ -41,7 +41,7 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
     from bimanual.synthesis.build import resolve_object
 
     target = resolve_object(object_spec)
-    data = hand_data(hand)
+    data = dict(hand) if isinstance(hand, dict) else hand_data(hand)
     second = second_hand or data["name"]
     hand_data(second)                                   # an unknown second hand is refused here
     with GraspDatabase(db_path, create=False) as database:

@@ -85,7 +85,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
                      progress=progress)
         with GraspDatabase(request.db, create=False) as database:
             rows[role] = database.grasps(name, target.name)[:request.grasps]
-    values, _ = transfer_qualities(request.db, hands["giver"][0].spec.data["name"], request.object,
+    values, _ = transfer_qualities(request.db, hands["giver"][0].spec.data, request.object,
                                    hands["receiver"][0].spec.name, request.points, request.seed)
     tq = {v["id"]: v for v in values}
 
@@ -129,6 +129,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
         if chosen is not None:
             break
     document["tried"] = tried
+    document["pairs_with_handover_pose"] = handovers
     steps.end("hand-over and ik", min(len(pairs), request.attempts), int(chosen is not None), document)
     document["steps"] = steps.records
 
