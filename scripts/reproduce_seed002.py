@@ -31,7 +31,8 @@ from bimanual.kinematics.hands import hand_model  # noqa: E402
 from bimanual.progress import Progress  # noqa: E402
 from bimanual.synthesis.build import build_grasps, resolve_object  # noqa: E402
 from bimanual.transfer.build import transfer_qualities  # noqa: E402
-from bimanual.transfer.quality import TransferScene  # noqa: E402
+from bimanual.transfer.clouds import hand_box  # noqa: E402
+from bimanual.transfer.quality import unit_grasp_quality  # noqa: E402
 
 OBJECTS = ("detergent_bottle", "coffee_mug", "cookie_box", "feeding_bottle", "milk_box")
 PAPER_TABLE_2 = {"detergent_bottle": (76.09, 80.00, 81.86, 81.31), "coffee_mug": (85.81, 72.52, 66.98, 64.50),
@@ -67,17 +68,16 @@ def study(object_name: str, args) -> dict:
         values, _ = transfer_qualities(args.db, "allegro_right", object_name, "allegro_left", args.points, progress=bar)
     values = values[:args.right]
     target = resolve_object(object_name)
-    scene = TransferScene(target, args.points)
     right_hand, left_hand = hand_model("allegro_right"), hand_model("allegro_left")
     with GraspDatabase(args.db, create=False) as database:
         right = {g["id"]: g for g in database.grasps("allegro_right", target.name)}
         left = database.grasps("allegro_left", target.name)[:args.left]
         stored = database.transfer_qualities([v["id"] for v in values])
-    left_q = np.array([scene.grasp_quality(g["contacts"]) for g in left])
+    left_q = np.array([unit_grasp_quality(target, g["contacts"]) for g in left])
     rows = []
     for value in values:
         grasp = right[value["id"]]
-        box = scene.quality(right_hand, grasp).box
+        box = hand_box(right_hand, grasp)
         keep = compatible(left_hand, left, box)
         q_pmax = float(left_q[keep].max()) if keep.any() else 0.0
         q_j = stored[value["id"]]["Q_i"]

@@ -6,12 +6,9 @@ from bimanual.cli.common import emit, run_planner
 
 
 def _transfer_quality(args) -> int:
-    from bimanual.errors import InvalidInputError
     from bimanual.progress import Progress
     from bimanual.transfer.build import transfer_qualities
 
-    if args.points < 10:
-        raise InvalidInputError("--points must be at least 10")
     with Progress(1, f"transfer qualities of {args.hand} on {args.object}") as bar:
         values, parameters = transfer_qualities(args.db, args.hand, args.object, args.second_hand, args.points,
                                                 args.seed, args.workers, progress=bar)

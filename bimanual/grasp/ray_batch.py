@@ -78,6 +78,14 @@ def pair_q_alphas(left: PackedSpaces, right: PackedSpaces, pairs: np.ndarray, di
     return values
 
 
+def single_q_alphas(packed: PackedSpaces, grasps: np.ndarray, direction, tolerance: float = 1e-9,
+                    max_iterations: int = 500) -> np.ndarray:
+    """Q-alpha (K,) of GWS_U of the grasps (K,) of one hand alone, as :func:`pair_q_alphas`."""
+    grasps = np.asarray(grasps, dtype=np.int64).reshape(-1)
+    return pair_q_alphas(packed, packed, np.column_stack([grasps, np.full_like(grasps, -1)]), direction, tolerance,
+                         max_iterations)
+
+
 @njit(cache=True, nogil=True)
 def _support(u, gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, point, best_value, best_index):
     """Support value along u of the sum of two packed GWS_U (b may be empty); the maximiser in

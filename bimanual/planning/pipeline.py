@@ -66,6 +66,33 @@ def actuated_contacts(grasp: dict, friction: float, center_of_mass, torque_scale
                              links=[c["link"] for c in active])
 
 
+def hand_grasps(hands: dict, object_spec, db: str, count: int, seed: int = 0, progress=None) -> dict:
+    """{key: the first ``count`` stored grasps of hands[key] (a HandModel) on the object}, each
+    hand's built into the database first where it has too few (once per hand)."""
+    from bimanual.db import GraspDatabase
+    from bimanual.synthesis.build import build_grasps, resolve_object
+
+    name = resolve_object(object_spec).name
+    by_hand = {}
+    for hand in hands.values():
+        if hand.spec.name not in by_hand:
+            build_grasps(hand.spec.data, object_spec, db, count, seed=seed, progress=progress)
+            with GraspDatabase(db, create=False) as database:
+                by_hand[hand.spec.name] = database.grasps(hand.spec.name, name)[:count]
+    return {key: by_hand[hand.spec.name] for key, hand in hands.items()}
+
+
+def arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm: np.ndarray) -> dict:
+    """One arm's part of a plan: its grasp (id, hand, object_T_hand, hand joints, contacts in
+    the object frame), world_T_tcp and arm joints ({name: rad})."""
+    return {"grasp": grasp["id"], "hand": hand.spec.name, "object_T_hand": grasp["object_T_hand"],
+            "world_T_tcp": np.asarray(world_T_tcp).tolist(),
+            "arm_joints": {name: float(v) for name, v in zip(setup.arm(arm).joints, q_arm)},
+            "hand_joints": grasp["joints"],
+            "contacts": [{"position": c["position"], "normal": c["normal"], "link": c["link"]}
+                         for c in grasp["contacts"]]}
+
+
 class Steps:
     """The per-step record of a plan: pairs in and out and seconds; a step that leaves none
     raises NoPlanError naming it."""
@@ -89,7 +116,7 @@ class Steps:
 def plan(request: PlanRequest, progress=None) -> dict:
     """The plan document (see the README's `bimanual plan`)."""
     from bimanual.db import GraspDatabase
-    from bimanual.grasp.ray_batch import PackedSpaces, pair_q_alphas
+    from bimanual.grasp.ray_batch import PackedSpaces, pair_q_alphas, single_q_alphas
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.hands import arm_hand
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
@@ -100,7 +127,7 @@ def plan(request: PlanRequest, progress=None) -> dict:
     from bimanual.reachability.defaults import default_map
     from bimanual.reachability.fusion import FusionMaps
     from bimanual.spatial import rigid_pose
-    from bimanual.synthesis.build import build_grasps, resolve_object
+    from bimanual.synthesis.build import resolve_object
 
     setup = robot_setup(request.setup)
     target = resolve_object(request.object)
@@ -129,15 +156,8 @@ def plan(request: PlanRequest, progress=None) -> dict:
     steps = Steps()
 
     # 1. unimanual grasps, built where the database has too few
-    grasps = {}
-    for arm in arms:
-        name = hands[arm][0].spec.name
-        if name not in grasps:
-            build_grasps(hands[arm][0].spec.data, request.object, request.db, request.grasps, seed=request.seed,
-                         progress=progress)
-            with GraspDatabase(request.db, create=False) as database:
-                grasps[name] = database.grasps(name, target.name)[:request.grasps]
-    rows = {arm: grasps[hands[arm][0].spec.name] for arm in arms}
+    rows = hand_grasps({arm: hands[arm][0] for arm in arms}, request.object, request.db, request.grasps,
+                       request.seed, progress)
     object_T_hands = {arm: np.array([g["object_T_hand"] for g in rows[arm]]).reshape(-1, 4, 4) for arm in arms}
     placed = {arm: PlacedHands.of(hands[arm][0], object_T_hands[arm], [g["joints"] for g in rows[arm]])
               for arm in arms}
@@ -173,11 +193,13 @@ def plan(request: PlanRequest, progress=None) -> dict:
     pairs = np.argwhere(kept)
     packed, alone = {}, {}
     for arm, column in (("left", 0), ("right", 1)):
-        packed[arm] = PackedSpaces.of([hand_space(actuated_contacts(grasp, target.friction, target.center_of_mass,
-                                                                    target.radius)) for grasp in rows[arm]])
+        if rows[arm] is rows["left"] and "left" in packed:       # one hand on both arms: packed once
+            packed[arm] = packed["left"]
+        else:
+            packed[arm] = PackedSpaces.of([hand_space(actuated_contacts(grasp, target.friction, target.center_of_mass,
+                                                                        target.radius)) for grasp in rows[arm]])
         used = np.unique(pairs[:, column])
-        alone[arm] = dict(zip(used, pair_q_alphas(packed[arm], packed[arm], np.column_stack([used, -np.ones_like(used)]),
-                                                  direction)))
+        alone[arm] = dict(zip(used, single_q_alphas(packed[arm], used, direction)))
     both = pair_q_alphas(packed["left"], packed["right"], pairs, direction)
     qualities = [PairQuality(float(q), alone["left"][i], alone["right"][j]) for q, (i, j) in zip(both, pairs)]
     steps.end("task quality", len(pairs), len(pairs), document)
@@ -231,20 +253,10 @@ def plan(request: PlanRequest, progress=None) -> dict:
     i, j = pairs[rank]
     quality = qualities[rank]
     document["plan"] = {
-        **{arm: _arm_plan(setup, arm, hands[arm], rows[arm][index], world_T_tcp[arm][index], joints[arm])
+        **{arm: arm_plan(setup, arm, hands[arm][0], rows[arm][index], world_T_tcp[arm][index], joints[arm])
            for arm, index in (("left", i), ("right", j))},
         "q_alpha": quality.both, "r_v": float(r_v[rank]), "u_q": float(u_q[rank]),
         "single_hand_sufficient": {"left": bool(quality.left >= required), "right": bool(quality.right >= required)},
         "limits_source": {arm: hands[arm][0].spec.limits_source for arm in arms},
         "limits": {arm: hands[arm][0].spec.torque_source for arm in arms}}
     return document
-
-
-def _arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm: np.ndarray) -> dict:
-    model, _ = hand
-    return {"grasp": grasp["id"], "hand": model.spec.name, "object_T_hand": grasp["object_T_hand"],
-            "world_T_tcp": np.asarray(world_T_tcp).tolist(),
-            "arm_joints": {name: float(v) for name, v in zip(setup.arm(arm).joints, q_arm)},
-            "hand_joints": grasp["joints"],
-            "contacts": [{"position": c["position"], "normal": c["normal"], "link": c["link"]}
-                         for c in grasp["contacts"]]}

@@ -58,7 +58,7 @@ class BinColumns:
         them from disk (numpy memmap) instead of transposing the bits again."""
         nx, ny, nz = (int(v) for v in reachability.grid.shape)
         shape = (reachability.bins.count, nx, ny, (nz + 63) // 64)
-        source = getattr(reachability, "source", None)
+        source = reachability.source
         cache = _cache_path(Path(source)) if source is not None and Path(source).exists() else None
         if cache is not None and cache.exists():
             try:

@@ -59,6 +59,7 @@ class ReachabilityMap:
     coverage: list[tuple[int, int]] = field(default_factory=list)   # (samples, cells reached)
     self_collision: bool = False                                    # self-colliding samples dropped
     frontier: np.ndarray | None = None    # (M, n) configurations that last reached new cells (a build's state)
+    source: Path | None = field(default=None, repr=False)   # the file whose bits these are (None once changed)
 
     @classmethod
     def empty(cls, identity: MapIdentity, grid: VoxelGrid, bins: OrientationBins) -> "ReachabilityMap":
@@ -173,6 +174,4 @@ class ReachabilityMap:
             raise MapFileError(f"{path}: the reached bits do not match the grid and bins; the file is corrupt")
         if expected is not None:
             expected.check(identity, path)
-        loaded = cls(identity, grid, bins, reached, samples, coverage, self_collision, frontier)
-        loaded.source = path            # the file it holds (BinColumns keeps its columns beside it)
-        return loaded
+        return cls(identity, grid, bins, reached, samples, coverage, self_collision, frontier, source=path)

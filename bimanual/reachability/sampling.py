@@ -3,7 +3,8 @@
 For each configuration one loop computes the forward kinematics of the arm's chain
 (:class:`bimanual.reachability.chain.ArmChain`), the TCP pose's cell (the binning of
 :mod:`bimanual.reachability.kernels`) and, only for cells not reached yet, the self-collision
-test of the sphere cover (:mod:`bimanual.reachability.self_collision`).
+test of the sphere cover (:mod:`bimanual.reachability.self_collision`, its compiled tests in
+:mod:`bimanual.reachability.sphere_tests`).
 
 Orbits. The first joint turns everything after it rigidly about a fixed world axis. A
 configuration can stand for its orbit: the poses with the first joint at both limits and at

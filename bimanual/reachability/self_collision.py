@@ -8,7 +8,7 @@ collision FCL would not (a false positive, a sample dropped) but rarely misses o
 moved by the arm follow its joint frames; all others stay at the reference posture. A
 configuration collides when any of the setup's self-collision pairs (SRDF, or the setup's own
 rules) that involves a moving body has two overlapping spheres: a bounding-sphere test per
-pair first, then the spheres, in one compiled loop.
+pair first, then the spheres, in one compiled loop (:mod:`bimanual.reachability.sphere_tests`).
 """
 
 from __future__ import annotations

@@ -88,8 +88,7 @@ def contact_force_limits(hand, q: np.ndarray, object_T_hand: np.ndarray,
     # a group shares one budget: a motor's contacts, or else a finger's
     groups = np.array([f"motor {a}" if couplings.get(a) is not None else f"finger {c.finger}"
                        for a, c in zip(actuators, contacts)])
-    loads = np.array([np.abs(couplings[a][0] @ t) if couplings.get(a) is not None else np.abs(t).max()
-                      for a, t in zip(actuators, unit_torques)])
+    loads = np.array([_load(t, couplings.get(a)) for a, t in zip(actuators, unit_torques)])
     passive = np.array([c.finger is None for c in contacts]) | (loads <= UNLOADED_TORQUE)
     limits = np.zeros(len(contacts))
     torque_limits = hand.torque_limit_vector()
@@ -97,13 +96,19 @@ def contact_force_limits(hand, q: np.ndarray, object_T_hand: np.ndarray,
         members = (groups == group) & ~passive
         motor = couplings.get(int(actuators[members][0]))
         total = unit_torques[members].sum(axis=0)
-        if (abs(motor[0] @ total) if motor is not None else np.abs(total).max()) <= UNLOADED_TORQUE:
+        if _load(total, motor) <= UNLOADED_TORQUE:
             passive |= members       # the group's pushes cancel on every joint (or on the motor)
             continue
         limits[members] = motor_normal_force(normals[members], jacobians[members], *motor) if motor is not None \
             else realizable_normal_forces(normals[members], jacobians[members], torque_limits,
                                           fingers=np.zeros(int(members.sum())))
     return limits, passive, jacobians.reshape(-1, hand.model.nv)
+
+
+def _load(torques: np.ndarray, motor) -> float:
+    """How much joint torques (nv,) load their motor ((coupling, limit) or None): |c . tau|, or
+    without a motor the most loaded joint's |tau_q|."""
+    return abs(float(motor[0] @ torques)) if motor is not None else float(np.abs(torques).max())
 
 
 def finger_points(hand, contacts: list[HandContact]) -> np.ndarray:

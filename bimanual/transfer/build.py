@@ -39,7 +39,10 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
     from bimanual.db import GraspDatabase
     from bimanual.kinematics.hands import hand_data
     from bimanual.synthesis.build import resolve_object
+    from bimanual.transfer.quality import CONE_EDGES
 
+    if points < 10:
+        raise InvalidInputError("give at least 10 object points (--points)")
     target = resolve_object(object_spec)
     data = dict(hand) if isinstance(hand, dict) else hand_data(hand)
     second = second_hand or data["name"]
@@ -52,7 +55,8 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
         object_row = database.object_row(target.name)
         if isinstance(object_spec, str):       # the catalogue object with the friction its grasps were built for
             object_spec = {"catalogue": object_spec, "friction": object_row["friction"]}
-        parameters = {"points": int(points), "seed": int(seed), "edges": 8, "friction": float(object_row["friction"])}
+        parameters = {"points": int(points), "seed": int(seed), "edges": CONE_EDGES,
+                      "friction": float(object_row["friction"])}
         done = database.transfer_qualities([g["id"] for g in grasps], second, parameters)
         missing = [g for g in grasps if g["id"] not in done]
         if progress is not None:

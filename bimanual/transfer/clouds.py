@@ -52,16 +52,13 @@ class Box:
     def volume(self) -> float:
         return float(np.prod(self.extents))
 
+    def local(self, points: np.ndarray) -> np.ndarray:
+        """Points (..., 3) of the object frame in the box's frame (its centre the origin)."""
+        return (np.asarray(points, dtype=float) - self.object_T_box[:3, 3]) @ self.object_T_box[:3, :3]
+
     def contains(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Which points (N, 3) (object frame) lie inside the box grown by ``margin`` (m)."""
-        local = (np.asarray(points, dtype=float) - self.object_T_box[:3, 3]) @ self.object_T_box[:3, :3]
-        return np.all(np.abs(local) <= self.extents / 2 + margin, axis=1)
-
-    def planes(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        """The six faces as (inward normal, point), object frame."""
-        centre, axes = self.object_T_box[:3, 3], self.object_T_box[:3, :3]
-        return [(-sign * axes[:, k], centre + sign * axes[:, k] * self.extents[k] / 2)
-                for k in range(3) for sign in (1.0, -1.0)]
+        return np.all(np.abs(self.local(points)) <= self.extents / 2 + margin, axis=1)
 
 
 def minimum_box(points: np.ndarray) -> Box:
@@ -75,18 +72,22 @@ def minimum_box(points: np.ndarray) -> Box:
     return Box(np.linalg.inv(to_box), np.asarray(extents, dtype=float))
 
 
+def hand_box(hand, grasp: dict) -> Box:
+    """MBB-P_h of a stored grasp (a database row) of the HandModel ``hand``, object frame."""
+    return minimum_box(hand.surface_vertices(np.asarray(grasp["object_T_hand"], dtype=float),
+                                             hand.configuration(grasp["joints"])))
+
+
 def area_outside(mesh, box: Box) -> float:
     """The area (m^2) of the mesh's surface outside the box: the whole area minus the area of
     the triangles clipped to the box (Sutherland-Hodgman against its six planes; triangles
     wholly inside count whole, wholly outside not at all)."""
-    local = (np.asarray(mesh.vertices, dtype=float) - box.object_T_box[:3, 3]) @ box.object_T_box[:3, :3]
-    triangles = local[np.asarray(mesh.faces)]                                  # (F, 3, 3) box frame
+    triangles = box.local(mesh.vertices)[np.asarray(mesh.faces)]                # (F, 3, 3) box frame
     half = box.extents / 2
     inside = np.all(np.abs(triangles) <= half, axis=(1, 2))
     apart = np.any(np.all(triangles > half, axis=1) | np.all(triangles < -half, axis=1), axis=1)
-    areas = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
     clipped = sum(_clipped_area(triangle, half) for triangle in triangles[~inside & ~apart])
-    return float(mesh.area - areas[inside].sum() - clipped)
+    return float(mesh.area - mesh.area_faces[inside].sum() - clipped)
 
 
 def _clipped_area(triangle: np.ndarray, half: np.ndarray) -> float:

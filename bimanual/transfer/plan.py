@@ -47,15 +47,16 @@ class TransferRequest:
 
 def plan_transfer(request: TransferRequest, progress=None) -> dict:
     """The transfer plan document (see the README's `bimanual transfer plan`)."""
-    from bimanual.db import GraspDatabase
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.hands import arm_hand
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
+    from bimanual.planning.pipeline import arm_plan, hand_grasps
     from bimanual.planning.scene import Table, hands_touch
     from bimanual.planning.verify import verify_pair
     from bimanual.reachability.defaults import default_map
+    from bimanual.reachability.fusion import FusionMaps
     from bimanual.spatial import rigid_pose
-    from bimanual.synthesis.build import build_grasps, resolve_object
+    from bimanual.synthesis.build import resolve_object
     from bimanual.transfer.build import transfer_qualities
     from bimanual.transfer.quality import unit_grasp_quality
 
@@ -78,13 +79,8 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
                 "world_T_object_handover": None, "giver": None, "receiver": None}
     steps = Steps()
 
-    rows = {}
-    for role in ("giver", "receiver"):
-        name = hands[role][0].spec.name
-        build_grasps(hands[role][0].spec.data, request.object, request.db, request.grasps, seed=request.seed,
-                     progress=progress)
-        with GraspDatabase(request.db, create=False) as database:
-            rows[role] = database.grasps(name, target.name)[:request.grasps]
+    rows = hand_grasps({role: hand for role, (hand, _) in hands.items()}, request.object, request.db,
+                       request.grasps, request.seed, progress)
     values, _ = transfer_qualities(request.db, hands["giver"][0].spec.data, request.object,
                                    hands["receiver"][0].spec.name, request.points, request.seed)
     tq = {v["id"]: v for v in values}
@@ -96,8 +92,8 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     placed = {role: PlacedHands.of(hands[role][0], object_T_hands[role], [g["joints"] for g in rows[role]])
               for role in rows}
     giver_tcp = world_T_object @ object_T_hands["giver"] @ hands["giver"][1]
-    reachable = maps["giver"].query(giver_tcp)[0] & ~hands_touch(hands["giver"][0], world_T_object @ placed["giver"].poses,
-                                                                  obstacles)
+    touching = hands_touch(hands["giver"][0], world_T_object @ placed["giver"].poses, obstacles)
+    reachable = maps["giver"].query(giver_tcp)[0] & ~touching
     score = np.array([_score(tq[g["id"]][MEASURES[request.measure]]) for g in rows["giver"]])
     givers = [int(k) for k in np.flatnonzero(reachable)[np.argsort(-score[reachable], kind="stable")]]
     steps.end("giver grasps", len(rows["giver"]), len(givers), document)
@@ -113,14 +109,17 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     steps.begin()
     handovers, tried, chosen = 0, [], None
     rng = np.random.default_rng(request.seed)
+    fusion = FusionMaps(maps["giver"], maps["receiver"])
     for i, j in pairs[:request.attempts]:
-        candidates = handover_poses(maps, hands, rows["giver"][i], rows["receiver"][j], world_T_object, target.mesh,
-                                    table, obstacles, request.handover_candidates)
+        grasp = {"giver": i, "receiver": j}
+        candidates = handover_poses(fusion, hands, {role: placed[role].poses[k] for role, k in grasp.items()},
+                                    {role: object_T_hands[role][k] for role, k in grasp.items()}, world_T_object,
+                                    target.mesh, table, obstacles, request.handover_candidates)
         handovers += bool(candidates)
         verdict = "no hand-over pose"
         for world_T_handover, indices in candidates:
-            tcps = {arms[role]: world_T_handover @ np.asarray(rows[role][k]["object_T_hand"]) @ hands[role][1]
-                    for role, k in (("giver", i), ("receiver", j))}
+            tcps = {arms[role]: world_T_handover @ object_T_hands[role][k] @ hands[role][1]
+                    for role, k in grasp.items()}
             verdict, joints = verify_pair(setup, tcps, obstacles, rng)
             if verdict == "ok":
                 chosen = (i, j, world_T_handover, indices, tcps, joints)
@@ -137,11 +136,8 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     document["world_T_object_handover"] = world_T_handover.tolist()
     document["reachability_index"] = {"giver": indices[0], "receiver": indices[1]}
     for role, k in (("giver", i), ("receiver", j)):
-        grasp, arm = rows[role][k], arms[role]
-        document[role] = {"arm": arm, "hand": hands[role][0].spec.name, "grasp": grasp["id"],
-                          "object_T_hand": grasp["object_T_hand"], "world_T_tcp": tcps[arm].tolist(),
-                          "arm_joints": {n: float(v) for n, v in zip(setup.arm(arm).joints, joints[arm])},
-                          "hand_joints": grasp["joints"]}
+        arm = arms[role]
+        document[role] = {"arm": arm, **arm_plan(setup, arm, hands[role][0], rows[role][k], tcps[arm], joints[arm])}
     document["giver"]["transfer_quality"] = {m: tq[rows["giver"][i]["id"]][m] for m in MEASURES.values()}
     document["receiver"]["quality"] = float(quality[j])
     return document
@@ -152,42 +148,38 @@ def _score(value) -> float:
     return np.inf if value is None else float(value)
 
 
-def handover_poses(maps: dict, hands: dict, giver: dict, receiver: dict, world_T_object: np.ndarray, mesh, table,
-                   obstacles: list, count: int) -> list[tuple[np.ndarray, tuple[float, float]]]:
+def handover_poses(fusion, hands: dict, hand_bodies: dict, object_T_hands: dict, world_T_object: np.ndarray, mesh,
+                   table, obstacles: list, count: int) -> list[tuple[np.ndarray, tuple[float, float]]]:
     """Up to ``count`` object poses (world_T_object, translated from the given one) where both
     arms reach their grasps, best first by the smaller of the two reachability indices, with
     the object and both hands clear of the table (ties: the least moved from the given pose):
-    [(world_T_object, (index giver, index receiver))]."""
-    from bimanual.planning.pairs import PlacedHands
-    from bimanual.planning.scene import hands_touch
-    from bimanual.reachability.fusion import FusionMaps
+    [(world_T_object, (index giver, index receiver))].
 
-    object_T = {role: np.asarray(g["object_T_hand"], dtype=float) for role, g in (("giver", giver), ("receiver", receiver))}
-    tcp = {role: world_T_object @ object_T[role] @ hands[role][1] for role in object_T}
-    fused = FusionMaps(maps["giver"], maps["receiver"]).constrained(tcp["giver"], tcp["receiver"])
-    voxels = np.flatnonzero(fused.occupied)
-    if len(voxels) == 0:
-        return []
-    shifts = maps["giver"].grid.center_of(voxels) - tcp["giver"][:3, 3]            # object translations
+    ``fusion``: FusionMaps of the giver's and the receiver's maps; per role ("giver",
+    "receiver"): ``hands`` (HandModel, hand_T_tcp), ``hand_bodies`` (G, 4, 4) the hand's bodies
+    in the object frame at its grasp, ``object_T_hands`` (4, 4) the grasp."""
+    from bimanual.planning.scene import hands_touch
+
+    roles = ("giver", "receiver")
+    tcp = {role: world_T_object @ object_T_hands[role] @ hands[role][1] for role in roles}
+    voxels = np.flatnonzero(fusion.constrained(tcp["giver"], tcp["receiver"]).occupied)
+    shifts = fusion.first.grid.center_of(voxels) - tcp["giver"][:3, 3]            # object translations
     lowest = (mesh.vertices @ world_T_object[:3, :3].T + world_T_object[:3, 3])[:, 2].min()
     shifts = shifts[lowest + shifts[:, 2] >= table.height + 0.02]                    # the object above the table
     if len(shifts) == 0:
         return []
-    moved = {role: np.repeat(tcp[role][None], len(shifts), axis=0) for role in tcp}
-    for role in moved:
+    maps = {"giver": fusion.first, "receiver": fusion.second}
+    moved = {role: np.repeat(tcp[role][None], len(shifts), axis=0) for role in roles}
+    for role in roles:
         moved[role][:, :3, 3] += shifts
-    indices = np.stack([maps[role].query(moved[role])[1] for role in ("giver", "receiver")], axis=1)
+    indices = np.stack([maps[role].query(moved[role])[1] for role in roles], axis=1)
     order = np.lexsort((np.linalg.norm(shifts, axis=1), -indices.min(axis=1)))   # ties: the nearest the start
     found = []
     for k in order:
         pose = world_T_object.copy()
         pose[:3, 3] += shifts[k]
-        clear = all(not hands_touch(hands[role][0], pose @ PlacedHands.of(hands[role][0], object_T[role][None],
-                                                                           [g["joints"]]).poses, obstacles)[0]
-                    for role, g in (("giver", giver), ("receiver", receiver)))
-        if clear:
+        if not any(hands_touch(hands[role][0], (pose @ hand_bodies[role])[None], obstacles)[0] for role in roles):
             found.append((pose, (float(indices[k, 0]), float(indices[k, 1]))))
             if len(found) == count:
                 break
     return found
-

@@ -27,7 +27,7 @@ from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.epsilon import epsilon_incremental
 from bimanual.grasp.ows import object_wrenches
 from bimanual.grasp.wrench_space import GraspWrenchSpace, PointSet
-from bimanual.transfer.clouds import Box, area_outside, minimum_box, object_cloud
+from bimanual.transfer.clouds import Box, area_outside, hand_box, object_cloud
 
 CONE_EDGES = 8
 MEASURES = ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP")
@@ -54,8 +54,6 @@ class TransferQuality:
     q_p: float
     q_g: float
     q_i: float
-    points_free: int
-    points: int
     box: Box
 
     def as_dict(self) -> dict:
@@ -82,10 +80,6 @@ class TransferScene:
         self.hull_wrenches = np.array([v for _, v in known]).reshape(-1, 6)
         self.area = float(target.mesh.area)
 
-    @property
-    def parameters(self) -> dict:
-        return {"points": len(self.points), "seed": self.seed, "edges": self.edges, "friction": self.target.friction}
-
     def q_of(self, mask: np.ndarray) -> float:
         """Q (eq. 1) of the OWS of the points ``mask`` selects (its hull started from the
         whole OWS's hull vertices among them)."""
@@ -104,11 +98,9 @@ class TransferScene:
 
     def quality(self, hand, grasp: dict) -> TransferQuality:
         """The four TQ of a stored grasp (a row of the database) of the HandModel ``hand``."""
-        hand_points = hand.surface_vertices(np.asarray(grasp["object_T_hand"], dtype=float),
-                                            hand.configuration(grasp["joints"]))
-        box = minimum_box(hand_points)
+        box = hand_box(hand, grasp)
         free = ~box.contains(self.points)
         q_p, q_i = min(self.q_of(free), self.q_g), self.grasp_quality(grasp["contacts"])   # P_p is part of P_g
         return TransferQuality(q_p / self.q_g if self.q_g > 0 else 0.0, q_p / q_i if q_i > 0 else np.inf,
                                area_outside(self.target.mesh, box) / self.area, float(free.mean()), q_p, self.q_g,
-                               q_i, int(free.sum()), len(self.points), box)
+                               q_i, box)
