@@ -147,3 +147,45 @@ def test_regression_nearly_degenerate_jaw_contacts_do_not_end_the_process():
                                  center_of_mass=data["center_of_mass"], torque_scale=data["torque_scale"])
     space = GraspWrenchSpace(contacts, "S", 8)
     assert epsilon_incremental(space).value == pytest.approx(epsilon_qhull(space.explicit_points()), abs=1e-9)
+
+
+def _box_object_wrenches(rng, count: int) -> np.ndarray:
+    """The OWS wrenches of points on a box's faces: many share a facet (flat ridges)."""
+    import trimesh
+
+    from bimanual.grasp.ows import object_wrenches
+
+    box = trimesh.creation.box((0.2, 0.1, 0.05))
+    points, faces = trimesh.sample.sample_surface(box, count, seed=int(rng.integers(1 << 31)))
+    return object_wrenches(points, box.face_normals[faces], np.zeros(3), 0.12, friction=0.5, edges=8).reshape(-1, 6)
+
+
+@pytest.mark.parametrize("seed,kind", [(0, "cones"), (1, "cones"), (2, "box"), (3, "box")])
+def test_a_hull_grown_point_by_point_has_the_facets_of_qhull(seed, kind):
+    """Beneath-beyond growth of the inner hull against one qhull call on the same points.
+
+    The input is friction-cone wrenches (each contact's eight edges lie in one 2-flat), the
+    degenerate structure of every OWS and GWS, random contacts or points on a box's faces
+    (coplanar contacts: qhull's triangulation then holds flat ridges)."""
+    from bimanual.grasp.epsilon import _InnerHull
+
+    rng = np.random.default_rng(seed)
+    points = GraspWrenchSpace(random_contacts(rng, 40), "S", 8).generators.reshape(-1, 6) if kind == "cones" \
+        else _box_object_wrenches(rng, 60)
+    order = rng.permutation(len(points))
+    hull = _InnerHull(points[order[:30]])
+    for index in order[30:]:
+        hull.add(points[index][None])
+    reference = ConvexHull(points)
+    # every vertex of qhull's hull is one of ours or on one of our facets (a point within
+    # rounding of a facet is not inserted; ours may keep points that later became coplanar)
+    ours = {tuple(v) for v in np.round(hull.vertices, 12)}
+    for vertex in points[reference.vertices]:
+        heights = hull.equations[:, :-1] @ vertex + hull.equations[:, -1]
+        assert tuple(np.round(vertex, 12)) in ours or np.max(heights) >= -1e-9
+    # every point beneath every kept facet, and the weakest facet the same
+    assert np.all(points @ hull.equations[:, :-1].T + hull.equations[:, -1] <= 1e-9)
+    assert np.min(-hull.equations[:, -1]) == pytest.approx(np.min(-reference.equations[:, -1]), abs=1e-12)
+    # the facets cover the boundary: each ridge is held by exactly two of them
+    ridges = np.sort(np.vstack([np.delete(hull.facets, k, axis=1) for k in range(6)]), axis=1)
+    assert set(np.unique(ridges, axis=0, return_counts=True)[1]) == {2}

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from scipy.spatial import ConvexHull, QhullError
 
 from bimanual.grasp.wrench_space import Support
@@ -52,11 +53,17 @@ def _full_dimensional(points: np.ndarray, scale: float) -> bool:
 
 
 class _InnerHull:
-    """conv of a growing point set, rebuilt by qhull from its vertices and the new point.
+    """conv of a growing point set: built by qhull, grown by beneath-beyond insertion.
 
-    scipy's incremental qhull mode is not used: on nearly degenerate 6D input its add_points
-    can end the whole process (qhull's exit code 5) instead of raising. A rebuild that qhull
-    refuses is retried with joggled input (QJ)."""
+    The hull is kept as simplicial facets (qhull's triangulated output, "Qt") with their
+    outward unit normals and offsets. A new point removes the facets it sees and joins the
+    horizon, the ridges those facets share with the rest, to itself: a few small array
+    operations instead of a qhull rebuild of every vertex (seed 002's Q_p and the GWS in
+    newtons grow by 1-5 vertices a step on hulls of thousands of facets). An insertion whose
+    result is not a closed hull with every vertex beneath every new facet (rounding on a
+    nearly flat horizon) falls back to a qhull rebuild, as does qhull's own refusal (then with
+    joggled input, "QJ"). scipy's incremental qhull mode is not used: on nearly degenerate 6D
+    input its add_points can end the whole process (qhull's exit code 5) instead of raising."""
 
     def __init__(self, points: np.ndarray):
         self.points = np.unique(points, axis=0)
@@ -64,18 +71,141 @@ class _InnerHull:
 
     def _rebuild(self):
         try:
-            self.hull = ConvexHull(self.points, qhull_options="Qt")
+            hull = ConvexHull(self.points, qhull_options="Qt")
         except QhullError:
-            self.hull = ConvexHull(self.points, qhull_options="QJ")
-        self.points = self.points[np.unique(self.hull.vertices)]
+            hull = ConvexHull(self.points, qhull_options="QJ")
+        vertices = np.unique(hull.simplices)
+        index_of = np.full(len(self.points), -1, dtype=np.int64)
+        index_of[vertices] = np.arange(len(vertices))
+        self.points = self.points[vertices]
+        self.facets = index_of[hull.simplices]                   # (k, d) vertex indices
+        self.equations = hull.equations                          # (k, d + 1): n . x + e <= 0 inside
+        self.interior = self.points.mean(axis=0)                 # stays inside: the hull only grows
+        self.scale = float(np.max(np.abs(self.points)))
 
     @property
-    def equations(self) -> np.ndarray:
-        return self.hull.equations
+    def vertices(self) -> np.ndarray:
+        return self.points[np.unique(self.facets)]
 
-    def add(self, point: np.ndarray):
+    def add(self, points: np.ndarray):
+        for k, point in enumerate(points):
+            if not self._insert(point):
+                self.points = np.vstack([self.points, points[k:]])
+                self._rebuild()
+                return
+
+    def _insert(self, point: np.ndarray) -> bool:
+        """Beneath-beyond: True when the point was inside or joined the hull, False when the
+        new facets do not make a valid hull (the caller rebuilds)."""
+        tolerance = 1e-12 * self.scale
+        visible = self.equations[:, :-1] @ point + self.equations[:, -1] > tolerance
+        if not visible.any():
+            return True
+        horizon = _horizon(self.facets[visible], len(self.points) + 1)
+        if horizon is None:
+            return False
         self.points = np.vstack([self.points, point])
-        self._rebuild()
+        facets = np.hstack([horizon, np.full((len(horizon), 1), len(self.points) - 1)])
+        equations = self._equations(self.points[facets])
+        if equations is None:
+            self.points = self.points[:-1]
+            return False
+        self.facets = np.vstack([self.facets[~visible], facets])
+        self.equations = np.vstack([self.equations[~visible], equations])
+        return True
+
+    def _equations(self, corners: np.ndarray) -> np.ndarray | None:
+        """(h, d + 1) outward hyperplanes of new simplices (h, d, d) with every vertex beneath,
+        or None. A flat simplex (a flat horizon ridge of qhull's triangulation joined to the
+        point) has no hyperplane of its own; it takes one of a proper new facet that holds
+        its corners, as its parent facet would."""
+        tolerance = 1e-12 * self.scale
+        edges = corners[:, 1:] - corners[:, :1]                             # (h, d - 1, d)
+        normals = _orthogonal(edges)
+        size = np.prod(np.linalg.norm(edges, axis=2), axis=1)
+        flat = np.linalg.norm(normals, axis=1) <= 1e-10 * size
+        proper = ~flat
+        if not proper.any():
+            return None
+        normals[proper] /= np.linalg.norm(normals[proper], axis=1, keepdims=True)
+        offsets = np.einsum("ij,ij->i", normals, corners[:, 0])
+        flip = normals @ self.interior > offsets
+        normals[flip], offsets[flip] = -normals[flip], -offsets[flip]
+        if flat.any():
+            heights = np.abs(np.einsum("fkd,gd->fkg", corners[flat], normals[proper]) - offsets[proper])
+            holding = heights.max(axis=1) <= 1e3 * tolerance                   # (flat, proper)
+            if not holding.any(axis=1).all():
+                return None
+            parent = np.flatnonzero(proper)[np.argmax(holding, axis=1)]
+            normals[flat], offsets[flat] = normals[parent], offsets[parent]
+        if (offsets - normals @ self.interior <= tolerance).any():
+            return None
+        return np.hstack([normals, -offsets[:, None]])
+
+
+def _horizon(seen: np.ndarray, base: int) -> np.ndarray | None:
+    """The ridges (r, d - 1) of the facets (v, d) that no other of them shares, or None when
+    the facets do not form a patch of a closed hull (a ridge held by more than two)."""
+    dimension = seen.shape[1]
+    ridges = np.sort(seen[:, _leave_one_out(dimension)].reshape(-1, dimension - 1), axis=1)
+    if base ** (dimension - 1) < 2 ** 62:
+        keys = ridges @ (base ** np.arange(dimension - 1, dtype=np.int64))
+        _, first, counts = np.unique(keys, return_index=True, return_counts=True)
+    else:
+        _, first, counts = np.unique(ridges, axis=0, return_index=True, return_counts=True)
+    if np.any(counts > 2) or np.count_nonzero(counts == 1) < dimension:
+        return None
+    return ridges[first[counts == 1]]
+
+
+def _leave_one_out(dimension: int) -> np.ndarray:
+    """(d, d - 1) column indices: row k is every index but k."""
+    return np.array([[j for j in range(dimension) if j != k] for k in range(dimension)])
+
+
+@njit(cache=True, nogil=True)
+def _orthogonal(edges: np.ndarray) -> np.ndarray:
+    """(h, d) vectors orthogonal to the d - 1 rows of each (h, d - 1, d) matrix, scaled as the
+    generalised cross product (norm: the rows' parallelotope volume; zero when they are
+    dependent): Gaussian elimination with full pivoting, then back substitution."""
+    count, rows, columns = edges.shape
+    result = np.zeros((count, columns))
+    for h in range(count):
+        a = edges[h].copy()
+        order = np.arange(columns)
+        volume = 1.0
+        for k in range(rows):
+            best, pivot_row, pivot_column = 0.0, k, k
+            for i in range(k, rows):
+                for j in range(k, columns):
+                    if abs(a[i, j]) > best:
+                        best, pivot_row, pivot_column = abs(a[i, j]), i, j
+            if best == 0.0:
+                volume = 0.0
+                break
+            for j in range(columns):
+                a[k, j], a[pivot_row, j] = a[pivot_row, j], a[k, j]
+            for i in range(rows):
+                a[i, k], a[i, pivot_column] = a[i, pivot_column], a[i, k]
+            order[k], order[pivot_column] = order[pivot_column], order[k]
+            volume *= a[k, k]
+            for i in range(k + 1, rows):
+                factor = a[i, k] / a[k, k]
+                for j in range(k, columns):
+                    a[i, j] -= factor * a[k, j]
+        if volume == 0.0:
+            continue
+        # the free unknown is the last column: U x = -u, then n = (x, 1) in the pivoted order
+        x = np.zeros(columns)
+        x[columns - 1] = 1.0
+        for k in range(rows - 1, -1, -1):
+            total = a[k, columns - 1]
+            for j in range(k + 1, rows):
+                total += a[k, j] * x[j]
+            x[k] = -total / a[k, k]
+        for j in range(columns):
+            result[h, order[j]] = x[j] * abs(volume)          # the last cofactor is +-volume
+    return result
 
 
 def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations: int = 2000,
@@ -130,7 +260,7 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
         # grow along the few weakest facets at once: fewer qhull rebuilds, the same end
         growing = values - offsets[weakest] > tolerance * size
         hull.add(np.unique(points[growing], axis=0))
-    return EpsilonResult(max(lower, 0.0) if upper > tolerance * size else 0.0, best_normal, iteration, hull.points)
+    return EpsilonResult(max(lower, 0.0) if upper > tolerance * size else 0.0, best_normal, iteration, hull.vertices)
 
 
 def epsilon_qhull(points: np.ndarray) -> float:
