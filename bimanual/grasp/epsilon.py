@@ -132,8 +132,9 @@ class _InnerHull:
         flip = normals @ self.interior > offsets
         normals[flip], offsets[flip] = -normals[flip], -offsets[flip]
         if flat.any():
-            heights = np.abs(np.einsum("fkd,gd->fkg", corners[flat], normals[proper]) - offsets[proper])
-            holding = heights.max(axis=1) <= 1e3 * tolerance                   # (flat, proper)
+            flat_corners = corners[flat]
+            heights = np.abs(flat_corners.reshape(-1, corners.shape[2]) @ normals[proper].T - offsets[proper])
+            holding = heights.reshape(len(flat_corners), corners.shape[1], -1).max(axis=1) <= 1e3 * tolerance
             if not holding.any(axis=1).all():
                 return None
             parent = np.flatnonzero(proper)[np.argmax(holding, axis=1)]
