@@ -1,0 +1,109 @@
+"""`bimanual view`: the interactive 3D viewer (viser) of a plan, a capability map or a grasp
+database; viser is imported only here, when the command runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from bimanual.errors import InvalidInputError
+
+VIEW_HELP = """\
+Look at a plan, a capability map or a grasp database in the browser (viser):
+
+  bimanual view plan.json                 the output of `bimanual plan` or `transfer plan`:
+                                          robot at the plan's joints, table, object, both hands,
+                                          contact cones scaled by the realizable force, the task
+                                          force; a panel of the ranked pairs
+  bimanual view --map F.h5 [--fused-with G.h5 --grasp-left G1.json --grasp-right G2.json]
+                                          voxels coloured by reachability index, sliders that
+                                          cut them; the fused map R^v in red
+  bimanual view --db F.db --hand H --object O
+                                          the database's grasps with their metrics and TQ
+
+The page is served on --host:--port (default 127.0.0.1: only this machine sees it). Ctrl-C
+ends it. --screenshot F.png renders one view in a headless Chromium and exits.
+"""
+
+
+def _view(args) -> int:
+    from bimanual.view.server import Viewer, show_database, show_map, show_plan
+
+    chosen = [args.plan is not None, args.map is not None, args.db_only is not None]
+    if sum(chosen) != 1:
+        raise InvalidInputError("view one thing: a plan file, --map F.h5, or --db F.db --hand H --object O")
+    document = _plan_document(args.plan) if args.plan else None
+    if args.map and args.fused_with and not (args.grasp_left and args.grasp_right):
+        raise InvalidInputError("--fused-with needs --grasp-left and --grasp-right (world_T_tcp files)")
+    if args.db_only and not (args.hand and args.object):
+        raise InvalidInputError("--db needs --hand and --object")
+    viewer = Viewer(args.host, args.port)
+    try:
+        if document is not None:
+            from bimanual.cli.plan import default_db
+
+            show_plan(viewer, document, args.plan_db or default_db())
+        elif args.map:
+            hands = None
+            if args.fused_with:
+                from bimanual.cli.common import pose_file
+
+                hands = [pose_file(Path(p), "world_T_tcp") for p in (args.grasp_left, args.grasp_right)]
+            show_map(viewer, args.map, args.fused_with, hands)
+        else:
+            show_database(viewer, args.db_only, args.hand, args.object)
+        if args.screenshot:
+            viewer.screenshot(args.screenshot, args.width, args.height)
+            print(f"view written to {args.screenshot}")
+            return 0
+        print(f"viewer at {viewer.url} (Ctrl-C ends it)")
+        _wait()
+        return 0
+    finally:
+        viewer.stop()
+
+
+def _wait() -> None:
+    import time
+
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        print("viewer stopped")
+
+
+def _plan_document(path: str) -> dict:
+    file = Path(path)
+    if not file.is_file():
+        raise InvalidInputError(f"{path}: no such plan file")
+    try:
+        document = json.loads(file.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise InvalidInputError(f"{path}: not a JSON plan ({error})") from None
+    if not isinstance(document, dict):
+        raise InvalidInputError(f"{path}: not a plan document")
+    return document
+
+
+def add_commands(commands) -> None:
+    import argparse
+
+    view = commands.add_parser("view", help="the interactive 3D viewer (plans, maps, grasp databases)",
+                               description=VIEW_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    view.add_argument("plan", nargs="?", default=None, help="a plan document (JSON) of bimanual plan or transfer plan")
+    view.add_argument("--plan-db", default=None, help="the grasp database of the plan's ranked pairs "
+                                                       "(default: grasps.db in the user's cache folder)")
+    view.add_argument("--map", default=None, help="a capability map (HDF5)")
+    view.add_argument("--fused-with", default=None, help="the other arm's map: show the fusion R^v")
+    view.add_argument("--grasp-left", default=None, help="G1.json: world_T_tcp of the first map's hand")
+    view.add_argument("--grasp-right", default=None, help="G2.json: world_T_tcp of the other hand")
+    view.add_argument("--db", dest="db_only", default=None, help="a grasp database to browse")
+    view.add_argument("--hand", default=None)
+    view.add_argument("--object", default=None)
+    view.add_argument("--host", default="127.0.0.1", help="interface to serve on (default 127.0.0.1: this machine only)")
+    view.add_argument("--port", type=int, default=8080)
+    view.add_argument("--screenshot", default=None, help="render one view to this PNG (headless Chromium) and exit")
+    view.add_argument("--width", type=int, default=1280)
+    view.add_argument("--height", type=int, default=800)
+    view.set_defaults(run=_view)
