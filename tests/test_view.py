@@ -87,8 +87,11 @@ def test_a_capability_map_is_rendered_with_its_voxels(tmp_path):
     finally:
         viewer.stop()
     _check_picture(image)
+    # the reached voxels at or below the starting cut (y halfway), counted from the map itself
     reach = ReachabilityMap.load(small_map_file)
-    assert shown == int((reach.voxel_index() > 0).sum())     # every reached voxel, before a cut
+    centres = reach.grid.center_of(np.flatnonzero(reach.voxel_index() > 0))
+    middle = (centres[:, 1].min() + centres[:, 1].max()) / 2
+    assert shown == int((centres[:, 1] <= middle + 1e-9).sum()) > 0
 
 
 def test_a_plan_of_another_setup_is_a_one_line_error(tmp_path):

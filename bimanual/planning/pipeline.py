@@ -84,13 +84,14 @@ def hand_grasps(hands: dict, object_spec, db: str, count: int, seed: int = 0, pr
 
 def arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm: np.ndarray) -> dict:
     """One arm's part of a plan: its grasp (id, hand, object_T_hand, hand joints, contacts in
-    the object frame), world_T_tcp and arm joints ({name: rad})."""
+    the object frame with their realizable normal force, N), world_T_tcp and arm joints
+    ({name: rad})."""
     return {"grasp": grasp["id"], "hand": hand.spec.name, "object_T_hand": grasp["object_T_hand"],
             "world_T_tcp": np.asarray(world_T_tcp).tolist(),
             "arm_joints": {name: float(v) for name, v in zip(setup.arm(arm).joints, q_arm)},
             "hand_joints": grasp["joints"],
-            "contacts": [{"position": c["position"], "normal": c["normal"], "link": c["link"]}
-                         for c in grasp["contacts"]]}
+            "contacts": [{"position": c["position"], "normal": c["normal"], "link": c["link"],
+                          "force_limit": c.get("force_limit")} for c in grasp["contacts"]]}
 
 
 class Steps:

@@ -187,7 +187,8 @@ def _show_pair_grasps(viewer: Viewer, document: dict, db: str, pair: dict, world
 # -- maps -------------------------------------------------------------------------------
 def show_map(viewer: Viewer, path: str, fused_with: str | None = None, world_T_hands=None) -> None:
     """A capability map as voxels coloured by reachability index (the scale in the panel),
-    three sliders that cut it along x, y and z, and the fused map R^v of two grasps over it."""
+    three sliders that keep the voxels below a cut along x, y and z (y starts halfway), and
+    the fused map R^v of two grasps over it."""
     from matplotlib import colormaps
 
     from bimanual.reachability.maps import ReachabilityMap
@@ -204,7 +205,10 @@ def show_map(viewer: Viewer, path: str, fused_with: str | None = None, world_T_h
     gui.add_markdown(f"**{reach.identity.robot} {reach.identity.arm}**: {len(reached)} voxels reached, "
                      f"{size * 100:.0f} cm  \nreachability index: {_colour_scale()}")
     lower, upper = centres.min(axis=0), centres.max(axis=0)
-    cuts = [gui.add_slider(f"cut {axis} (m)", float(lower[k]), float(upper[k]), size, float(upper[k]))
+    # the cut starts through the middle along y: the cross-section shows the index inside
+    # (the outer shell is reached by few orientations and would hide it)
+    start = [upper[0], (lower[1] + upper[1]) / 2, upper[2]]
+    cuts = [gui.add_slider(f"cut {axis} (m)", float(lower[k]), float(upper[k]), size, float(start[k]))
             for k, axis in enumerate("xyz")]
 
     def redraw(_event=None) -> None:
