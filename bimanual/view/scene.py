@@ -14,7 +14,7 @@ import numpy as np
 from bimanual.errors import InvalidInputError
 
 CONE_METRES_PER_NEWTON = 0.002      # a friction cone's height per newton of realizable force
-CONE_HEIGHT_RANGE = (0.01, 0.06)    # m: the cones stay visible and do not hide the object
+CONE_HEIGHT_RANGE = (0.02, 0.06)    # m: the cones stay visible and do not hide the object
 ARROW_METRES_PER_NEWTON = 0.02      # the task force's arrow
 
 
