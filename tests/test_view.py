@@ -6,9 +6,7 @@ import socket
 import subprocess
 
 import numpy as np
-import pytest
 
-from bimanual.kinematics.hands import hand_model
 from bimanual.kinematics.robots import robot_setup
 from bimanual.planning.pipeline import arm_plan
 
