@@ -14,9 +14,9 @@ and 0 otherwise (no force closure). Two ways to get it:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
-from numba import njit
 from scipy.spatial import ConvexHull, QhullError
 
 from bimanual.grasp.wrench_space import Support
@@ -119,9 +119,11 @@ class _InnerHull:
         or None. A flat simplex (a flat horizon ridge of qhull's triangulation joined to the
         point) has no hyperplane of its own; it takes one of a proper new facet that holds
         its corners, as its parent facet would."""
+        from bimanual.grasp.hull_kernels import orthogonal    # numba: loaded by the first insertion
+
         tolerance = 1e-12 * self.scale
         edges = corners[:, 1:] - corners[:, :1]                             # (h, d - 1, d)
-        normals = _orthogonal(edges)
+        normals = orthogonal(edges)
         size = np.prod(np.linalg.norm(edges, axis=2), axis=1)
         flat = np.linalg.norm(normals, axis=1) <= 1e-10 * size
         proper = ~flat
@@ -159,54 +161,10 @@ def _horizon(seen: np.ndarray, base: int) -> np.ndarray | None:
     return ridges[first[counts == 1]]
 
 
+@lru_cache(maxsize=8)
 def _leave_one_out(dimension: int) -> np.ndarray:
     """(d, d - 1) column indices: row k is every index but k."""
     return np.array([[j for j in range(dimension) if j != k] for k in range(dimension)])
-
-
-@njit(cache=True, nogil=True)
-def _orthogonal(edges: np.ndarray) -> np.ndarray:
-    """(h, d) vectors orthogonal to the d - 1 rows of each (h, d - 1, d) matrix, scaled as the
-    generalised cross product (norm: the rows' parallelotope volume; zero when they are
-    dependent): Gaussian elimination with full pivoting, then back substitution."""
-    count, rows, columns = edges.shape
-    result = np.zeros((count, columns))
-    for h in range(count):
-        a = edges[h].copy()
-        order = np.arange(columns)
-        volume = 1.0
-        for k in range(rows):
-            best, pivot_row, pivot_column = 0.0, k, k
-            for i in range(k, rows):
-                for j in range(k, columns):
-                    if abs(a[i, j]) > best:
-                        best, pivot_row, pivot_column = abs(a[i, j]), i, j
-            if best == 0.0:
-                volume = 0.0
-                break
-            for j in range(columns):
-                a[k, j], a[pivot_row, j] = a[pivot_row, j], a[k, j]
-            for i in range(rows):
-                a[i, k], a[i, pivot_column] = a[i, pivot_column], a[i, k]
-            order[k], order[pivot_column] = order[pivot_column], order[k]
-            volume *= a[k, k]
-            for i in range(k + 1, rows):
-                factor = a[i, k] / a[k, k]
-                for j in range(k, columns):
-                    a[i, j] -= factor * a[k, j]
-        if volume == 0.0:
-            continue
-        # the free unknown is the last column: U x = -u, then n = (x, 1) in the pivoted order
-        x = np.zeros(columns)
-        x[columns - 1] = 1.0
-        for k in range(rows - 1, -1, -1):
-            total = a[k, columns - 1]
-            for j in range(k + 1, rows):
-                total += a[k, j] * x[j]
-            x[k] = -total / a[k, k]
-        for j in range(columns):
-            result[h, order[j]] = x[j] * abs(volume)          # the last cofactor is +-volume
-    return result
 
 
 def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations: int = 2000,

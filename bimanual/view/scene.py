@@ -30,7 +30,8 @@ class Part:
     opacity: float = 1.0
 
 
-def _placed(mesh, world_T_mesh: np.ndarray, name: str, colour, opacity: float = 1.0) -> Part:
+def placed(mesh, world_T_mesh: np.ndarray, name: str, colour, opacity: float = 1.0) -> Part:
+    """A trimesh mesh moved to world_T_mesh as a Part."""
     vertices = np.asarray(mesh.vertices, dtype=float) @ world_T_mesh[:3, :3].T + world_T_mesh[:3, 3]
     return Part(name, vertices, np.asarray(mesh.faces, dtype=np.int64), colour, opacity)
 
@@ -93,7 +94,7 @@ def robot_parts(setup, arm_joints: dict[str, dict[str, float]]) -> list[Part]:
         for geometry, placement in zip(visual.geometryObjects, visual_data.oMg):
             mesh = _visual_mesh(geometry)
             if mesh is not None:
-                parts.append(_placed(mesh, instance.world_T_base @ placement.homogeneous,
+                parts.append(placed(mesh, instance.world_T_base @ placement.homogeneous,
                                      f"robot/{name}/{geometry.name}", (200, 200, 210)))
     return parts
 
@@ -101,7 +102,7 @@ def robot_parts(setup, arm_joints: dict[str, dict[str, float]]) -> list[Part]:
 def hand_parts(hand, world_T_hand: np.ndarray, joints: dict[str, float], name: str, colour) -> list[Part]:
     """A HandModel's collision surfaces at its joints {name: rad or m}, the hand at world_T_hand."""
     poses = np.asarray(world_T_hand, dtype=float) @ hand.geometry_poses(hand.configuration(joints))
-    return [_placed(g.surface, pose, f"{name}/{k}", colour) for k, (g, pose) in enumerate(zip(hand.geometries, poses))]
+    return [placed(g.surface, pose, f"{name}/{k}", colour) for k, (g, pose) in enumerate(zip(hand.geometries, poses))]
 
 
 def cone_parts(contacts: list[dict], world_T_object: np.ndarray, friction: float, name: str, colour) -> list[Part]:
@@ -120,7 +121,7 @@ def cone_parts(contacts: list[dict], world_T_object: np.ndarray, friction: float
         pose = np.eye(4)
         pose[:3, :3] = _rotation_taking_z_to(-outward)           # base towards the outside
         pose[:3, 3] = contact["position"]
-        parts.append(_placed(cone, np.asarray(world_T_object) @ pose, f"{name}/{k}", colour, 0.6))
+        parts.append(placed(cone, np.asarray(world_T_object) @ pose, f"{name}/{k}", colour, 0.6))
     return parts
 
 
@@ -139,7 +140,7 @@ def arrow_part(start: np.ndarray, force: np.ndarray, name: str, colour=(220, 40,
     pose = np.eye(4)
     pose[:3, :3] = _rotation_taking_z_to(np.asarray(force) / magnitude)
     pose[:3, 3] = start
-    return _placed(trimesh.util.concatenate([shaft, head]), pose, name, colour)
+    return placed(trimesh.util.concatenate([shaft, head]), pose, name, colour)
 
 
 def table_part(table) -> Part:
@@ -148,7 +149,7 @@ def table_part(table) -> Part:
     box = trimesh.creation.box(table.size)
     pose = np.eye(4)
     pose[:3, 3] = (*table.center, table.height - table.size[2] / 2)
-    return _placed(box, pose, "table", (150, 110, 70))
+    return placed(box, pose, "table", (150, 110, 70))
 
 
 def _rotation_taking_z_to(direction: np.ndarray) -> np.ndarray:
@@ -178,7 +179,7 @@ def plan_parts(document: dict, db: str | None = None) -> list[Part]:
     world_T_object = np.asarray(document.get("world_T_object_handover") or document["world_T_object"], dtype=float)
     parts = robot_parts(setup, {entry["arm"]: entry["arm_joints"] for entry in roles.values()})
     parts.append(table_part(Table.of(setup)))
-    parts.append(_placed(target.mesh, world_T_object, "object", (90, 140, 220)))
+    parts.append(placed(target.mesh, world_T_object, "object", (90, 140, 220)))
     for (role, entry), colour in zip(roles.items(), ((60, 180, 75), (245, 130, 48))):
         hand = hand_model(entry["hand"])
         parts += hand_parts(hand, world_T_object @ np.asarray(entry["object_T_hand"]), entry["hand_joints"],

@@ -147,13 +147,16 @@ def show_plan(viewer: Viewer, document: dict, db: str | None) -> None:
     labels = [f"{k + 1}. left {r['left']} / right {r['right']}" for k, r in enumerate(ranked)]
     chosen = gui.add_dropdown("ranked pair", labels, initial_value=labels[0])
     details = gui.add_markdown(_pair_text(ranked[0]))
+    stored: dict = {}                         # {arm: {grasp id: grasp}}, read once, at the first choice
 
     @chosen.on_update
     def _(_event) -> None:
         pair = ranked[labels.index(chosen.value)]
         details.content = _pair_text(pair)
         if db is not None:
-            _show_pair_grasps(viewer, document, db, pair, world_T_object)
+            if not stored:
+                stored.update(_plan_grasps(document, db))
+            _show_pair_grasps(viewer, document, stored, pair, world_T_object)
 
 
 def _pair_text(pair: dict) -> str:
@@ -162,8 +165,18 @@ def _pair_text(pair: dict) -> str:
             f"U^Q **{pair['u_q']:.3f}**  \nIK: {pair.get('ik') or 'not tried'}")
 
 
-def _show_pair_grasps(viewer: Viewer, document: dict, db: str, pair: dict, world_T_object: np.ndarray) -> None:
+def _plan_grasps(document: dict, db: str) -> dict:
+    """{arm: {grasp id: stored grasp}} of the plan's hands on its object."""
     from bimanual.db import GraspDatabase
+    from bimanual.synthesis.build import resolve_object
+
+    name = resolve_object(document["object"]).name
+    with GraspDatabase(db, create=False) as database:
+        return {arm: {g["id"]: g for g in database.grasps(document["plan"][arm]["hand"], name)}
+                for arm in ("left", "right")}
+
+
+def _show_pair_grasps(viewer: Viewer, document: dict, stored: dict, pair: dict, world_T_object: np.ndarray) -> None:
     from bimanual.kinematics.hands import hand_model
     from bimanual.synthesis.build import resolve_object
     from bimanual.view.scene import cone_parts, hand_parts
@@ -172,15 +185,14 @@ def _show_pair_grasps(viewer: Viewer, document: dict, db: str, pair: dict, world
     viewer.remove("/plan/hands")
     viewer.remove("/plan/contacts")
     parts = []
-    with GraspDatabase(db, create=False) as database:
-        for arm, colour in (("left", (60, 180, 75)), ("right", (245, 130, 48))):
-            hand = hand_model(document["plan"][arm]["hand"])
-            grasp = next((g for g in database.grasps(hand.spec.name, target.name) if g["id"] == pair[arm]), None)
-            if grasp is None:
-                continue                                  # another database than the plan's
-            parts += hand_parts(hand, world_T_object @ np.asarray(grasp["object_T_hand"]), grasp["joints"],
-                                f"hands/{arm}", colour)
-            parts += cone_parts(grasp["contacts"], world_T_object, target.friction, f"contacts/{arm}", colour)
+    for arm, colour in (("left", (60, 180, 75)), ("right", (245, 130, 48))):
+        grasp = stored[arm].get(pair[arm])
+        if grasp is None:
+            continue                                      # another database than the plan's
+        hand = hand_model(document["plan"][arm]["hand"])
+        parts += hand_parts(hand, world_T_object @ np.asarray(grasp["object_T_hand"]), grasp["joints"],
+                            f"hands/{arm}", colour)
+        parts += cone_parts(grasp["contacts"], world_T_object, target.friction, f"contacts/{arm}", colour)
     viewer.show(parts, "/plan")
 
 
@@ -247,7 +259,7 @@ def show_database(viewer: Viewer, db: str, hand_name: str, object_name: str) -> 
     from bimanual.db import GraspDatabase
     from bimanual.kinematics.hands import hand_model
     from bimanual.synthesis.build import resolve_object
-    from bimanual.view.scene import _placed, cone_parts, hand_parts
+    from bimanual.view.scene import placed, cone_parts, hand_parts
 
     target = resolve_object(object_name)
     hand = hand_model(hand_name)
@@ -256,7 +268,7 @@ def show_database(viewer: Viewer, db: str, hand_name: str, object_name: str) -> 
         transfer = database.transfer_qualities([g["id"] for g in grasps]) if grasps else {}
     if not grasps:
         raise InvalidInputError(f"{db} holds no grasps of {hand.spec.name} on {target.name}")
-    viewer.show([_placed(target.mesh, np.eye(4), "object", (90, 140, 220), 0.8)], "/grasps")
+    viewer.show([placed(target.mesh, np.eye(4), "object", (90, 140, 220), 0.8)], "/grasps")
     gui = viewer.server.gui
     chooser = gui.add_slider("grasp", 0, len(grasps) - 1, 1, 0)
     details = gui.add_markdown("")
