@@ -108,3 +108,158 @@ def test_the_planner_does_not_import_viser():
     result = subprocess.run(["python", "-c", "import sys, bimanual.cli, bimanual.planning.pipeline, bimanual.viz; "
                              "print('viser' in sys.modules)"], capture_output=True, text=True, timeout=120)
     assert result.stdout.strip() == "False"
+
+
+def _urdf_link_poses(urdf: str, joints: dict[str, float]) -> dict[str, tuple[np.ndarray, list]]:
+    """Forward kinematics read from the URDF's XML alone (not pinocchio): {link: (base_T_link,
+    [(visual origin, mesh file, scale)])} for the links reached from the root through fixed and
+    revolute joints (values {joint: rad}, absent ones 0)."""
+    import xml.etree.ElementTree as ElementTree
+
+    from scipy.spatial.transform import Rotation
+
+    def origin(element) -> np.ndarray:
+        pose = np.eye(4)
+        if element is not None:
+            pose[:3, :3] = Rotation.from_euler("xyz", [float(v) for v in element.get("rpy", "0 0 0").split()]).as_matrix()
+            pose[:3, 3] = [float(v) for v in element.get("xyz", "0 0 0").split()]
+        return pose
+
+    root = ElementTree.parse(urdf).getroot()
+    visuals = {}
+    for link in root.findall("link"):
+        visuals[link.get("name")] = [(origin(v.find("origin")), v.find("geometry/mesh").get("filename"),
+                                      [float(s) for s in (v.find("geometry/mesh").get("scale") or "1 1 1").split()])
+                                     for v in link.findall("visual") if v.find("geometry/mesh") is not None]
+    children = {}
+    for joint in root.findall("joint"):
+        children.setdefault(joint.find("parent").get("link"), []).append(joint)
+    base = (set(visuals) - {j.find("child").get("link") for j in root.findall("joint")}).pop()
+    poses, stack = {base: (np.eye(4), visuals[base])}, [base]
+    while stack:
+        parent = stack.pop()
+        for joint in children.get(parent, []):
+            if joint.get("type") not in ("fixed", "revolute", "continuous"):
+                continue
+            motion = np.eye(4)
+            if joint.get("type") != "fixed":
+                axis = np.array([float(v) for v in joint.find("axis").get("xyz").split()])
+                motion[:3, :3] = Rotation.from_rotvec(axis * joints.get(joint.get("name"), 0.0)).as_matrix()
+            child = joint.find("child").get("link")
+            poses[child] = (poses[parent][0] @ origin(joint.find("origin")) @ motion, visuals.get(child, []))
+            stack.append(child)
+    return poses
+
+
+def test_the_drawn_robot_links_are_where_the_urdf_puts_them():
+    """Each drawn Panda link (pinocchio FK of the plan's joints) against the link's mesh placed
+    by a forward kinematics computed from the URDF's XML in this test."""
+    import trimesh
+
+    from bimanual.kinematics.models import load_robot
+    from bimanual.view.scene import plan_parts
+
+    setup = robot_setup("two_pandas")
+    document = _plan_document(setup)
+    drawn = {p.name: p for p in plan_parts(document)}
+    share = load_robot("panda").urdf.split("/robots/")[0]
+    checked = 0
+    for arm_name in ("left", "right"):
+        instance_name = setup.arm(arm_name).robot
+        instance = setup.instances[instance_name]
+        joints = document["plan"][arm_name]["arm_joints"]
+        assert any(abs(v) > 0.1 for v in joints.values())
+        for link, (base_T_link, visuals) in _urdf_link_poses(load_robot("panda").urdf, joints).items():
+            for k, (link_T_visual, filename, scale) in enumerate(visuals):
+                mesh = trimesh.load(filename.replace("package://example-robot-data", share), force="mesh")
+                mesh.apply_scale(scale)
+                world_T_visual = instance.world_T_base @ base_T_link @ link_T_visual
+                expected = np.asarray(mesh.vertices) @ world_T_visual[:3, :3].T + world_T_visual[:3, 3]
+                np.testing.assert_allclose(drawn[f"robot/{instance_name}/{link}_{k}"].vertices, expected, atol=1e-9)
+                checked += 1
+    assert checked >= 2 * 9                                  # links 0-7 and the hand of each arm
+
+
+def test_a_fused_map_is_drawn_over_the_first_map(tmp_path):
+    """--fused-with: the red cells are the voxels of the seeds' per-voxel constrained fusion."""
+    from bimanual.reachability.build import build_map
+    from bimanual.reachability.fusion import fuse_per_voxel
+    from bimanual.view.server import Viewer, show_map
+
+    from test_reachability import facing_hands
+
+    maps = [build_map("baxter", arm, tmp_path / f"{arm}.h5", voxel=0.1, directions=40, rolls=8, samples=200_000,
+                      batch_size=50_000, workers=1, self_collision=False) for arm in ("left", "right")]
+    hands = facing_hands()
+    reference = fuse_per_voxel(*maps, *hands, "constrained")
+    viewer = Viewer(port=free_port())
+    try:
+        show_map(viewer, str(tmp_path / "left.h5"), str(tmp_path / "right.h5"), hands)
+        fused = np.asarray(viewer.nodes["/map/fused"].points, dtype=float)
+        image = viewer.screenshot(tmp_path / "fused.png", 640, 400)
+        everything = len(viewer.nodes["/map/voxels"].points)
+        for axis in "xyz":                                   # the cuts opened fully: every reached voxel
+            viewer.controls[f"cut {axis} (m)"].value = viewer.controls[f"cut {axis} (m)"].max
+        opened = len(viewer.nodes["/map/voxels"].points)
+    finally:
+        viewer.stop()
+    _check_picture(image)
+    expected = maps[0].grid.center_of(np.flatnonzero(reference))
+    assert len(expected) > 0
+    np.testing.assert_allclose(fused[np.lexsort(fused.T)], expected[np.lexsort(expected.T)], atol=1e-3)  # viser sends float16
+    assert opened == int((maps[0].voxel_index() > 0).sum()) > everything
+
+
+def test_a_grasp_database_is_browsed_grasp_by_grasp(tmp_path):
+    """--db: the chosen grasp's hand and one cone per stored contact; the slider moves to the next."""
+    from bimanual.db import GraspDatabase
+    from bimanual.kinematics.hands import hand_model
+    from bimanual.synthesis.build import build_grasps
+    from bimanual.view.server import Viewer, show_database
+
+    db = tmp_path / "grasps.db"
+    build_grasps("panda_gripper", "cookie_box", str(db), 3, seed=1, workers=1)
+    with GraspDatabase(str(db), create=False) as database:
+        grasps = database.grasps("panda_gripper", "cookie_box")
+    assert len(grasps) >= 2
+    hand_geometries = len(hand_model("panda_gripper").geometries)
+    viewer = Viewer(port=free_port())
+    try:
+        show_database(viewer, str(db), "panda_gripper", "cookie_box")
+        image = viewer.screenshot(tmp_path / "db.png", 640, 400)
+        seen = []
+        for k, grasp in enumerate(grasps):
+            viewer.controls["grasp"].value = k
+            names = set(viewer.nodes)
+            seen.append(names)
+            assert sum(n.startswith("/grasps/contacts/") for n in names) == len(grasp["contacts"])
+            assert sum(n.startswith("/grasps/hand/") for n in names) == hand_geometries
+            assert "/grasps/object" in names
+    finally:
+        viewer.stop()
+    _check_picture(image)
+
+
+def test_ctrl_c_ends_the_viewer_cleanly(tmp_path):
+    """SIGINT once the page is served: exit 0, the port free again."""
+    import signal
+    import urllib.request
+
+    from bimanual.reachability.build import build_map
+
+    build_map("baxter", "left", tmp_path / "left.h5", voxel=0.1, directions=40, rolls=8, samples=20_000,
+              batch_size=20_000, workers=1, self_collision=False)
+    port = free_port()
+    process = subprocess.Popen(["bimanual", "view", "--map", str(tmp_path / "left.h5"), "--port", str(port)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout.readline().startswith(f"viewer at http://127.0.0.1:{port}")
+        assert urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=30).status == 200
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=30)
+    finally:
+        process.kill()
+    assert process.returncode == 0, err
+    assert "viewer stopped" in out
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", port))                          # nothing listens there any more

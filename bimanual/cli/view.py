@@ -56,7 +56,7 @@ def _view(args) -> int:
             viewer.screenshot(args.screenshot, args.width, args.height)
             print(f"view written to {args.screenshot}")
             return 0
-        print(f"viewer at {viewer.url} (Ctrl-C ends it)")
+        print(f"viewer at {viewer.url} (Ctrl-C ends it)", flush=True)
         _wait()
         return 0
     finally:

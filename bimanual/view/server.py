@@ -9,6 +9,8 @@ Node names are the parts' names under ``/plan``, ``/map`` and ``/grasps``: ``rob
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import os
 import shutil
@@ -33,16 +35,23 @@ class Viewer:
         import viser
 
         logging.getLogger("websockets").setLevel(logging.CRITICAL)
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()):          # viser's banner: we print our own line
+            self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+z")
         self.nodes: dict[str, object] = {}
-        self.url = f"http://{host}:{port}"
+        self.controls: dict[str, object] = {}      # the panel's inputs by label (tests set their values)
+        self.url = f"http://{host}:{self.server.get_port()}"      # viser moves on when the port is taken
 
     def show(self, parts: list[Part], prefix: str) -> None:
         for part in parts:
             self.nodes[f"{prefix}/{part.name}"] = self.server.scene.add_mesh_simple(
                 f"{prefix}/{part.name}", part.vertices.astype(np.float32), part.faces.astype(np.uint32),
                 color=part.colour, opacity=part.opacity if part.opacity < 1 else None)
+
+    def control(self, handle):
+        """Keep a panel input under its label; returns it."""
+        self.controls[handle.label] = handle
+        return handle
 
     def remove(self, prefix: str) -> None:
         for name in [n for n in self.nodes if n.startswith(prefix)]:
@@ -99,7 +108,8 @@ class Viewer:
         raise InvalidInputError(f"the headless browser did not open {self.url} within {timeout:.0f} s")
 
     def stop(self) -> None:
-        self.server.stop()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server.stop()
 
 
 def _end(process: subprocess.Popen) -> None:
@@ -145,7 +155,7 @@ def show_plan(viewer: Viewer, document: dict, db: str | None) -> None:
     if not ranked:
         return
     labels = [f"{k + 1}. left {r['left']} / right {r['right']}" for k, r in enumerate(ranked)]
-    chosen = gui.add_dropdown("ranked pair", labels, initial_value=labels[0])
+    chosen = viewer.control(gui.add_dropdown("ranked pair", labels, initial_value=labels[0]))
     details = gui.add_markdown(_pair_text(ranked[0]))
     stored: dict = {}                         # {arm: {grasp id: grasp}}, read once, at the first choice
 
@@ -220,7 +230,7 @@ def show_map(viewer: Viewer, path: str, fused_with: str | None = None, world_T_h
     # the cut starts through the middle along y: the cross-section shows the index inside
     # (the outer shell is reached by few orientations and would hide it)
     start = [upper[0], (lower[1] + upper[1]) / 2, upper[2]]
-    cuts = [gui.add_slider(f"cut {axis} (m)", float(lower[k]), float(upper[k]), size, float(start[k]))
+    cuts = [viewer.control(gui.add_slider(f"cut {axis} (m)", float(lower[k]), float(upper[k]), size, float(start[k])))
             for k, axis in enumerate("xyz")]
 
     def redraw(_event=None) -> None:
@@ -270,7 +280,7 @@ def show_database(viewer: Viewer, db: str, hand_name: str, object_name: str) -> 
         raise InvalidInputError(f"{db} holds no grasps of {hand.spec.name} on {target.name}")
     viewer.show([placed(target.mesh, np.eye(4), "object", (90, 140, 220), 0.8)], "/grasps")
     gui = viewer.server.gui
-    chooser = gui.add_slider("grasp", 0, len(grasps) - 1, 1, 0)
+    chooser = viewer.control(gui.add_slider("grasp", 0, len(grasps) - 1, 1, 0))
     details = gui.add_markdown("")
 
     def redraw(_event=None) -> None:
