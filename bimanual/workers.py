@@ -41,18 +41,26 @@ def exit_with_parent(parent_pid: int) -> None:
 
 
 @contextmanager
-def batch_results(setup, arguments: tuple, run, batches: list, workers: int, what: str):
+def batch_results(setup, arguments: tuple, run, batches: list, workers: int, what: str, cluster=None):
     """The results of ``run(batch)`` for each batch, in order: in this process after
     ``setup(*arguments)`` when ``workers`` is 1, else from a pool of spawned processes that
     each run ``setup(*arguments, parent pid)`` once (and so end with this process, see
-    :func:`exit_with_parent`). A worker that dies is a BimanualError saying that the batches
-    stored before it are kept and the same command continues (``what``: "build",
-    "transfer"); the pool is shut down however the caller leaves."""
+    :func:`exit_with_parent`); with a ``cluster`` (bimanual.cluster.RayCluster) from its Ray
+    tasks, each worker running ``setup(*arguments)`` once. A worker that dies is a
+    BimanualError saying that the batches stored before it are kept and the same command
+    continues (``what``: "build", "transfer"); the pool is shut down however the caller leaves."""
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
     from bimanual.errors import BimanualError
 
+    if cluster is not None:
+        results = cluster.session(setup, arguments).results(run, batches)
+        try:
+            yield results
+        finally:
+            results.close()
+        return
     pool = None
     if workers == 1:
         setup(*arguments)

@@ -5,7 +5,35 @@ from __future__ import annotations
 
 import json
 import math
+from contextlib import contextmanager
 from pathlib import Path
+
+RAY_HELP = ("run the batches on a Ray cluster: HOST:PORT or auto joins one, no address starts a local "
+            "instance (--workers: its CPUs); this process alone writes the file")
+
+
+def add_ray_option(parser) -> None:
+    parser.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS", help=RAY_HELP)
+
+
+@contextmanager
+def ray_cluster(args):
+    """The bimanual.cluster.RayCluster of ``--ray`` for the command's run, None without it
+    (Ray is then not imported)."""
+    if getattr(args, "ray", None) is None:
+        yield None
+        return
+    from bimanual.cluster import RayCluster
+
+    with RayCluster(None if args.ray == "local" else args.ray, args.workers) as cluster:
+        yield cluster
+
+
+def ray_summary(summary: dict, cluster) -> dict:
+    """A build's summary with, on a cluster, the Ray workers that ran its batches and the cluster's CPUs."""
+    if cluster is not None:
+        summary.update(ray_workers=len(cluster.workers_seen), ray_cpus=cluster.cpus)
+    return summary
 
 
 def read_json(path: Path):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bimanual.cli.common import emit, number_list
+from bimanual.cli.common import add_ray_option, emit, number_list, ray_cluster, ray_summary
 
 def _grasps_build(args) -> int:
     from bimanual.errors import InvalidInputError
@@ -30,12 +30,14 @@ def _grasps_build(args) -> int:
         rolls=number_list(args.rolls, "--rolls") if args.rolls else defaults.rolls,
         preshapes=tuple(args.preshapes.split(",")) if args.preshapes else None)
     label = obj if isinstance(obj, str) else obj.get("name", obj.get("catalogue"))
-    with Progress(args.grasps, f"{args.hand} on {label}") as bar:
-        summary = build_grasps(args.hand, obj, args.db, args.grasps, seed=args.seed, parameters=parameters,
-                               workers=args.workers, batch=args.batch, progress=bar)
+    with ray_cluster(args) as cluster, Progress(args.grasps, f"{args.hand} on {label}") as bar:
+        summary = ray_summary(build_grasps(args.hand, obj, args.db, args.grasps, seed=args.seed, parameters=parameters,
+                                           workers=args.workers, batch=args.batch, progress=bar, cluster=cluster),
+                              cluster)
     emit(summary, args.json, lambda s: (f"{s['force_closure']} force-closure grasps from {s['grasps']} closed grasps "
                                         f"of {s['hypotheses']} hypotheses (of {s['hypotheses_total']}), "
-                                        f"{s['seconds']:.1f} s of work"))
+                                        f"{s['seconds']:.1f} s of work"
+                                        + (f", {s['ray_workers']} Ray workers" if "ray_workers" in s else "")))
     return 0
 
 
@@ -96,6 +98,7 @@ def add_commands(commands) -> None:
     build.add_argument("--workers", type=int, default=None, help="processes (default: all local cores)")
     build.add_argument("--batch", type=int, default=GRASP_BATCH, help=f"hypotheses per transaction (default {GRASP_BATCH})")
     build.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_ray_option(build)
     build.set_defaults(run=_grasps_build)
     export = grasps.add_parser("export", help="write the grasps of a hand on an object to JSON, HDF5 or CSV")
     export.add_argument("--db", required=True)

@@ -5,19 +5,19 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from bimanual.cli.common import emit, pose_file, read_json
+from bimanual.cli.common import add_ray_option, emit, pose_file, ray_cluster, ray_summary, read_json
 
 def _maps_build(args) -> int:
     from bimanual.progress import Progress
     from bimanual.reachability.build import build_map, converged
 
     batches = -(-args.samples // args.batch)
-    with Progress(batches, f"map of {args.robot} {args.arm}") as bar:
+    with ray_cluster(args) as cluster, Progress(batches, f"map of {args.robot} {args.arm}") as bar:
         reachability = build_map(args.robot, args.arm, args.output, voxel=args.voxel, directions=args.directions,
                                  rolls=args.rolls, samples=args.samples, batch_size=args.batch, seed=args.seed,
                                  workers=args.workers, self_collision=not args.no_self_collision,
-                                 plain_batches=args.plain_batches, progress=bar)
-    summary = reachability.summary(args.output)
+                                 plain_batches=args.plain_batches, progress=bar, cluster=cluster)
+    summary = ray_summary(reachability.summary(args.output), cluster)
     summary["converged"] = converged(reachability.coverage)
     emit(summary, args.json, lambda s: f"{s['output']}: {s['samples']} samples, {s['reachable_voxels']} reachable "
                                          f"voxels, {s['reached_cells']} cells reached"
@@ -153,6 +153,7 @@ def add_commands(commands) -> None:
                            help="keep self-colliding samples (default: drop them, by a conservative sphere cover)")
     build_map.add_argument("--output", required=True, help="the map file (HDF5)")
     build_map.add_argument("--json", action="store_true")
+    add_ray_option(build_map)
     build_map.set_defaults(run=_maps_build)
     info = maps.add_parser("info", help="what a map file holds")
     info.add_argument("file")

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
-from bimanual.cli.common import emit, run_planner
+import sys
+
+from bimanual.cli.common import add_ray_option, emit, ray_cluster, run_planner
 
 
 def _transfer_quality(args) -> int:
     from bimanual.progress import Progress
     from bimanual.transfer.build import transfer_qualities
 
-    with Progress(1, f"transfer qualities of {args.hand} on {args.object}") as bar:
+    with ray_cluster(args) as cluster, Progress(1, f"transfer qualities of {args.hand} on {args.object}") as bar:
         values, parameters = transfer_qualities(args.db, args.hand, args.object, args.second_hand, args.points,
-                                                args.seed, args.workers, progress=bar)
+                                                args.seed, args.workers, progress=bar, cluster=cluster)
+        if cluster is not None:                 # the JSON answer stays the list of grasps
+            print(f"{len(cluster.workers_seen)} Ray workers of {cluster.cpus} CPUs", file=sys.stderr)
 
     def table(rows):
         lines = [f"{len(rows)} grasps; P_g {parameters['points']} points (seed {parameters['seed']}), "
@@ -88,6 +92,7 @@ def add_commands(commands) -> None:
     quality.add_argument("--workers", type=int, default=None, help="processes (default: all local cores)")
     quality.add_argument("--json", action="store_true",
                          help='print [{"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}] (TQ_GQ null: infinite)')
+    add_ray_option(quality)
     quality.set_defaults(run=_transfer_quality)
     import argparse
 

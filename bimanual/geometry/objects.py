@@ -32,6 +32,14 @@ class ObjectModel:
     friction: float
     source: str = ""
 
+    def __getstate__(self) -> dict:
+        """Pickled (for cluster workers) with a fresh copy of the mesh (a trimesh whose rays
+        have been cast keeps a search tree that does not survive pickling) that keeps the face
+        normals it was loaded with (recomputed ones may differ in the sign of a zero)."""
+        mesh = self.mesh.copy()
+        mesh.face_normals = self.mesh.face_normals
+        return {**self.__dict__, "mesh": mesh}
+
     @property
     def radius(self) -> float:
         return float(np.max(np.linalg.norm(self.mesh.vertices - self.center_of_mass, axis=1)))

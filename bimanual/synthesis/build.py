@@ -32,8 +32,10 @@ def resolve_object(spec):
     "mass" or "density", "friction", "name"} for a user mesh."""
     from dataclasses import replace
 
-    from bimanual.geometry.objects import catalogue_object, load_mesh_object
+    from bimanual.geometry.objects import ObjectModel, catalogue_object, load_mesh_object
 
+    if isinstance(spec, ObjectModel):            # resolved already (sent to cluster workers as it is)
+        return spec
     if isinstance(spec, str):
         return catalogue_object(spec)
     if "catalogue" in spec:
@@ -92,15 +94,18 @@ def _parameters_dict(parameters: ApproachParameters) -> dict:
 
 def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int = 0,
                  parameters: ApproachParameters | None = None, workers: int | None = None, batch: int = GRASP_BATCH,
-                 progress=None) -> dict:
+                 progress=None, cluster=None) -> dict:
     """Fill the database with ``target_count`` force-closure grasps of a hand on an object.
 
     ``hand`` is a bundled hand's name, a hand file's path, or a hand spec as JSON data (see
     bimanual.kinematics.hands.hand_data); ``object_spec`` a catalogue name or a user-mesh dict
     (see :func:`resolve_object`).
+    With a ``cluster`` (bimanual.cluster.RayCluster) the batches run as its tasks (the object
+    and hand reach them once, through its object store) and this process alone writes.
     Returns the build's totals {"hypotheses", "grasps", "force_closure", "seconds"}: hypotheses
     processed, closed grasps with at least two contacts, force-closure grasps stored, and the
-    seconds spent, over every run of this build.
+    batch seconds spent, over every run of this build; and of this run "batches" computed and
+    "write_seconds" spent storing them.
     """
     from bimanual.kinematics.hands import hand_data, hand_model_of
     from bimanual.kinematics.models import file_sha256
@@ -125,13 +130,14 @@ def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int =
                                 "limits_source": hand.spec.limits_source})
         build = database.build(hand_name, object_name, seed, parameter_values, len(hypotheses))
         done, grasps, stored = build["hypotheses_done"], build["grasps"], build["force_closure"]
+        batches, write_seconds = 0, 0.0
         spans = [(first, min(batch, len(hypotheses) - first)) for first in range(done, len(hypotheses), batch)]
         if progress is not None:
             progress.update_to(min(stored, target_count))
         if stored < target_count and spans:
             workers = max(1, workers or os.cpu_count() or 1)
-            arguments = (spec_data, object_spec, parameter_values, seed)
-            with batch_results(_setup, arguments, _run_batch, spans, workers, "build") as results:
+            arguments = (spec_data, target if cluster is not None else object_spec, parameter_values, seed)
+            with batch_results(_setup, arguments, _run_batch, spans, workers, "build", cluster) as results:
                 for first, count, outcomes, seconds in results:
                     rows, closed, used = [], 0, count
                     for index, is_grasp, row in outcomes:
@@ -141,7 +147,9 @@ def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int =
                             if stored + len(rows) == target_count:
                                 used = index + 1 - first
                                 break
+                    started = time.perf_counter()
                     database.commit_batch(build["id"], first, used, rows, closed, seconds * used / count)
+                    batches, write_seconds = batches + 1, write_seconds + time.perf_counter() - started
                     grasps, stored = grasps + closed, stored + len(rows)
                     if progress is not None:
                         progress.update_to(stored)
@@ -150,4 +158,5 @@ def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int =
         build = database.build(hand_name, object_name, seed, parameter_values, len(hypotheses))
     return {"hypotheses": build["hypotheses_done"], "grasps": build["grasps"],
             "force_closure": build["force_closure"], "seconds": round(build["seconds"], 3),
-            "hypotheses_total": build["hypotheses_total"]}
+            "hypotheses_total": build["hypotheses_total"], "batches": batches,
+            "write_seconds": round(write_seconds, 4)}

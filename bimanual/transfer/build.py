@@ -32,10 +32,11 @@ def _run_batch(grasps: list[dict]) -> dict:
 
 
 def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | None = None, points: int = 5000,
-                       seed: int = 0, workers: int | None = None, progress=None) -> tuple[list[dict], dict]:
+                       seed: int = 0, workers: int | None = None, progress=None, cluster=None) -> tuple[list[dict], dict]:
     """The four TQ of every grasp of ``hand`` (a bundled hand, a hand file or spec data) on the object
     (a catalogue name, a mesh file or an object spec, as for ``grasps build``) in the database,
-    computing the missing ones; returns ([{"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}], the parameters)."""
+    computing the missing ones (with a ``cluster``, bimanual.cluster.RayCluster, as its tasks);
+    returns ([{"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}], the parameters)."""
     from bimanual.db import GraspDatabase
     from bimanual.kinematics.hands import hand_data
     from bimanual.synthesis.build import resolve_object
@@ -65,8 +66,8 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
         if missing:
             batches = [missing[k:k + BATCH] for k in range(0, len(missing), BATCH)]
             workers = max(1, min(workers or os.cpu_count() or 1, len(batches)))
-            with batch_results(_setup, (data, object_spec, points, seed), _run_batch, batches, workers,
-                               "transfer") as results:
+            arguments = (data, resolve_object(object_spec) if cluster is not None else object_spec, points, seed)
+            with batch_results(_setup, arguments, _run_batch, batches, workers, "transfer", cluster) as results:
                 for values in results:
                     database.store_transfer_qualities(second, parameters, values)
                     done.update(values)

@@ -1,0 +1,203 @@
+"""A build's batches on a Ray cluster (``--ray [ADDRESS]``).
+
+With an address (``HOST:PORT`` or ``auto``) the build joins that cluster. Without one, a
+private Ray instance is started on this machine: ``ray start --head`` in a process group of
+its own, under a guard process that ends the whole group when the build ends, however it
+ends (the guard reads a pipe from the build; a killed build closes it). Ray's own local mode
+would leave agent processes behind a killed driver.
+
+The driver alone writes files; workers only compute. A task runs one of today's batches: a
+worker prepares once per build (``setup(*arguments)``, the arguments through the object store,
+fetched by a worker only when it has not prepared that build yet), then ``run(batch)``. A task
+whose worker dies is retried by Ray (RAY_TASK_RETRIES); results come back in batch order, so
+each is written once. Ray is imported only here, and only with ``--ray``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from collections import deque
+
+from bimanual.errors import BimanualError, InvalidInputError
+
+RAY_TASK_RETRIES = 4           # attempts after a worker dies during a task
+START_TIMEOUT = 180.0          # s for the private instance to come up
+_PREPARED: dict = {"build": None}
+
+
+def _run_on_worker(build: str, setup, box: list, run, batch):
+    """One batch on a Ray worker: prepare for the build once, then run it. Returns (the
+    worker's host:pid, the batch's result)."""
+    if _PREPARED["build"] != build:
+        import ray
+
+        setup(*ray.get(box[0]))
+        _PREPARED["build"] = build
+    return f"{socket.gethostname()}:{os.getpid()}", run(batch)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class LocalHead:
+    """A private single-machine Ray instance with ``cpus`` CPUs on 127.0.0.1, in its own
+    process group under a guard (``python -m bimanual.cluster``); ``address`` to join it,
+    ``stop()`` (or the end of this process) ends every process of it."""
+
+    def __init__(self, cpus: int):
+        self.port = _free_port()
+        self.address = f"127.0.0.1:{self.port}"
+        self.guard = subprocess.Popen([sys.executable, "-m", "bimanual.cluster", str(self.port), str(cpus)],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                      text=True, start_new_session=True)
+        line = self._first_line()
+        if line.strip() != "ready":
+            error = self.guard.stderr.read().strip().splitlines()
+            self.stop()
+            raise BimanualError(f"the local Ray instance did not start: {error[-1] if error else line.strip()}")
+
+    def _first_line(self) -> str:
+        import selectors
+
+        with selectors.DefaultSelector() as selector:
+            selector.register(self.guard.stdout, selectors.EVENT_READ)
+            if not selector.select(START_TIMEOUT):
+                return f"no answer within {START_TIMEOUT:.0f} s"
+        return self.guard.stdout.readline() or "the guard ended"
+
+    def stop(self) -> None:
+        if self.guard.poll() is None:
+            self.guard.stdin.close()                 # the guard ends the instance's process group
+            try:
+                self.guard.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.guard.pid, signal.SIGKILL)
+                self.guard.wait()
+
+
+def _guard(port: int, cpus: int) -> None:
+    """The guard of a LocalHead (its own session): start the head, say "ready", wait until the
+    build closes the pipe (or dies), then end every process of the session."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)         # Ctrl-C reaches the build, which closes the pipe
+    temp = tempfile.mkdtemp(prefix="bimanual-ray-")
+    ray = shutil.which("ray", path=os.path.dirname(sys.executable)) or "ray"
+    command = [ray, "start", "--head", "--node-ip-address", "127.0.0.1", "--port", str(port),
+               "--num-cpus", str(cpus), "--include-dashboard", "false", "--disable-usage-stats",
+               "--dashboard-agent-listen-port", str(_free_port()),
+               "--temp-dir", temp]
+    try:
+        log = os.path.join(temp, "ray-start.log")       # a file: the daemons it starts keep their output
+        with open(log, "w") as output:
+            started = subprocess.run(command, stdin=subprocess.DEVNULL, stdout=output, stderr=subprocess.STDOUT)
+        if started.returncode != 0:
+            with open(log) as output:
+                lines = [line for line in output.read().strip().splitlines() if line.strip()]
+            print(lines[-1] if lines else f"ray start exited {started.returncode}", file=sys.stderr, flush=True)
+            return
+        print("ready", flush=True)
+        sys.stdin.read()                                  # until the build closes it or dies
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        os.killpg(0, signal.SIGTERM)
+        time.sleep(2.0)
+        shutil.rmtree(temp, ignore_errors=True)
+        os.killpg(0, signal.SIGKILL)                     # the stragglers, and the guard itself
+
+
+class RayCluster:
+    """A connection to a Ray cluster for one command: ``with RayCluster(address) as cluster``.
+    ``address`` None starts a private instance of ``cpus`` CPUs (default all cores)."""
+
+    def __init__(self, address: str | None = None, cpus: int | None = None):
+        self.address, self.cpus_wanted = address, cpus
+        self.head: LocalHead | None = None
+        self.workers_seen: set[str] = set()
+        self.cpus = 0
+
+    def __enter__(self) -> "RayCluster":
+        try:
+            import ray
+        except ImportError:
+            raise InvalidInputError("--ray needs Ray: pip install 'bimanual[ray]'") from None
+        if self.address is None:
+            self.head = LocalHead(max(1, self.cpus_wanted or os.cpu_count() or 1))
+        try:
+            ray.init(address=self.head.address if self.head else self.address, log_to_driver=False,
+                     logging_level="ERROR")
+        except (ConnectionError, ValueError, RuntimeError) as error:
+            self.__exit__(None, None, None)
+            raise InvalidInputError(f"cannot join the Ray cluster at {self.address}: {error}") from None
+        self.cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        self._task = ray.remote(max_retries=RAY_TASK_RETRIES)(_run_on_worker)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import ray
+
+        if ray.is_initialized():
+            ray.shutdown()
+        if self.head is not None:
+            self.head.stop()
+
+    def session(self, setup, arguments: tuple) -> "RaySession":
+        """The arguments of one build, put into the object store once."""
+        import ray
+
+        return RaySession(self, setup, [ray.put(arguments)], uuid.uuid4().hex)
+
+
+class RaySession:
+    """One build on a cluster: its setup, its arguments' reference, its key."""
+
+    def __init__(self, cluster: RayCluster, setup, box: list, build: str):
+        self.cluster, self.setup, self.box, self.build = cluster, setup, box, build
+
+    def results(self, run, batches, window: int | None = None):
+        """``run(batch)`` of each batch, in order, with at most ``window`` (default two per CPU)
+        tasks in flight; the tasks not consumed are cancelled when the caller stops."""
+        import ray
+
+        cluster = self.cluster
+        window = window or 2 * cluster.cpus
+        waiting, pending = iter(batches), deque()
+
+        def submit() -> None:
+            for batch in waiting:
+                pending.append(cluster._task.remote(self.build, self.setup, self.box, run, batch))
+                return
+
+        for _ in range(window):
+            submit()
+        try:
+            while pending:
+                try:
+                    worker, result = ray.get(pending.popleft())
+                except ray.exceptions.WorkerCrashedError:
+                    raise BimanualError(f"a Ray worker died {RAY_TASK_RETRIES + 1} times on one batch; every "
+                                        "batch before it is stored, rerun the same command to continue") from None
+                except ray.exceptions.RayTaskError as error:       # the batch's own error, in one line
+                    cause = error.cause
+                    if isinstance(cause, BimanualError):
+                        raise type(cause)(*cause.args) from None
+                    raise BimanualError(f"a batch failed on a Ray worker: {type(cause).__name__}: {cause}") from None
+                cluster.workers_seen.add(worker)
+                submit()
+                yield result
+        finally:
+            for reference in pending:
+                ray.cancel(reference)
+
+
+if __name__ == "__main__":
+    _guard(int(sys.argv[1]), int(sys.argv[2]))
