@@ -64,7 +64,7 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
               rolls: int = MAP_ROLLS, samples: int = MAP_SAMPLES, batch_size: int = MAP_BATCH_SIZE, seed: int = 0,
               workers: int | None = None, checkpoint: int = 50, self_collision: bool = True, explore: float = 0.9,
               step: float = 0.3, frontier_size: int = 200_000, plain_batches: int = MAP_PLAIN_BATCHES, progress=None,
-              on_batch=None, restart_other_plan: bool = False) -> ReachabilityMap:
+              on_batch=None, restart_other_plan: bool = False, cluster=None) -> ReachabilityMap:
     """Build (or resume) the map of one arm into ``output`` (HDF5); returns the map.
 
     With ``self_collision`` the configurations in which the robot hits itself are dropped
@@ -73,7 +73,9 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
     (every pose of the orbits, see bimanual.reachability.sampling.CellSampler). A batch holds
     ``batch_size`` samples, rounded down to whole orbits in the batches of orbits. An
     existing ``output`` of another plan raises MapPlanError, or, with ``restart_other_plan``
-    (for caches), is built again from nothing."""
+    (for caches), is built again from nothing. With a ``cluster`` (bimanual.cluster.RayCluster)
+    each batch's cells are found by its workers (see bimanual.reachability.distributed); the map
+    is the same bit for bit."""
     import numba
 
     from bimanual.kinematics.robots import robot_setup
@@ -133,6 +135,11 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
         progress.update_to(min(bar_total, -(-reachability.samples // batch_size)))
     if reachability.samples >= samples or converged(reachability.coverage):
         return reachability
+    on_cluster = None
+    if cluster is not None:
+        from bimanual.reachability.distributed import ClusterCells
+
+        on_cluster = ClusterCells(cluster, robot, arm, reachability, cover)
     previous_threads = numba.get_num_threads()
     numba.set_num_threads(max(1, min(workers or os.cpu_count() or 1, numba.config.NUMBA_NUM_THREADS)))
     reached = reachability.coverage[-1][1] if reachability.coverage else 0
@@ -144,7 +151,8 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
             q = configurations(chain, seed, batch, size, frontier, explore, step)
             if on_batch is not None:
                 on_batch(sampler.expand(q))
-            keys, masks = sampler.new_cells(q)
+            keys, masks = sampler.new_cells(q) if on_cluster is None else \
+                on_cluster.new_cells(sampler, sampler is plain, q)
             reached += sampler.mark(keys, masks)
             found = q[(keys >= 0).any(axis=1)]
             frontier = found if len(found) else frontier

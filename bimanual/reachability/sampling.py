@@ -261,6 +261,18 @@ def _mark(reached, keys, masks, directions, rolls):
     return new
 
 
+@njit(cache=True, nogil=True)
+def _drop_known(reached, keys, masks, directions, rolls):
+    """Clear the roll bits already reached from the masks; a key whose mask empties becomes -1."""
+    for n in range(keys.shape[0]):
+        if keys[n] < 0:
+            continue
+        mask = masks[n] & ~_reached_rolls(reached, keys[n] // directions, keys[n] % directions, rolls)
+        masks[n] = mask
+        if not mask:
+            keys[n] = -1
+
+
 def orbit_steps(chain, voxel: float, probes: int = 100_000) -> int:
     """Poses per orbit of the first joint: both limits and inner angles at most half a voxel
     apart at the farthest TCP from its axis (over random configurations) and 0.1 rad apart."""
@@ -320,6 +332,13 @@ class CellSampler:
         _new_cells(np.ascontiguousarray(q, dtype=np.float64), orbit, binning_of(grid, bins), self.reachability.reached,
                    self.sweep_sign, self.check, *self._covers, keys, masks)
         return keys, masks
+
+    def drop_known(self, keys: np.ndarray, masks: np.ndarray) -> None:
+        """Turn answers of new_cells computed against an older copy of the map's bits into the
+        answers against the map as it is (in place): what new_cells would have said, since a
+        cell's reach and its self-collision do not depend on the map."""
+        bins = self.reachability.bins
+        _drop_known(self.reachability.reached, keys.reshape(-1), masks.reshape(-1), bins.directions, bins.rolls)
 
     def mark(self, keys: np.ndarray, masks: np.ndarray) -> int:
         """Mark the answers of new_cells in the map; returns how many cells were new."""
