@@ -19,13 +19,17 @@ def add_ray_option(parser) -> None:
 @contextmanager
 def ray_cluster(args):
     """The bimanual.cluster.RayCluster of ``--ray`` for the command's run, None without it
-    (Ray is then not imported)."""
+    (Ray is then not imported). Ray's messages to the driver (a worker died, ...) go to
+    standard error: standard output stays the command's answer."""
+    import sys
+    from contextlib import redirect_stdout
+
     if getattr(args, "ray", None) is None:
         yield None
         return
     from bimanual.cluster import RayCluster
 
-    with RayCluster(None if args.ray == "local" else args.ray, args.workers) as cluster:
+    with RayCluster(None if args.ray == "local" else args.ray, args.workers) as cluster, redirect_stdout(sys.stderr):
         yield cluster
 
 

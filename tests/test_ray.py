@@ -1,0 +1,169 @@
+"""Builds on a real Ray cluster: a head with two worker CPUs started by these tests on
+127.0.0.1. The same grasps, the same map bit for bit and the same transfer qualities as local
+builds; a worker killed during a build and a driver killed and rerun lose nothing, duplicate
+nothing and leave no process behind."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from bimanual.cluster import LocalHead, RayCluster
+
+GRASP_COLUMNS = "hypothesis, hand, object, object_T_hand, joints, contacts, force_closure, metrics, parameters"
+
+
+@pytest.fixture(scope="module")
+def head():
+    started = LocalHead(2)
+    yield started
+    started.stop()
+
+
+def stored_rows(db) -> list[tuple]:
+    with sqlite3.connect(db) as connection:
+        return connection.execute(f"SELECT {GRASP_COLUMNS} FROM grasps ORDER BY hypothesis").fetchall()
+
+
+@pytest.fixture(scope="module")
+def local_grasps(tmp_path_factory):
+    """A local build (one process) of 24 Panda grasps on the cookie box, seed 7."""
+    from bimanual.synthesis.build import build_grasps
+
+    db = tmp_path_factory.mktemp("local") / "grasps.db"
+    build_grasps("panda_gripper", "cookie_box", str(db), 24, seed=7, workers=1, batch=4)
+    return db
+
+
+def grasps_command(db, *extra) -> list[str]:
+    return ["bimanual", "grasps", "build", "--hand", "panda_gripper", "--object", "cookie_box", "--grasps", "24",
+            "--seed", "7", "--batch", "4", "--db", str(db), *extra]
+
+
+def processes() -> dict[int, dict]:
+    """Every live process: {pid: {ppid, session, name}} (zombies left out)."""
+    found = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as file:
+                stat = file.read()
+            with open(f"/proc/{entry}/cmdline", "rb") as file:
+                name = file.read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()
+        if fields[0] != "Z":
+            found[int(entry)] = {"ppid": int(fields[1]), "session": int(fields[3]), "name": name}
+    return found
+
+
+def wait_for_hypotheses(db, count: int, process, timeout: float = 300.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert process.poll() is None, process.stderr.read()
+        if os.path.exists(db):
+            try:
+                with sqlite3.connect(db) as connection:
+                    done = connection.execute("SELECT SUM(hypotheses_done) FROM builds").fetchone()[0] or 0
+                if done >= count:
+                    return
+            except sqlite3.OperationalError:
+                pass
+        time.sleep(0.2)
+    raise AssertionError(f"no {count} hypotheses stored within {timeout} s")
+
+
+def test_a_grasp_build_on_ray_stores_the_rows_of_a_local_build(head, local_grasps, tmp_path):
+    result = subprocess.run(grasps_command(tmp_path / "ray.db", "--ray", head.address, "--json"),
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["force_closure"] == 24 and summary["ray_cpus"] == 2 and 1 <= summary["ray_workers"] <= 2
+    assert stored_rows(tmp_path / "ray.db") == stored_rows(local_grasps)
+
+
+def test_transfer_qualities_on_ray_equal_the_local_ones(head, local_grasps):
+    from bimanual.transfer.build import transfer_qualities
+
+    with RayCluster(head.address) as cluster:
+        on_ray, _ = transfer_qualities(str(local_grasps), "panda_gripper", "cookie_box", "allegro_left",
+                                       points=800, seed=3, cluster=cluster)
+        assert cluster.workers_seen
+    local, _ = transfer_qualities(str(local_grasps), "panda_gripper", "cookie_box", "allegro_right",
+                                  points=800, seed=3, workers=1)
+    assert len(on_ray) == 24
+    assert on_ray == local              # the second hand is not part of the four values
+
+
+def test_a_map_built_on_ray_is_bit_for_bit_the_local_map(head, tmp_path):
+    """Baxter's left arm, self-collision filtered, plain batches and orbits."""
+    from bimanual.reachability.build import build_map
+
+    plan = dict(voxel=0.1, directions=40, rolls=8, samples=300_000, batch_size=50_000, seed=2, self_collision=True,
+                plain_batches=2)
+    local = build_map("baxter", "left", tmp_path / "local.h5", workers=1, **plan)
+    with RayCluster(head.address) as cluster:
+        on_ray = build_map("baxter", "left", tmp_path / "ray.h5", cluster=cluster, **plan)
+        assert cluster.workers_seen
+    assert on_ray.samples == local.samples and local.reached_cells() > 0
+    np.testing.assert_array_equal(on_ray.reached, local.reached)
+    np.testing.assert_array_equal(on_ray.frontier, local.frontier)
+    assert on_ray.coverage == local.coverage
+
+
+def test_a_worker_killed_during_a_build_loses_and_duplicates_nothing(head, local_grasps, tmp_path):
+    db = tmp_path / "killed_worker.db"
+    build = subprocess.Popen(grasps_command(db, "--ray", head.address, "--json"), stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for_hypotheses(db, 200, build)
+        head_session = processes()[head.guard.pid]["session"]
+        deadline, victim = time.monotonic() + 120, None
+        while victim is None and time.monotonic() < deadline:
+            victim = next((pid for pid, p in processes().items()
+                           if p["session"] == head_session and "_run_on_worker" in p["name"]), None)
+            time.sleep(0.05)
+        assert victim is not None, "no worker was running a batch"
+        os.kill(victim, signal.SIGKILL)
+        out, err = build.communicate(timeout=600)
+    finally:
+        build.kill()
+    assert build.returncode == 0, err
+    assert out.strip().startswith("{"), (out, err)
+    assert json.loads(out)["force_closure"] == 24
+    assert victim not in processes()
+    assert stored_rows(db) == stored_rows(local_grasps)
+
+
+def test_a_killed_driver_leaves_no_ray_process_and_the_rerun_continues(local_grasps, tmp_path):
+    """--ray without an address: the private instance ends with its driver, however it ends."""
+    db = tmp_path / "killed_driver.db"
+    build = subprocess.Popen(grasps_command(db, "--ray", "--workers", "2"), stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for_hypotheses(db, 200, build)
+        guards = [pid for pid, p in processes().items() if p["ppid"] == build.pid and "bimanual.cluster" in p["name"]]
+        assert len(guards) == 1
+        session = processes()[guards[0]]["session"]
+        assert sum(p["session"] == session for p in processes().values()) >= 3       # head, raylet, workers
+        os.kill(build.pid, signal.SIGKILL)
+        build.wait()
+    finally:
+        build.kill()
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and any(p["session"] == session for p in processes().values()):
+        time.sleep(0.2)
+    assert not [p["name"] for p in processes().values() if p["session"] == session]
+    partial = len(stored_rows(db))
+    assert 0 < partial < 24
+    result = subprocess.run(grasps_command(db, "--ray", "--workers", "2", "--json"), capture_output=True, text=True,
+                            timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert stored_rows(db) == stored_rows(local_grasps)
