@@ -30,6 +30,7 @@ from bimanual.errors import BimanualError, InvalidInputError
 
 RAY_TASK_RETRIES = 4           # attempts after a worker dies during a task
 START_TIMEOUT = 180.0          # s for the private instance to come up
+CONNECT_TIMEOUT = 10.0         # s for a cluster's head to answer
 _PREPARED: dict = {"build": None}
 
 
@@ -115,6 +116,20 @@ def _guard(port: int, cpus: int) -> None:
         os.killpg(0, signal.SIGKILL)                     # the stragglers, and the guard itself
 
 
+def _check_reachable(address: str) -> None:
+    """A HOST:PORT that nothing answers on is an InvalidInputError now (Ray itself would retry for minutes)."""
+    if address == "auto":
+        return
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit():
+        raise InvalidInputError(f"--ray {address}: give HOST:PORT of the cluster's head (e.g. 10.0.0.1:6379) or auto")
+    try:
+        socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT).close()
+    except OSError as error:
+        raise InvalidInputError(f"--ray {address}: no Ray head answers there ({error.strerror or error}); "
+                                f"start one with `ray start --head --port {port}`") from None
+
+
 class RayCluster:
     """A connection to a Ray cluster for one command: ``with RayCluster(address) as cluster``.
     ``address`` None starts a private instance of ``cpus`` CPUs (default all cores)."""
@@ -132,6 +147,8 @@ class RayCluster:
             raise InvalidInputError("--ray needs Ray: pip install 'bimanual[ray]'") from None
         if self.address is None:
             self.head = LocalHead(max(1, self.cpus_wanted or os.cpu_count() or 1))
+        else:
+            _check_reachable(self.address)
         try:
             ray.init(address=self.head.address if self.head else self.address, log_to_driver=False,
                      logging_level="ERROR")
