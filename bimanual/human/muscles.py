@@ -1,0 +1,155 @@
+"""The musculoskeletal right hand of MyoSuite (MyoHand, from the ``myo-sim`` package's own
+model files: no download), through MuJoCo: 23 joints (forearm, wrist, thumb, four fingers),
+39 muscle-tendon units, bodies for contacts.
+
+- ``f_max`` (N): each muscle's maximum isometric force, as the model gives it (the actuator's
+  force parameter; Holzbaur et al. 2005's MoBL model and the 2nd-Hand model).
+- ``pcsa`` (m^2): the physiological cross-sectional area, F_max / specific tension. The model
+  gives no PCSA; the specific tension is SPECIFIC_TENSION unless the user gives another.
+- ``moment_arms(q)`` (nv, muscles) m: the joint torque per newton of muscle tension at the
+  posture q, R = -dL/dq (L the muscle-tendon length; a shortening muscle turns the joint the
+  way its moment arm is positive). Joint torques of tensions F are R @ F.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import warnings
+from contextlib import contextmanager
+from functools import cached_property
+
+import numpy as np
+
+from bimanual.errors import InvalidInputError
+
+SPECIFIC_TENSION = 35.0e4     # N/m^2 (35 N/cm^2): a value common in musculoskeletal models; the
+                              # MyoHand files give F_max only, so PCSA = F_max / this; override it
+MODEL_NAME = "myohand_r"
+# the joints the hand's equilibrium is taken over: thumb and fingers; the forearm and wrist are
+# held by the arm (their torques are not asked of the hand's muscles)
+HELD_JOINTS = ("pro_sup_r", "deviation_r", "flexion_r")
+FINGERTIPS = {"thumb": "distal_thumb_r", "index": "distph2_r", "middle": "distph3_r", "ring": "distph4_r",
+              "little": "distph5_r"}
+
+
+@contextmanager
+def _quiet_stderr():
+    """Standard error closed at the file-descriptor level (MuJoCo's compiler prints there)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with open(os.devnull, "w") as devnull:
+        os.dup2(devnull.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+class MusculoskeletalHand:
+    """MyoHand's model and data (MuJoCo), its muscles and joints."""
+
+    def __init__(self, specific_tension: float = SPECIFIC_TENSION):
+        try:
+            import mujoco
+            import myo_sim
+        except ImportError:
+            raise InvalidInputError("the human hand needs MyoSuite's models: pip install myo-sim") from None
+        if not (np.isfinite(specific_tension) and specific_tension > 0):
+            raise InvalidInputError("the specific tension must be a positive number of N/m^2")
+        with warnings.catch_warnings(), _quiet_stderr():
+            warnings.simplefilter("ignore")          # myo-sim's note on an empty attachment prefix
+            self.model = myo_sim.load_model(MODEL_NAME)
+        self.data = mujoco.MjData(self.model)
+        self.specific_tension = float(specific_tension)
+        model = self.model
+        self.joint_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
+        self.muscle_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in range(model.nu)]
+        if model.nq != model.nv or model.nq != len(self.joint_names):
+            raise InvalidInputError(f"{MODEL_NAME}: expected one hinge per joint")
+
+    @cached_property
+    def f_max(self) -> np.ndarray:
+        """(muscles,) N."""
+        forces = np.asarray(self.model.actuator_gainprm[:, 2], dtype=float).copy()
+        if np.any(forces <= 0):
+            raise InvalidInputError(f"{MODEL_NAME}: a muscle without a maximum isometric force")
+        return forces
+
+    @property
+    def pcsa(self) -> np.ndarray:
+        """(muscles,) m^2: F_max / specific tension."""
+        return self.f_max / self.specific_tension
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """(joints, 2) rad."""
+        return np.asarray(self.model.jnt_range, dtype=float).copy()
+
+    @property
+    def free_joints(self) -> np.ndarray:
+        """Indices of the joints the hand's own muscles must hold (all but HELD_JOINTS)."""
+        return np.array([k for k, name in enumerate(self.joint_names) if name not in HELD_JOINTS])
+
+    def posture(self, joints: dict[str, float] | None = None) -> np.ndarray:
+        """q (joints,) rad: the given joints {name: rad}, the others 0; unknown names refused."""
+        joints = joints or {}
+        unknown = sorted(set(joints) - set(self.joint_names))
+        if unknown:
+            raise InvalidInputError(f"MyoHand has no joints {unknown} (its joints: {', '.join(self.joint_names)})")
+        q = np.zeros(self.model.nq)
+        for name, value in joints.items():
+            q[self.joint_names.index(name)] = float(value)
+        return q
+
+    def _at(self, q: np.ndarray) -> None:
+        import mujoco
+
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.model.nq,) or not np.all(np.isfinite(q)):
+            raise InvalidInputError(f"a MyoHand posture is {self.model.nq} finite joint angles")
+        self.data.qpos[:] = q
+        mujoco.mj_fwdPosition(self.model, self.data)
+
+    def muscle_lengths(self, q: np.ndarray) -> np.ndarray:
+        """(muscles,) m: the muscle-tendon lengths at q."""
+        self._at(q)
+        return np.asarray(self.data.actuator_length, dtype=float).copy()
+
+    def moment_arms(self, q: np.ndarray) -> np.ndarray:
+        """R (joints, muscles) m at q: joint torques (N m) = R @ tensions (N)."""
+        import mujoco
+
+        self._at(q)
+        moment = np.zeros((self.model.nu, self.model.nv))
+        mujoco.mju_sparse2dense(moment, self.data.actuator_moment, self.data.moment_rownnz,
+                                self.data.moment_rowadr, self.data.moment_colind)
+        return -moment.T
+
+    def body_pose(self, q: np.ndarray, body: str) -> np.ndarray:
+        """world_T_body (4, 4) at q (the model's world frame, m)."""
+        self._at(q)
+        index = self._body(body)
+        pose = np.eye(4)
+        pose[:3, :3] = np.asarray(self.data.xmat[index]).reshape(3, 3)
+        pose[:3, 3] = self.data.xpos[index]
+        return pose
+
+    def point_jacobian(self, q: np.ndarray, body: str, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(3, joints) each: the linear velocity of a point fixed to ``body`` (world
+        coordinates at q, m) and the body's angular velocity, per joint velocity."""
+        import mujoco
+
+        self._at(q)
+        linear, angular = np.zeros((3, self.model.nv)), np.zeros((3, self.model.nv))
+        mujoco.mj_jac(self.model, self.data, linear, angular, np.asarray(point, dtype=float), self._body(body))
+        return linear, angular
+
+    def _body(self, name: str) -> int:
+        import mujoco
+
+        index = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+        if index < 0:
+            raise InvalidInputError(f"MyoHand has no body {name!r}")
+        return index

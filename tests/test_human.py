@@ -1,0 +1,122 @@
+"""The musculoskeletal hand (MyoSuite's MyoHand through MuJoCo) and the forces of a human
+grasp: moment arms against finite differences of the muscle-tendon lengths, the fatigue
+index's quadratic program against a second solver, the equilibrium's residual."""
+
+import numpy as np
+import pytest
+
+from bimanual.errors import InvalidInputError
+
+# a thumb-index pinch posture (rad) at which the muscles can hold a small object between the pads
+PINCH = {"cmc_flexion_r": -0.524, "cmc_abduction_r": 0.251, "mp_flexion_r": 0.636, "ip_flexion_r": -0.058,
+         "mcp2_flexion_r": 1.54, "mcp2_abduction_r": 0.039, "pm2_flexion_r": 1.545, "md2_flexion_r": 1.315}
+PADS = (("distal_thumb_r", "distal_thumb_coll_2_r"), ("distph2_r", "distph2_coll_2_r"))
+
+
+@pytest.fixture(scope="module")
+def hand():
+    from bimanual.human.muscles import MusculoskeletalHand
+
+    return MusculoskeletalHand()
+
+
+def pinch(hand, mass: float):
+    """The equations of the pinch holding ``mass`` kg between the two finger pads."""
+    import mujoco
+
+    from bimanual.human.equilibrium import GraspEquations, HumanContact
+
+    q = hand.posture(PINCH)
+    hand.moment_arms(q)                                            # puts the model at q
+    pads = [hand.data.geom_xpos[mujoco.mj_name2id(hand.model, mujoco.mjtObj.mjOBJ_GEOM, g)].copy() for _, g in PADS]
+    towards_index = (pads[1] - pads[0]) / np.linalg.norm(pads[1] - pads[0])
+    contacts = [HumanContact(PADS[0][0], pads[0], towards_index), HumanContact(PADS[1][0], pads[1], -towards_index)]
+    return GraspEquations(hand, q, contacts, (pads[0] + pads[1]) / 2, [0, 0, -9.81 * mass, 0, 0, 0])
+
+
+def test_the_hand_has_its_muscles_and_joints(hand):
+    assert len(hand.joint_names) == 23 and len(hand.muscle_names) == 39
+    assert np.all(hand.f_max > 0) and np.allclose(hand.pcsa * hand.specific_tension, hand.f_max)
+    with pytest.raises(InvalidInputError, match="no joints"):
+        hand.posture({"elbow": 0.3})
+
+
+def test_moment_arms_are_finite_differences_of_the_tendon_lengths(hand):
+    q = hand.posture(PINCH)
+    moment_arms = hand.moment_arms(q)
+    step = 1e-6
+    for j in range(len(q)):
+        dq = np.zeros_like(q)
+        dq[j] = step
+        shortening = -(hand.muscle_lengths(q + dq) - hand.muscle_lengths(q - dq)) / (2 * step)
+        np.testing.assert_allclose(moment_arms[j], shortening, atol=1e-7)
+    assert np.abs(moment_arms).max() > 0.005                     # some muscle has a centimetre-scale arm
+
+
+def test_the_muscle_forces_balance_the_joint_torques_the_contacts_need(hand):
+    from bimanual.human.equilibrium import least_fatigue
+
+    equations = pinch(hand, 0.1)
+    forces, x = least_fatigue(equations)
+    assert equations.residual(x) <= 1e-6
+    assert np.all(forces.tensions >= 0) and np.all(forces.tensions <= hand.f_max + 1e-9)
+    # the hand's joints: R F = J^T f + Jw^T tau n, recomputed here from the hand model
+    q = hand.posture(PINCH)
+    needed = np.zeros(len(q))
+    for contact, force, torsion, normal in zip(equations.contacts, forces.forces, forces.torsion, equations.normals):
+        linear, angular = hand.point_jacobian(q, contact.body, contact.position)
+        needed += linear.T @ force + angular.T @ (torsion * normal)
+    produced = hand.moment_arms(q) @ forces.tensions
+    free = hand.free_joints
+    assert np.abs(produced[free] - needed[free]).max() <= 1e-6 * max(np.abs(needed[free]).max(), 1e-9)
+    # the object's weight is held
+    assert forces.forces.sum(axis=0) == pytest.approx([0, 0, 9.81 * 0.1], abs=1e-6)
+
+
+def test_the_fatigue_index_grows_with_the_load_and_is_zero_without_one(hand):
+    from bimanual.human.equilibrium import fatigue_index, least_fatigue, normalised_fatigue
+
+    values = []
+    for mass in (0.0, 0.05, 0.1, 0.2):
+        forces, _ = least_fatigue(pinch(hand, mass))
+        values.append(fatigue_index(forces.tensions, hand.pcsa))
+    assert values[0] == pytest.approx(0.0, abs=1e-6)
+    assert values[1] < values[2] < values[3]
+    normalised = normalised_fatigue(values[3], len(hand.pcsa), hand.specific_tension)
+    assert 0.0 < normalised < 1.0
+
+
+def test_the_fatigue_quadratic_program_agrees_with_a_second_solver(hand):
+    """OSQP's answer against scipy's SLSQP on the same problem (from a feasible start: the
+    least-normal-force equilibrium of HiGHS)."""
+    from scipy.optimize import minimize
+
+    from bimanual.human.equilibrium import fatigue_index, least_fatigue, least_normal_forces
+
+    equations = pinch(hand, 0.1)
+    forces, x = least_fatigue(equations)
+    size = equations.equality.shape[1]
+    muscles = slice(size - equations.muscles, size)
+    scale = 1.0 / (hand.pcsa * 1e6) ** 2
+    start = least_normal_forces(equations)
+    assert start is not None
+    x0 = np.concatenate([np.zeros(size - equations.muscles), start.tensions])
+    result = minimize(lambda v: float(np.sum(scale * v[muscles] ** 2)), x0, jac=lambda v: np.concatenate(
+        [np.zeros(size - equations.muscles), 2 * scale * v[muscles]]), method="SLSQP",
+        constraints=[{"type": "eq", "fun": lambda v: equations.equality @ v - equations.target,
+                      "jac": lambda v: equations.equality},
+                     {"type": "ineq", "fun": lambda v: -equations.torsion_rows @ v, "jac": lambda v: -equations.torsion_rows}],
+        bounds=list(zip(np.zeros(size), equations.upper)), options={"maxiter": 2000, "ftol": 1e-14})
+    assert result.success, result.message
+    other = fatigue_index(result.x[muscles], hand.pcsa)
+    ours = fatigue_index(forces.tensions, hand.pcsa)
+    assert ours == pytest.approx(other, rel=1e-3)
+
+
+def test_least_normal_forces_need_no_more_than_the_least_fatigue_forces(hand):
+    from bimanual.human.equilibrium import least_fatigue, least_normal_forces
+
+    equations = pinch(hand, 0.1)
+    least = least_normal_forces(equations)
+    fatigue, _ = least_fatigue(equations)
+    assert 0 < least.total_normal_force <= fatigue.total_normal_force + 1e-6
