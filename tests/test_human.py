@@ -80,7 +80,8 @@ def test_the_fatigue_index_grows_with_the_load_and_is_zero_without_one(hand):
     for mass in (0.0, 0.05, 0.1, 0.2):
         forces, _ = least_fatigue(pinch(hand, mass))
         values.append(fatigue_index(forces.tensions, hand.pcsa))
-    assert values[0] == pytest.approx(0.0, abs=1e-6)
+    full_scale = len(hand.pcsa) * hand.specific_tension**2          # Q_E1 with every muscle at F_max
+    assert values[0] <= 1e-9 * full_scale                           # zero but for the solver's tolerance
     assert values[1] < values[2] < values[3]
     normalised = normalised_fatigue(values[3], len(hand.pcsa), hand.specific_tension)
     assert 0.0 < normalised < 1.0
@@ -120,3 +121,59 @@ def test_least_normal_forces_need_no_more_than_the_least_fatigue_forces(hand):
     least = least_normal_forces(equations)
     fatigue, _ = least_fatigue(equations)
     assert 0 < least.total_normal_force <= fatigue.total_normal_force + 1e-6
+
+
+@pytest.fixture(scope="module")
+def cylinder_grasp():
+    """Seed 000's 50 mm x 200 mm cylinder (193 g) closed on by the MyoHand, the hand near one end."""
+    from bimanual.geometry.objects import catalogue_object
+    from bimanual.human.closure import close_hand, palm_pose
+    from bimanual.human.muscles import MusculoskeletalHand
+
+    target = catalogue_object("cylinder_193g")
+    hand = MusculoskeletalHand(object_mesh=target.mesh)
+    axis = np.eye(3)[int(np.argmax(target.mesh.extents))]
+    return hand, target, close_hand(hand, palm_pose(hand, axis, 0.07))
+
+
+def test_the_closed_hand_touches_the_cylinder_on_its_surface(cylinder_grasp):
+    """Every touching contact on the mesh's surface (trimesh's distance), its normal the
+    surface's inward normal there; each closed digit stopped at its first touch."""
+    import trimesh
+
+    from bimanual.human.closure import DIGITS, STEP, _closing_limits
+    from bimanual.human.measures import human_contacts
+
+    hand, target, grasp = cylinder_grasp
+    contacts = human_contacts(hand, grasp)
+    assert len(contacts) >= 4
+    object_T_world = np.linalg.inv(grasp.world_T_object)
+    points = np.array([c.position for c in contacts]) @ object_T_world[:3, :3].T + object_T_world[:3, 3]
+    closest, distance, faces = trimesh.proximity.closest_point(target.mesh, points)
+    assert distance.max() < 2e-3
+    normals = np.array([c.normal for c in contacts]) @ object_T_world[:3, :3].T
+    radial = -points[:, :2] / np.linalg.norm(points[:, :2], axis=1, keepdims=True)     # side of the cylinder
+    on_side = np.abs(points[:, 2]) < 0.1 - 2e-3
+    assert np.all(np.einsum("ij,ij->i", normals[on_side, :2], radial[on_side]) > 0.95)
+    for digit, share in grasp.closed.items():
+        if share >= 1.0 or share <= STEP:
+            continue
+        indices = [hand.joint_names.index(j) for j in DIGITS[digit]]
+        further = grasp.q.copy()
+        start = grasp.q[indices].copy()
+        further[indices] = start + 0.2 * (_closing_limits(hand, grasp.q, indices, digit) - start)
+        assert min(d for *_, d in hand.object_contacts(further)) < 0           # closing on would press in
+
+
+def test_the_twelve_measures_of_a_human_grasp(cylinder_grasp):
+    from bimanual.human.measures import human_grasp_measures
+
+    hand, target, grasp = cylinder_grasp
+    result = human_grasp_measures(hand, grasp, target)
+    metrics = result["metrics"]
+    for name in ("Q_A1", "Q_A2", "Q_A3", "Q_B1", "Q_B2", "Q_B3", "Q_C1", "Q_C2", "Q_C3", "Q_D1", "Q_D2", "Q_E1"):
+        assert name in metrics and metrics[name] is not None and np.isfinite(metrics[name]), name
+    assert result["held"] and metrics["Q_C3"] > 0
+    assert 0.0 < metrics["Q_E1N"] <= 1.0 and 0.0 <= metrics["Q_D1"] <= 1.0 and 0.0 <= metrics["Q_D2"] <= 1.0
+    tensions = np.array(list(result["muscle_tensions"].values()))
+    assert np.all(tensions >= 0) and np.all(tensions <= hand.f_max + 1e-6)

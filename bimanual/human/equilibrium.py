@@ -14,7 +14,7 @@ the tensions F of the hand's muscles, 0 <= F <= F_max. Equations:
   arm). The segments' own weight is left out (grams against the object's hundreds).
 
 Q_C3 (seed 000 eq. 9) takes the forces of least total normal force (a linear program, HiGHS);
-Q_E1 (eq. 13) the tensions of least sum (F_j / PCSA_j)^2 (a convex quadratic program, OSQP),
+Q_E1 (eq. 13) the tensions of least sum (F_j / PCSA_j)^2 (a convex quadratic program, Clarabel),
 normalised as Q_E1N = 1 - Q_E1 / (m S_max^2) with S_max the specific tension (the stress a
 muscle bears at F_max, the same for all muscles as the seed assumes).
 """
@@ -135,26 +135,30 @@ def least_normal_forces(equations: GraspEquations) -> GraspForces | None:
 
 
 def least_fatigue(equations: GraspEquations) -> tuple[GraspForces, np.ndarray] | None:
-    """The equilibrium of least sum (F_j / PCSA_j)^2 (seed 000 eq. 13) by OSQP, or None when
-    the muscles cannot hold the object; also the solution vector x."""
-    import osqp
+    """The equilibrium of least sum (F_j / PCSA_j)^2 (seed 000 eq. 13), a convex QP solved by
+    Clarabel (an interior-point solver: the contact forces have no cost, a wide null space that
+    first-order solvers such as OSQP crawl through), or None when the muscles cannot hold the
+    object; also the solution vector x."""
+    import clarabel
     from scipy import sparse
 
     size = equations.equality.shape[1]
     muscles = slice(size - equations.muscles, size)
-    # scaled to stresses in MPa: the objective's entries near 1 for the solver
+    # stresses in MPa: the objective's entries near 1 for the solver
     weights = np.zeros(size)
     weights[muscles] = 1.0 / (equations.hand.pcsa * 1e6) ** 2
-    constraints = sparse.csc_matrix(np.vstack([equations.equality, equations.torsion_rows, np.eye(size)]))
-    lower = np.concatenate([equations.target, np.full(equations.k, -np.inf), np.zeros(size)])
-    upper = np.concatenate([equations.target, np.zeros(equations.k), equations.upper])
-    solver = osqp.OSQP()
-    solver.setup(sparse.diags(2.0 * weights).tocsc(), np.zeros(size), constraints, lower, upper, verbose=False,
-                 eps_abs=1e-10, eps_rel=1e-10, max_iter=200_000, polishing=True)
-    result = solver.solve(raise_error=False)
-    if result.info.status_val not in (1, 2):          # solved, solved inaccurately
+    bounded = np.flatnonzero(np.isfinite(equations.upper))
+    rows = sparse.vstack([sparse.csc_matrix(equations.equality), sparse.csc_matrix(equations.torsion_rows),
+                          -sparse.identity(size), sparse.identity(size).tocsr()[bounded]]).tocsc()
+    bounds = np.concatenate([equations.target, np.zeros(equations.k + size), equations.upper[bounded]])
+    cones = [clarabel.ZeroConeT(len(equations.target)), clarabel.NonnegativeConeT(equations.k + size + len(bounded))]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    solution = clarabel.DefaultSolver(sparse.diags(2.0 * weights).tocsc(), np.zeros(size), rows, bounds, cones,
+                                      settings).solve()
+    if solution.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
         return None
-    x = np.clip(result.x, 0.0, equations.upper)
+    x = np.clip(np.asarray(solution.x), 0.0, equations.upper)
     return equations.forces(x), x
 
 

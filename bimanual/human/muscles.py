@@ -50,7 +50,7 @@ def _quiet_stderr():
 class MusculoskeletalHand:
     """MyoHand's model and data (MuJoCo), its muscles and joints."""
 
-    def __init__(self, specific_tension: float = SPECIFIC_TENSION):
+    def __init__(self, specific_tension: float = SPECIFIC_TENSION, object_mesh=None):
         try:
             import mujoco
             import myo_sim
@@ -60,7 +60,15 @@ class MusculoskeletalHand:
             raise InvalidInputError("the specific tension must be a positive number of N/m^2")
         with warnings.catch_warnings(), _quiet_stderr():
             warnings.simplefilter("ignore")          # myo-sim's note on an empty attachment prefix
-            self.model = myo_sim.load_model(MODEL_NAME)
+            spec = myo_sim.load_spec(MODEL_NAME)
+        if object_mesh is not None:                  # a mocap body: moved by place_object, touched by the hand
+            spec.add_mesh(name="object_mesh", uservert=np.asarray(object_mesh.vertices, np.float32).ravel(),
+                          userface=np.asarray(object_mesh.faces, np.int32).ravel())
+            spec.worldbody.add_body(name="object", mocap=True).add_geom(
+                type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object_mesh", contype=0, conaffinity=1)
+        with warnings.catch_warnings(), _quiet_stderr():
+            warnings.simplefilter("ignore")
+            self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.specific_tension = float(specific_tension)
         model = self.model
@@ -111,6 +119,36 @@ class MusculoskeletalHand:
             raise InvalidInputError(f"a MyoHand posture is {self.model.nq} finite joint angles")
         self.data.qpos[:] = q
         mujoco.mj_fwdPosition(self.model, self.data)
+
+    def place_object(self, world_T_object: np.ndarray) -> None:
+        """Put the object (given at construction) at world_T_object (4, 4)."""
+        from scipy.spatial.transform import Rotation
+
+        if self.model.nmocap != 1:
+            raise InvalidInputError("this hand was loaded without an object")
+        x, y, z, w = Rotation.from_matrix(np.asarray(world_T_object)[:3, :3]).as_quat()
+        self.data.mocap_pos[0] = np.asarray(world_T_object)[:3, 3]
+        self.data.mocap_quat[0] = (w, x, y, z)
+
+    def object_contacts(self, q: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray, float]]:
+        """The hand's contacts with the object at q: (hand body, position (m, world), inward
+        normal (into the object), signed distance (m, < 0 penetrating)), by MuJoCo's collision
+        of the hand's contact geoms with the object mesh (its convex hull)."""
+        import mujoco
+
+        self._at(q)
+        model, data = self.model, self.data
+        object_body = model.nbody - 1
+        found = []
+        for contact in data.contact[:data.ncon]:
+            first, second = model.geom_bodyid[contact.geom1], model.geom_bodyid[contact.geom2]
+            if object_body not in (first, second) or first == second:
+                continue
+            normal = np.array(contact.frame[:3])                 # from geom1 towards geom2
+            hand_body, inward = (first, normal) if second == object_body else (second, -normal)
+            found.append((mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, hand_body), np.array(contact.pos),
+                          inward, float(contact.dist)))
+        return found
 
     def muscle_lengths(self, q: np.ndarray) -> np.ndarray:
         """(muscles,) m: the muscle-tendon lengths at q."""

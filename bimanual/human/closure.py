@@ -1,0 +1,179 @@
+"""Closing the human hand on an object: each digit flexes until it touches.
+
+The object is put in front of the palm (``palm_pose``: its centre on the palm's normal, a
+chosen object axis across the palm, shifted along that axis by ``offset``, and backed off
+the palm until the open fingers are clear of it); the thumb takes the preshape of its CMC
+joint's range (flexion, abduction) that is clear of the object and nearest to it; then
+every digit closes on its own: its
+joints move together from the preshape towards the limit on the side that brings the digit's
+tip nearer the object (flexion, for the fingers), a share t of the way, t stepped until one of the digit's contact geoms touches the object (MuJoCo's
+collision, the hand's contact geoms against the object's convex hull) and then bisected to
+the first touch within TOUCH_TOLERANCE. The contacts are those of the final posture: their
+points, inward normals and the hand bodies touching.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bimanual.errors import InvalidInputError
+
+DIGITS = {
+    "thumb": ("cmc_flexion_r", "cmc_abduction_r", "mp_flexion_r", "ip_flexion_r"),
+    "index": ("mcp2_flexion_r", "pm2_flexion_r", "md2_flexion_r"),
+    "middle": ("mcp3_flexion_r", "pm3_flexion_r", "md3_flexion_r"),
+    "ring": ("mcp4_flexion_r", "pm4_flexion_r", "md4_flexion_r"),
+    "little": ("mcp5_flexion_r", "pm5_flexion_r", "md5_flexion_r"),
+}
+PRESHAPE: dict[str, float] = {}          # rad: the open hand (the thumb's is chosen per object)
+THUMB_GRID = 9                           # candidate thumb preshapes per CMC joint
+STEP = 0.02                              # share of a digit's range per closing step
+TOUCH_TOLERANCE = 2e-4                   # m: the first touch is found to this penetration
+GAP_STEP = 0.001                         # m: the object backs off the palm in these steps
+
+
+@dataclass
+class HumanGrasp:
+    """A closed human grasp: the posture q (rad), the object's pose world_T_object, the
+    contacts [(hand body, position, inward normal, distance)] (world frame), and per digit the
+    share of its range it closed (1: it met nothing)."""
+
+    q: np.ndarray
+    world_T_object: np.ndarray
+    contacts: list
+    closed: dict[str, float]
+
+
+def palm_frame(hand) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """At the preshape: the palm's centre (between the third metacarpal's base and the middle
+    finger's MCP, m), the direction along the fingers, across the palm (index to little) and
+    the palm's normal (the side the fingers flex to), world frame."""
+    q = hand.posture(PRESHAPE)
+    base, knuckle = (hand.body_pose(q, b)[:3, 3] for b in ("thirdmc_r", "3proxph_r"))
+    along = (knuckle - base) / np.linalg.norm(knuckle - base)
+    across = hand.body_pose(q, "5proxph_r")[:3, 3] - hand.body_pose(q, "2proxph_r")[:3, 3]
+    across -= (across @ along) * along
+    across /= np.linalg.norm(across)
+    flexed = q.copy()
+    flexed[hand.joint_names.index("mcp3_flexion_r")] += 0.1
+    motion = hand.body_pose(flexed, "distph3_r")[:3, 3] - hand.body_pose(q, "distph3_r")[:3, 3]
+    normal = np.cross(along, across)
+    normal *= np.sign(normal @ motion)
+    return (base + knuckle) / 2, along, across, normal
+
+
+def palm_pose(hand, axis: np.ndarray, offset: float = 0.0) -> np.ndarray:
+    """world_T_object with the object's ``axis`` (object frame, through its origin) across
+    the palm, its origin on the palm's normal, moved by ``offset`` (m) along that axis, as near
+    the palm as the open fingers (thumb aside) allow."""
+    centre, along, across, normal = palm_frame(hand)
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    second = np.cross(axis, helper)
+    second /= np.linalg.norm(second)
+    object_axes = np.column_stack([axis, second, np.cross(axis, second)])
+    world_axes = np.column_stack([across, normal, np.cross(across, normal)])
+    pose = np.eye(4)
+    pose[:3, :3] = world_axes @ object_axes.T
+    thumb = _digit_bodies(hand, [hand.joint_names.index(j) for j in DIGITS["thumb"]]) | {"firstmc_r"}
+    q = hand.posture(PRESHAPE)
+    for gap in np.arange(0.0, 0.2, GAP_STEP):
+        pose[:3, 3] = centre + gap * normal - offset * across
+        hand.place_object(pose)
+        if not any(d < 0 and body not in thumb for body, _, _, d in hand.object_contacts(q)):
+            return pose
+    raise InvalidInputError("the object does not fit in front of the palm")
+
+
+def close_hand(hand, world_T_object: np.ndarray) -> HumanGrasp:
+    """Close every digit on the object at world_T_object (the hand built with that object)."""
+    hand.place_object(world_T_object)
+    q = _thumb_preshape(hand, hand.posture(PRESHAPE))
+    closed = {}
+    for digit, joints in DIGITS.items():
+        indices = [hand.joint_names.index(j) for j in joints]
+        bodies = _digit_bodies(hand, indices)
+        start = q[indices].copy()
+        travel = _closing_limits(hand, q, indices, digit) - start
+
+        def touching(share: float) -> bool:
+            trial = q.copy()
+            trial[indices] = start + share * travel
+            return any(body in bodies and d < 0 for body, _, _, d in hand.object_contacts(trial))
+
+        low, high = 0.0, None
+        for share in np.arange(STEP, 1.0 + 1e-9, STEP):
+            if touching(share):
+                high = share
+                break
+            low = share
+        if high is None:
+            share = 1.0
+        else:
+            while (high - low) * np.abs(travel).max() * 0.05 > TOUCH_TOLERANCE:     # 5 cm lever: m per rad
+                middle = (low + high) / 2
+                low, high = (low, middle) if touching(middle) else (middle, high)
+            share = high
+        q[indices] = start + share * travel
+        closed[digit] = float(share)
+    return HumanGrasp(q, np.asarray(world_T_object, dtype=float).copy(), hand.object_contacts(q), closed)
+
+
+def _closing_limits(hand, q: np.ndarray, indices: list[int], digit: str) -> np.ndarray:
+    """Per joint of a digit, the limit towards which its tip nears the object's origin."""
+    tip = {"thumb": "distal_thumb_r", "index": "distph2_r", "middle": "distph3_r", "ring": "distph4_r",
+           "little": "distph5_r"}[digit]
+    target = hand.data.mocap_pos[0].copy()
+    limits = hand.joint_limits
+
+    def distance(trial: np.ndarray) -> float:
+        return float(np.linalg.norm(hand.body_pose(trial, tip)[:3, 3] - target))
+
+    chosen = []
+    for j in indices:
+        up = q.copy()
+        up[j] = min(q[j] + 0.05, limits[j, 1])
+        down = q.copy()
+        down[j] = max(q[j] - 0.05, limits[j, 0])
+        chosen.append(limits[j, 1] if distance(up) <= distance(down) else limits[j, 0])
+    return np.array(chosen)
+
+
+def _thumb_preshape(hand, q: np.ndarray) -> np.ndarray:
+    """q with the thumb's CMC flexion and abduction at the grid point clear of the object and
+    nearest to it; an InvalidInputError when the open hand already holds the object."""
+    limits = hand.joint_limits
+    flexion, abduction = (hand.joint_names.index(j) for j in ("cmc_flexion_r", "cmc_abduction_r"))
+    best, nearest = None, np.inf
+    for f in np.linspace(*limits[flexion], THUMB_GRID):
+        for a in np.linspace(*limits[abduction], THUMB_GRID):
+            trial = q.copy()
+            trial[[flexion, abduction]] = f, a
+            contacts = hand.object_contacts(trial)
+            if any(d < 0 for *_, d in contacts):
+                continue
+            tip = hand.body_pose(trial, "distal_thumb_r")[:3, 3]
+            distance = np.linalg.norm(tip - hand.data.mocap_pos[0])
+            if distance < nearest:
+                best, nearest = trial, distance
+    if best is None:
+        raise InvalidInputError("the object is in the open hand: place it farther from the palm")
+    return best
+
+
+def _digit_bodies(hand, joint_indices: list[int]) -> set[str]:
+    """The bodies a digit's joints move: theirs and every body below them."""
+    import mujoco
+
+    model = hand.model
+    roots = {int(model.jnt_bodyid[j]) for j in joint_indices}
+    moved = set()
+    for body in range(model.nbody):
+        ancestor = body
+        while ancestor > 0 and ancestor not in roots:
+            ancestor = int(model.body_parentid[ancestor])
+        if ancestor in roots:
+            moved.add(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body))
+    return moved

@@ -1,0 +1,116 @@
+"""Seed 000's twelve measures of a human grasp (Q_A1-3, Q_B1-3, Q_C1-3, Q_D1-2, Q_E1),
+normalised as the seed does, from a closed MyoHand grasp (bimanual.human.closure).
+
+- Groups A, B, C1, C2 and D2 take the contacts as hard fingers with unit forces (the seed's
+  convention for them), torques about the object's centre of mass scaled by its radius.
+- Q_B2 divides the grasp polygon's area by that of the MyoHand opened flat at its
+  abduction limits (fingertips and thumb tip).
+- Q_C3 and Q_E1 take the soft-finger contacts and the muscles (bimanual.human.equilibrium),
+  the object's weight as the load (along -z of the hand model's world, the forearm as MyoHand
+  stands); Q_E1N with S_max the specific tension.
+- Q_D1's reference posture is the relaxed hand; the MyoHand files give none, so the middle of
+  each joint's range stands in for it (labelled in the output; ``reference`` overrides it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bimanual.errors import InvalidInputError
+from bimanual.grasp.contacts import ContactSet
+from bimanual.grasp.metrics import STANDARD_GRAVITY, contact_set_metrics, q_b2, q_d1, q_d2
+from bimanual.human.closure import DIGITS, HumanGrasp
+from bimanual.human.equilibrium import (SKIN_FRICTION, GraspEquations, HumanContact, fatigue_index, least_fatigue,
+                                        least_normal_forces, normalised_fatigue)
+
+CONE_EDGES = 8
+TOUCH = 1e-3          # m: a contact of the closed hand counts up to this far from the object
+
+
+def human_contacts(hand, grasp: HumanGrasp) -> list[HumanContact]:
+    """The touching contacts of a grasp, one per hand body (the deepest), world frame."""
+    deepest: dict[str, tuple] = {}
+    for body, position, normal, distance in grasp.contacts:
+        if distance <= TOUCH and (body not in deepest or distance < deepest[body][2]):
+            deepest[body] = (position, normal, distance)
+    return [HumanContact(body, position, normal) for body, (position, normal, _) in deepest.items()]
+
+
+def flat_hand_area(hand) -> float:
+    """m^2: the polygon of the fingertips and thumb tip, the hand flat at its abduction limits."""
+    from bimanual.grasp.metrics import grasp_polygon, polygon_area
+
+    limits = hand.joint_limits
+    joints = {}
+    for k, digit in enumerate(("2", "3", "4", "5")):
+        name = f"mcp{digit}_abduction_r"
+        joints[name] = float(limits[hand.joint_names.index(name)][0 if k < 2 else 1])
+    joints["cmc_abduction_r"] = float(limits[hand.joint_names.index("cmc_abduction_r")][1])
+    q = hand.posture(joints)
+    tips = ["distal_thumb_r", "distph2_r", "distph3_r", "distph4_r", "distph5_r"]
+    return polygon_area(grasp_polygon(np.array([hand.body_pose(q, b)[:3, 3] for b in tips])))
+
+
+def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray | None = None) -> dict:
+    """The measures of a grasp of ``target`` (ObjectModel, its mass the load), with the forces
+    behind Q_C3 and Q_E1; InvalidInputError when fewer than two bodies touch."""
+    contacts = human_contacts(hand, grasp)
+    if len(contacts) < 2:
+        raise InvalidInputError(f"the closed hand touches the object in {len(contacts)} place(s): not a grasp")
+    object_T_world = np.linalg.inv(grasp.world_T_object)
+    positions = np.array([c.position for c in contacts]) @ object_T_world[:3, :3].T + object_T_world[:3, 3]
+    normals = np.array([c.normal for c in contacts]) @ object_T_world[:3, :3].T
+    contact_set = ContactSet.create(positions, normals, SKIN_FRICTION, limit_kind="magnitude",
+                                    center_of_mass=target.center_of_mass, torque_scale=target.radius,
+                                    links=[c.body for c in contacts])
+    points = _finger_points(hand, contacts, positions)
+    metrics = contact_set_metrics(contact_set, CONE_EDGES, distance_max=target.radius, finger_points=points,
+                                  fingers=len(points))
+    metrics["Q_B2"] = q_b2(points, flat_hand_area(hand)) if len(points) >= 3 else 0.0
+    limits = hand.joint_limits
+    middle = limits.mean(axis=1) if reference is None else np.asarray(reference, dtype=float)
+    metrics["Q_D1"] = q_d1(grasp.q, middle, limits[:, 0], limits[:, 1])
+    jacobian = np.vstack([object_T_world[:3, :3] @ hand.point_jacobian(grasp.q, c.body, c.position)[0]
+                          for c in contacts])
+    metrics["Q_D2"] = q_d2(contact_set, jacobian)
+    centre = grasp.world_T_object[:3, :3] @ target.center_of_mass + grasp.world_T_object[:3, 3]
+    load = np.array([0.0, 0.0, -STANDARD_GRAVITY * target.mass, 0.0, 0.0, 0.0])   # the model's world: z up
+    equations = GraspEquations(hand, grasp.q, contacts, centre, load)
+    least = least_normal_forces(equations)
+    fatigue = least_fatigue(equations)
+    metrics["Q_C3"] = 0.0 if least is None or least.total_normal_force <= 0 else 1.0 / least.total_normal_force
+    if fatigue is None:
+        metrics["Q_E1"], metrics["Q_E1N"] = None, None
+    else:
+        metrics["Q_E1"] = fatigue_index(fatigue[0].tensions, hand.pcsa)
+        metrics["Q_E1N"] = normalised_fatigue(metrics["Q_E1"], len(hand.pcsa), hand.specific_tension)
+    return {"metrics": metrics, "contacts": [{"body": c.body, "position": p.tolist(), "normal": n.tolist()}
+                                             for c, p, n in zip(contacts, positions, normals)],
+            "held": least is not None, "muscle_tensions": None if fatigue is None else dict(
+                zip(hand.muscle_names, np.round(fatigue[0].tensions, 6).tolist())),
+            "q_d1_reference": "mid-range of each joint (MyoHand gives no relaxed posture)" if reference is None
+            else "given", "specific_tension_N_per_m2": hand.specific_tension}
+
+
+def _finger_points(hand, contacts: list[HumanContact], positions: np.ndarray) -> np.ndarray:
+    """One point per touching digit (its most distal contact), thumb first, object frame."""
+    from bimanual.human.closure import _digit_bodies
+
+    points = []
+    for digit, joints in DIGITS.items():
+        bodies = _digit_bodies(hand, [hand.joint_names.index(j) for j in joints])
+        touching = [k for k, c in enumerate(contacts) if c.body in bodies]
+        if touching:
+            points.append(positions[max(touching, key=lambda k: _depth(hand, contacts[k].body))])
+    return np.array(points).reshape(-1, 3)
+
+
+def _depth(hand, body: str) -> int:
+    """How many bodies lie between ``body`` and the world (more: more distal)."""
+    import mujoco
+
+    index = mujoco.mj_name2id(hand.model, mujoco.mjtObj.mjOBJ_BODY, body)
+    depth = 0
+    while index > 0:
+        index, depth = int(hand.model.body_parentid[index]), depth + 1
+    return depth
