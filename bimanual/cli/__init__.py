@@ -7,9 +7,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from bimanual.cli import catalogue, grasps, maps, plan, quality, transfer, view
+from bimanual.cli import catalogue, grasps, human, maps, plan, quality, transfer, view
 
-GROUPS = (quality, catalogue, grasps, maps, plan, transfer, view)
+GROUPS = (quality, catalogue, grasps, maps, plan, transfer, human, view)
 
 
 def build_parser() -> argparse.ArgumentParser:

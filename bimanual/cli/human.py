@@ -1,0 +1,73 @@
+"""`bimanual human grasp`: seed 000's measures of a human grasp, on MyoSuite's MyoHand."""
+
+from __future__ import annotations
+
+from bimanual.cli.common import emit
+
+HUMAN_HELP = """\
+Close MyoSuite's musculoskeletal right hand (MyoHand, 23 joints, 39 muscles) on an object
+and evaluate the grasp with seed 000's twelve measures: Q_A1-3, Q_B1-3, Q_C1-3, Q_D1-2 and
+the fatigue index Q_E1 (with Q_E1N). The object lies across the palm, its longest axis (or
+--axis) across the fingers, moved by --offset along it (0: centred grasp; near half the
+length: an extreme grasp); every digit closes until it touches. Q_C3 and Q_E1 take the
+object's weight as the load, held by contact forces the hand's muscles can produce.
+"""
+
+
+def _human_grasp(args) -> int:
+    import numpy as np
+
+    from bimanual.errors import InvalidInputError
+    from bimanual.human.closure import close_hand, palm_pose
+    from bimanual.human.measures import human_grasp_measures
+    from bimanual.human.muscles import MusculoskeletalHand
+    from bimanual.synthesis.build import resolve_object
+
+    from pathlib import Path
+
+    from bimanual.geometry.objects import MESH_SUFFIXES
+
+    is_mesh = Path(args.object).suffix.lower() in MESH_SUFFIXES
+    target = resolve_object({"mesh": args.object, "name": Path(args.object).stem} if is_mesh else args.object)
+    extents = np.asarray(target.mesh.extents)
+    axis = {"x": 0, "y": 1, "z": 2}.get(args.axis, int(np.argmax(extents)))
+    if abs(args.offset) > extents[axis] / 2:
+        raise InvalidInputError(f"--offset {args.offset} m leaves the object ({extents[axis]:.3f} m along its axis)")
+    hand = MusculoskeletalHand(args.specific_tension * 1e4, object_mesh=target.mesh)
+    grasp = close_hand(hand, palm_pose(hand, np.eye(3)[axis], args.offset))
+    result = {"object": target.name, "mass_kg": target.mass, "offset_m": args.offset,
+              "closed": {k: round(v, 4) for k, v in grasp.closed.items()},
+              "hand_joints": dict(zip(hand.joint_names, np.round(grasp.q, 6).tolist())),
+              **human_grasp_measures(hand, grasp, target)}
+    result["metrics"] = {k: (None if v is None else float(v)) for k, v in result["metrics"].items()}
+
+    def table(r: dict) -> str:
+        lines = [f"MyoHand on {r['object']} ({r['mass_kg'] * 1000:.0f} g), offset {r['offset_m']:.3f} m: "
+                 f"{len(r['contacts'])} bodies touch ({', '.join(c['body'] for c in r['contacts'])})",
+                 "held by the muscles" if r["held"] else "the muscles cannot hold it there (Q_C3 = 0, no Q_E1)"]
+        lines += [f"  {name:6s} {'-' if value is None else f'{value:.4g}'}" for name, value in r["metrics"].items()]
+        lines.append(f"  (Q_E1 in (N/m^2)^2; S_max = specific tension {r['specific_tension_N_per_m2'] / 1e4:.0f} N/cm^2; "
+                     f"Q_D1 reference: {r['q_d1_reference']})")
+        return "\n".join(lines)
+
+    emit(result, args.json, table)
+    return 0
+
+
+def add_commands(commands) -> None:
+    import argparse
+
+    from bimanual.human.muscles import SPECIFIC_TENSION
+
+    human = commands.add_parser("human", help="the human hand (MyoSuite's MyoHand): seed 000's measures")
+    sub = human.add_subparsers(dest="human_command", required=True)
+    grasp = sub.add_parser("grasp", help="close the MyoHand on an object and evaluate the grasp",
+                           description=HUMAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    grasp.add_argument("--object", required=True, help="a catalogue object (bimanual objects list) or a mesh file")
+    grasp.add_argument("--offset", type=float, default=0.0, help="m along the object's axis from its centre (default 0)")
+    grasp.add_argument("--axis", choices=("x", "y", "z"), default=None,
+                       help="the object axis laid across the palm (default: its longest)")
+    grasp.add_argument("--specific-tension", type=float, default=SPECIFIC_TENSION / 1e4,
+                       help=f"N/cm^2: PCSA = F_max / this, and S_max of Q_E1N (default {SPECIFIC_TENSION / 1e4:.0f})")
+    grasp.add_argument("--json", action="store_true")
+    grasp.set_defaults(run=_human_grasp)
