@@ -2,13 +2,16 @@
 
 The object is put in front of the palm (``palm_pose``: its centre on the palm's normal, a
 chosen object axis across the palm, shifted along that axis by ``offset``, and backed off
-the palm until the open fingers are clear of it); the thumb takes the preshape of its CMC
+the palm until the open fingers, and the thumb in one of its preshapes, are clear of it);
+the thumb takes the preshape of its CMC
 joint's range (flexion, abduction) that is clear of the object and nearest to it; then
 every digit closes on its own: its
 joints move together from the preshape towards the limit on the side that brings the digit's
 tip nearer the object (flexion, for the fingers), a share t of the way, t stepped until one of the digit's contact geoms touches the object (MuJoCo's
 collision, the hand's contact geoms against the object's convex hull) and then bisected to
-the first touch within TOUCH_TOLERANCE. The contacts are those of the final posture: their
+the first touch within TOUCH_TOLERANCE; the joints that carry the touching body then stop and
+the ones beyond it close on (a finger wraps), until each has touched or reached its limit.
+The contacts are those of the final posture: their
 points, inward normals and the hand bodies touching.
 """
 
@@ -64,11 +67,13 @@ def palm_frame(hand) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     return (base + knuckle) / 2, along, across, normal
 
 
-def palm_pose(hand, axis: np.ndarray, offset: float = 0.0) -> np.ndarray:
+def palm_pose(hand, axis: np.ndarray, offset: float = 0.0, tilt: float = 0.0) -> np.ndarray:
     """world_T_object with the object's ``axis`` (object frame, through its origin) across
-    the palm, its origin on the palm's normal, moved by ``offset`` (m) along that axis, as near
-    the palm as the open fingers (thumb aside) allow."""
+    the palm (turned by ``tilt`` rad about the palm's normal, towards the fingers), its origin
+    on the palm's normal, moved by ``offset`` (m) along that axis, as near the palm as the
+    open fingers (thumb aside) allow."""
     centre, along, across, normal = palm_frame(hand)
+    across = np.cos(tilt) * across + np.sin(tilt) * along
     axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
     helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     second = np.cross(axis, helper)
@@ -82,7 +87,8 @@ def palm_pose(hand, axis: np.ndarray, offset: float = 0.0) -> np.ndarray:
     for gap in np.arange(0.0, 0.2, GAP_STEP):
         pose[:3, 3] = centre + gap * normal - offset * across
         hand.place_object(pose)
-        if not any(d < 0 and body not in thumb for body, _, _, d in hand.object_contacts(q)):
+        if not any(d < 0 and body not in thumb for body, _, _, d in hand.object_contacts(q)) \
+                and _thumb_preshape(hand, q, required=False) is not None:
             return pose
     raise InvalidInputError("the object does not fit in front of the palm")
 
@@ -94,31 +100,64 @@ def close_hand(hand, world_T_object: np.ndarray) -> HumanGrasp:
     closed = {}
     for digit, joints in DIGITS.items():
         indices = [hand.joint_names.index(j) for j in joints]
-        bodies = _digit_bodies(hand, indices)
         start = q[indices].copy()
         travel = _closing_limits(hand, q, indices, digit) - start
-
-        def touching(share: float) -> bool:
-            trial = q.copy()
-            trial[indices] = start + share * travel
-            return any(body in bodies and d < 0 for body, _, _, d in hand.object_contacts(trial))
-
-        low, high = 0.0, None
-        for share in np.arange(STEP, 1.0 + 1e-9, STEP):
-            if touching(share):
-                high = share
+        active = list(range(len(indices)))
+        while active:
+            touched = _close_until_touch(hand, q, [indices[k] for k in active], travel[active])
+            if touched is None:
                 break
-            low = share
-        if high is None:
-            share = 1.0
-        else:
-            while (high - low) * np.abs(travel).max() * 0.05 > TOUCH_TOLERANCE:     # 5 cm lever: m per rad
-                middle = (low + high) / 2
-                low, high = (low, middle) if touching(middle) else (middle, high)
-            share = high
-        q[indices] = start + share * travel
-        closed[digit] = float(share)
+            # the joints that carry the touching body stop; the ones beyond it close on
+            carrying = _carrying_joints(hand, touched)
+            remaining = [k for k in active if indices[k] not in carrying]
+            if len(remaining) == len(active):
+                break
+            active = remaining
+        moved = np.divide(q[indices] - start, travel, out=np.ones(len(indices)), where=np.abs(travel) > 1e-12)
+        closed[digit] = float(np.mean(moved))
     return HumanGrasp(q, np.asarray(world_T_object, dtype=float).copy(), hand.object_contacts(q), closed)
+
+
+def _close_until_touch(hand, q: np.ndarray, joints: list[int], travel: np.ndarray) -> str | None:
+    """Move ``joints`` of q (in place) together by shares of ``travel`` (rad) until a body
+    they move first touches the object (bisected to TOUCH_TOLERANCE); returns that body, or
+    None when they reach the end of their travel untouched."""
+    bodies = _digit_bodies(hand, joints)
+    start = q[joints].copy()
+
+    def touching(share: float) -> str | None:
+        trial = q.copy()
+        trial[joints] = start + share * travel
+        hits = [(d, body) for body, _, _, d in hand.object_contacts(trial) if body in bodies and d < 0]
+        return min(hits)[1] if hits else None
+
+    low, high = 0.0, None
+    for share in np.arange(STEP, 1.0 + 1e-9, STEP):
+        if touching(share):
+            high = share
+            break
+        low = share
+    if high is None:
+        q[joints] = start + travel
+        return None
+    while (high - low) * np.abs(travel).max() * 0.05 > TOUCH_TOLERANCE:     # 5 cm lever: m per rad
+        middle = (low + high) / 2
+        low, high = (low, middle) if touching(middle) else (middle, high)
+    q[joints] = start + high * travel
+    return touching(high)
+
+
+def _carrying_joints(hand, body: str) -> set[int]:
+    """The joints between the world and ``body`` (those that move it)."""
+    import mujoco
+
+    model = hand.model
+    index = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
+    joints = set()
+    while index > 0:
+        joints |= {j for j in range(model.njnt) if model.jnt_bodyid[j] == index}
+        index = int(model.body_parentid[index])
+    return joints
 
 
 def _closing_limits(hand, q: np.ndarray, indices: list[int], digit: str) -> np.ndarray:
@@ -141,9 +180,9 @@ def _closing_limits(hand, q: np.ndarray, indices: list[int], digit: str) -> np.n
     return np.array(chosen)
 
 
-def _thumb_preshape(hand, q: np.ndarray) -> np.ndarray:
+def _thumb_preshape(hand, q: np.ndarray, required: bool = True) -> np.ndarray | None:
     """q with the thumb's CMC flexion and abduction at the grid point clear of the object and
-    nearest to it; an InvalidInputError when the open hand already holds the object."""
+    nearest to it; when there is none, an InvalidInputError (None unless ``required``)."""
     limits = hand.joint_limits
     flexion, abduction = (hand.joint_names.index(j) for j in ("cmc_flexion_r", "cmc_abduction_r"))
     best, nearest = None, np.inf
@@ -158,7 +197,7 @@ def _thumb_preshape(hand, q: np.ndarray) -> np.ndarray:
             distance = np.linalg.norm(tip - hand.data.mocap_pos[0])
             if distance < nearest:
                 best, nearest = trial, distance
-    if best is None:
+    if best is None and required:
         raise InvalidInputError("the object is in the open hand: place it farther from the palm")
     return best
 

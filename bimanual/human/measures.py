@@ -6,8 +6,8 @@ normalised as the seed does, from a closed MyoHand grasp (bimanual.human.closure
 - Q_B2 divides the grasp polygon's area by that of the MyoHand opened flat at its
   abduction limits (fingertips and thumb tip).
 - Q_C3 and Q_E1 take the soft-finger contacts and the muscles (bimanual.human.equilibrium),
-  the object's weight as the load (along -z of the hand model's world, the forearm as MyoHand
-  stands); Q_E1N with S_max the specific tension.
+  the object's weight as the load (by default along -z of the hand model's world, the
+  forearm as MyoHand stands); Q_E1N with S_max the specific tension.
 - Q_D1's reference posture is the relaxed hand; the MyoHand files give none, so the middle of
   each joint's range stands in for it (labelled in the output; ``reference`` overrides it).
 """
@@ -51,9 +51,11 @@ def flat_hand_area(hand) -> float:
     return polygon_area(grasp_polygon(np.array([hand.body_pose(q, b)[:3, 3] for b in tips])))
 
 
-def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray | None = None) -> dict:
-    """The measures of a grasp of ``target`` (ObjectModel, its mass the load), with the forces
-    behind Q_C3 and Q_E1; InvalidInputError when fewer than two bodies touch."""
+def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray | None = None,
+                         gravity: np.ndarray = (0.0, 0.0, -1.0)) -> dict:
+    """The measures of a grasp of ``target`` (ObjectModel, its weight the load, along the unit
+    ``gravity`` of the hand model's world), with the forces behind Q_C3 and Q_E1;
+    InvalidInputError when fewer than two bodies touch."""
     contacts = human_contacts(hand, grasp)
     if len(contacts) < 2:
         raise InvalidInputError(f"the closed hand touches the object in {len(contacts)} place(s): not a grasp")
@@ -74,7 +76,8 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
                           for c in contacts])
     metrics["Q_D2"] = q_d2(contact_set, jacobian)
     centre = grasp.world_T_object[:3, :3] @ target.center_of_mass + grasp.world_T_object[:3, 3]
-    load = np.array([0.0, 0.0, -STANDARD_GRAVITY * target.mass, 0.0, 0.0, 0.0])   # the model's world: z up
+    down = np.asarray(gravity, dtype=float) / np.linalg.norm(gravity)
+    load = np.concatenate([STANDARD_GRAVITY * target.mass * down, np.zeros(3)])
     equations = GraspEquations(hand, grasp.q, contacts, centre, load)
     least = least_normal_forces(equations)
     fatigue = least_fatigue(equations)
