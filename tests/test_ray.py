@@ -167,3 +167,13 @@ def test_a_killed_driver_leaves_no_ray_process_and_the_rerun_continues(local_gra
                             timeout=600)
     assert result.returncode == 0, result.stderr
     assert stored_rows(db) == stored_rows(local_grasps)
+
+
+def test_without_ray_nothing_imports_it(tmp_path):
+    """The local pool stays the default: a build without --ray does not import Ray."""
+    result = subprocess.run(["python", "-c", "import sys; from bimanual.cli import main; "
+                             f"main(['grasps', 'build', '--hand', 'panda_gripper', '--object', 'cookie_box', '--grasps', "
+                             f"'1', '--workers', '1', '--db', '{tmp_path / 'g.db'}']); print('ray' in sys.modules)"],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "False"
