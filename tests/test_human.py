@@ -66,9 +66,12 @@ def test_the_muscle_forces_balance_the_joint_torques_the_contacts_need(hand):
     for contact, force, torsion, normal in zip(equations.contacts, forces.forces, forces.torsion, equations.normals):
         linear, angular = hand.point_jacobian(q, contact.body, contact.position)
         needed += linear.T @ force + angular.T @ (torsion * normal)
-    produced = hand.moment_arms(q) @ forces.tensions
     free = hand.free_joints
-    assert np.abs(produced[free] - needed[free]).max() <= 1e-6 * max(np.abs(needed[free]).max(), 1e-9)
+    produced = (hand.moment_arms(q) @ forces.tensions)[free] + forces.stop_torques     # muscles and joint stops
+    assert np.abs(produced - needed[free]).max() <= 1e-6 * max(np.abs(needed[free]).max(), 1e-9)
+    limits = hand.joint_limits[free]
+    inside = (q[free] > limits[:, 0] + 1e-3) & (q[free] < limits[:, 1] - 1e-3)
+    assert np.all(forces.stop_torques[inside] == 0)                # only joints on a limit rest on it
     # the object's weight is held
     assert forces.forces.sum(axis=0) == pytest.approx([0, 0, 9.81 * 0.1], abs=1e-6)
 

@@ -9,9 +9,11 @@ the tensions F of the hand's muscles, 0 <= F <= F_max. Equations:
 
 - the object: sum_i (f_i; (p_i - c) x f_i + tau_i n_i) + w = 0 (w: the external wrench on the
   object at its centre of mass c, e.g. its weight);
-- the hand: R(q) F = sum_i J_i^T f_i + Jw_i^T tau_i n_i over the joints the muscles hold
+- the hand: R(q) F + s = sum_i J_i^T f_i + Jw_i^T tau_i n_i over the joints the muscles hold
   (MusculoskeletalHand.free_joints: thumb and fingers; the forearm and wrist are held by the
-  arm). The segments' own weight is left out (grams against the object's hundreds).
+  arm), s the passive torque of a joint resting on a limit of its range (its ligaments: any
+  size, towards the inside of the range; zero for a joint inside its range). The segments'
+  own weight is left out (grams against the object's hundreds).
 
 Q_C3 (seed 000 eq. 9) takes the forces of least total normal force (a linear program, HiGHS);
 Q_E1 (eq. 13) the tensions of least sum (F_j / PCSA_j)^2 (a convex quadratic program, Clarabel),
@@ -30,6 +32,7 @@ from bimanual.errors import InvalidInputError
 CONE_EDGES = 8
 SKIN_FRICTION = 0.5            # skin on common objects; seed 000 takes its value from its ref. [29]
 TORSIONAL_LENGTH = 0.005       # m: gamma of |tau_n| <= gamma f_n for a fingertip pad (about its contact radius)
+LIMIT_TOLERANCE = 1e-3         # rad: a joint this near a limit of its range rests on it
 
 
 @dataclass
@@ -45,12 +48,14 @@ class HumanContact:
 @dataclass
 class GraspForces:
     """An equilibrium: contact forces on the object (contacts, 3) N, torsional moments
-    (contacts,) N m, normal forces (contacts,) N and muscle tensions (muscles,) N."""
+    (contacts,) N m, normal forces (contacts,) N, muscle tensions (muscles,) N and the torques
+    of the joints resting on a limit (free joints,) N m."""
 
     forces: np.ndarray
     torsion: np.ndarray
     normal_forces: np.ndarray
     tensions: np.ndarray
+    stop_torques: np.ndarray
 
     @property
     def total_normal_force(self) -> float:
@@ -59,7 +64,8 @@ class GraspForces:
 
 class GraspEquations:
     """The linear equations and bounds of a grasp's equilibrium; variables
-    x = (edge weights (k m), torsion plus and minus (2 k), tensions (muscles))."""
+    x = (edge weights (k m), torsion plus and minus (2 k), joint-stop torques (stops),
+    tensions (muscles))."""
 
     def __init__(self, hand, q: np.ndarray, contacts: list[HumanContact], center_of_mass, external_wrench,
                  friction: float = SKIN_FRICTION, torsional_length: float = TORSIONAL_LENGTH, edges: int = CONE_EDGES):
@@ -86,7 +92,14 @@ class GraspEquations:
         self.cos_edge = np.einsum("kmj,kj->km", self.edges, normals)                        # normal share of each edge
         free = hand.free_joints
         moment_arms = hand.moment_arms(q)[free]                                              # (joints, muscles)
-        size = k * m + 2 * k + muscles
+        # a joint at a limit of its range is held there by its ligaments: a passive torque
+        # towards the inside of the range, as large as needed
+        limits = hand.joint_limits[free]
+        angles = np.asarray(q, dtype=float)[free]
+        at_lower = np.flatnonzero(angles <= limits[:, 0] + LIMIT_TOLERANCE)
+        at_upper = np.flatnonzero(angles >= limits[:, 1] - LIMIT_TOLERANCE)
+        self.stops = len(at_lower) + len(at_upper)
+        size = k * m + 2 * k + self.stops + muscles
         object_rows = np.zeros((6, size))
         hand_rows = np.zeros((len(free), size))
         for i, contact in enumerate(contacts):
@@ -98,7 +111,10 @@ class GraspEquations:
             for sign, column in ((1.0, k * m + 2 * i), (-1.0, k * m + 2 * i + 1)):
                 object_rows[3:, column] = sign * normals[i]
                 hand_rows[:, column] = -sign * (angular[:, free].T @ normals[i])
-        hand_rows[:, k * m + 2 * k:] = moment_arms
+        self.stop_rows = [(j, 1.0) for j in at_lower] + [(j, -1.0) for j in at_upper]
+        for column, (row, sign) in enumerate(self.stop_rows):
+            hand_rows[row, k * m + 2 * k + column] = sign
+        hand_rows[:, size - muscles:] = moment_arms
         self.equality = np.vstack([object_rows, hand_rows])
         self.target = np.concatenate([-wrench, np.zeros(len(free))])
         # soft finger: tau+ + tau- - gamma f_n <= 0
@@ -106,15 +122,19 @@ class GraspEquations:
         for i in range(k):
             self.torsion_rows[i, i * m:(i + 1) * m] = -torsional_length * self.cos_edge[i]
             self.torsion_rows[i, k * m + 2 * i:k * m + 2 * i + 2] = 1.0
-        self.upper = np.concatenate([np.full(k * m + 2 * k, np.inf), hand.f_max])
-        self.normal_cost = np.concatenate([self.cos_edge.reshape(-1), np.zeros(2 * k + muscles)])
+        self.upper = np.concatenate([np.full(k * m + 2 * k + self.stops, np.inf), hand.f_max])
+        self.normal_cost = np.concatenate([self.cos_edge.reshape(-1), np.zeros(2 * k + self.stops + muscles)])
 
     def forces(self, x: np.ndarray) -> GraspForces:
         k, m = self.k, self.m
         weights = x[:k * m].reshape(k, m)
         forces = np.einsum("km,kmj->kj", weights, self.edges)
         torsion = x[k * m:k * m + 2 * k:2] - x[k * m + 1:k * m + 2 * k:2]
-        return GraspForces(forces, torsion, np.einsum("km,km->k", weights, self.cos_edge), x[k * m + 2 * k:].copy())
+        stops = np.zeros(len(self.hand.free_joints))
+        for column, (row, sign) in enumerate(self.stop_rows):
+            stops[row] += sign * x[k * m + 2 * k + column]
+        return GraspForces(forces, torsion, np.einsum("km,km->k", weights, self.cos_edge), x[-self.muscles:].copy(),
+                           stops)
 
     def residual(self, x: np.ndarray) -> float:
         """Largest violation of the equilibrium, relative to the largest term of its rows."""
