@@ -180,3 +180,49 @@ def test_the_twelve_measures_of_a_human_grasp(cylinder_grasp):
     assert 0.0 < metrics["Q_E1N"] <= 1.0 and 0.0 <= metrics["Q_D1"] <= 1.0 and 0.0 <= metrics["Q_D2"] <= 1.0
     tensions = np.array(list(result["muscle_tensions"].values()))
     assert np.all(tensions >= 0) and np.all(tensions <= hand.f_max + 1e-6)
+
+
+def test_human_grasps_go_into_the_database_and_the_build_resumes(tmp_path):
+    """grasps build --hand myohand: force-closure grasps with the twelve measures; the same
+    command again adds nothing, a larger target continues where the build stopped."""
+    import json
+    import subprocess
+
+    from bimanual.db import GraspDatabase
+
+    db = tmp_path / "human.db"
+    command = ["bimanual", "grasps", "build", "--hand", "myohand", "--object", "cylinder_193g", "--db", str(db),
+               "--json", "--grasps"]
+    first = json.loads(subprocess.run(command + ["2"], check=True, capture_output=True, text=True).stdout)
+    again = json.loads(subprocess.run(command + ["2"], check=True, capture_output=True, text=True).stdout)
+    assert first == again and first["force_closure"] == 2
+    more = json.loads(subprocess.run(command + ["4"], check=True, capture_output=True, text=True).stdout)
+    assert more["force_closure"] == 4 and more["hypotheses"] > first["hypotheses"]
+    with GraspDatabase(str(db), create=False) as database:
+        grasps = database.grasps("myohand", "cylinder_193g")
+    assert len(grasps) == 4 and len({g["hypothesis"] for g in grasps}) == 4
+    for grasp in grasps:
+        assert grasp["force_closure"] and grasp["metrics"]["Q_C1"] > 0 and len(grasp["joints"]) == 23
+        assert {"Q_A1", "Q_B1", "Q_C2", "Q_D1", "Q_D2"} <= set(grasp["metrics"])
+
+
+def test_a_realizable_normal_force_is_the_edge_of_what_the_muscles_hold(hand):
+    """The largest normal force of the index pad alone: a slightly smaller one is producible
+    (a feasibility LP with that force fixed), a slightly larger one is not."""
+    from scipy.optimize import linprog
+
+    from bimanual.human.build import realizable_normal_force
+
+    equations = pinch(hand, 0.0)
+    limit = realizable_normal_force(equations, 1)
+    assert 1.0 < limit < 500.0
+    k, m = equations.k, equations.m
+    for factor, feasible in ((0.99, True), (1.01, False)):
+        normal_row = np.zeros(equations.equality.shape[1])
+        normal_row[m:2 * m] = equations.cos_edge[1]
+        bounds = [(0.0, 0.0) if j < m or k * m <= j < k * m + 2 else (0.0, u) for j, u in enumerate(equations.upper)]
+        result = linprog(np.zeros(len(normal_row)), A_ub=equations.torsion_rows, b_ub=np.zeros(k),
+                         A_eq=np.vstack([equations.equality[6:], normal_row]),
+                         b_eq=np.concatenate([np.zeros(len(equations.equality) - 6), [factor * limit]]),
+                         bounds=bounds, method="highs")
+        assert (result.status == 0) == feasible, factor

@@ -14,6 +14,8 @@ def _grasps_build(args) -> int:
     from bimanual.synthesis.build import build_grasps
 
     obj = args.object
+    if args.hand == "myohand":
+        return _human_build(args)
     if Path(obj).suffix.lower() in MESH_SUFFIXES:
         obj = {"mesh": obj, "scale": args.scale, "mass": args.mass, "density": args.density,
                "friction": 0.5 if args.friction is None else args.friction, "name": Path(obj).stem}
@@ -38,6 +40,22 @@ def _grasps_build(args) -> int:
                                         f"of {s['hypotheses']} hypotheses (of {s['hypotheses_total']}), "
                                         f"{s['seconds']:.1f} s of work"
                                         + (f", {s['ray_workers']} Ray workers" if "ray_workers" in s else "")))
+    return 0
+
+
+def _human_build(args) -> int:
+    """grasps build --hand myohand: MyoSuite's human hand (bimanual.human.build), one process."""
+    from bimanual.errors import InvalidInputError
+    from bimanual.human.build import build_human_grasps
+    from bimanual.progress import Progress
+
+    if args.ray is not None:
+        raise InvalidInputError("--hand myohand builds in one process: leave out --ray")
+    with Progress(args.grasps, f"myohand on {args.object}") as bar:
+        summary = build_human_grasps(args.object, args.db, args.grasps, seed=args.seed, progress=bar)
+    emit(summary, args.json, lambda s: (f"{s['force_closure']} force-closure MyoHand grasps from {s['grasps']} closed "
+                                        f"grasps of {s['hypotheses']} placements (of {s['hypotheses_total']}), "
+                                        f"{s['seconds']:.1f} s of work"))
     return 0
 
 
@@ -77,7 +95,7 @@ def add_commands(commands) -> None:
                               description="Approach rays (the characterisation paper's Table 6 parameters), closure with FCL, evaluation "
                                           "with realizable forces; only force-closure grasps are stored. Rerunning the "
                                           "same command continues a killed build to the target count.")
-    build.add_argument("--hand", required=True, help="a hand of 'bimanual hands list'")
+    build.add_argument("--hand", required=True, help="a hand of 'bimanual hands list', or myohand (MyoSuite's human hand)")
     build.add_argument("--object", required=True,
                        help="an object of 'bimanual objects list', or a mesh file (STL, OBJ, PLY, GLB, DAE)")
     build.add_argument("--scale", type=float, default=1.0, help="mesh file units to metres (e.g. 0.001 for mm)")
