@@ -23,8 +23,11 @@ import numpy as np
 
 from bimanual.errors import InvalidInputError
 
-SPECIFIC_TENSION = 35.0e4     # N/m^2 (35 N/cm^2): a value common in musculoskeletal models; the
-                              # MyoHand files give F_max only, so PCSA = F_max / this; override it
+# N/m^2 (35 N/cm^2): the most cited specific tension of skeletal muscle (Arkin 1938, as listed
+# by Buchanan, Med. Eng. Phys. 17(7):529-536, 1995, whose primary sources range 39-137 N/cm^2; a
+# recent systematic review of human values suggests 26.8 N/cm^2). The MyoHand files give F_max
+# only, so PCSA = F_max / this, and it is S_max of Q_E1N; the user can give another.
+SPECIFIC_TENSION = 35.0e4
 MODEL_NAME = "myohand_r"
 # the joints the hand's equilibrium is taken over: thumb and fingers; the forearm and wrist are
 # held by the arm (their torques are not asked of the hand's muscles)
