@@ -8,7 +8,10 @@ subject's motion capture) x the cylinder vertical or horizontal x grasped at its
 extreme. There is no motion capture here: the hand closes on its own (bimanual.human.closure),
 so our twelve are three placements of the cylinder's axis across the palm (turned 0, +20 and
 -20 degrees about the palm's normal) x the weight along the cylinder's axis ("vertical") or
-across it ("horizontal") x centred or 70 mm towards an end ("extreme").
+across it ("horizontal") x centred or 70 mm towards an end ("extreme"). The paper's hand had
+25 degrees of freedom and 34 muscles (tendons as straight lines, Landsmeer's model for the
+extensors); the MyoHand has 20 thumb and finger joints (plus 3 of the wrist, held) and 39
+muscle-tendon units with MuJoCo's wrapping paths, so the forces and Q_E1 differ in scale.
 
 Usage: python scripts/reproduce_seed000.py [--picture seed000_aspects.png]
 """

@@ -41,5 +41,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("bimanual: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:                      # the reader (e.g. `| head`) stopped reading
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 

@@ -28,6 +28,8 @@ def _human_grasp(args) -> int:
     from bimanual.geometry.objects import MESH_SUFFIXES
 
     is_mesh = Path(args.object).suffix.lower() in MESH_SUFFIXES
+    if not (np.isfinite(args.specific_tension) and args.specific_tension > 0):
+        raise InvalidInputError("--specific-tension must be a positive number of N/cm^2")
     target = resolve_object({"mesh": args.object, "name": Path(args.object).stem} if is_mesh else args.object)
     extents = np.asarray(target.mesh.extents)
     axis = {"x": 0, "y": 1, "z": 2}.get(args.axis, int(np.argmax(extents)))
