@@ -263,3 +263,21 @@ def test_ctrl_c_ends_the_viewer_cleanly(tmp_path):
     assert "viewer stopped" in out
     with socket.socket() as s:
         s.bind(("127.0.0.1", port))                          # nothing listens there any more
+
+
+def test_human_grasps_of_a_database_are_drawn_with_the_myohand_bones(tmp_path):
+    from bimanual.human.build import build_human_grasps
+    from bimanual.view.server import Viewer, show_database
+
+    db = tmp_path / "human.db"
+    build_human_grasps("cylinder_193g", str(db), 1)
+    viewer = Viewer(port=free_port())
+    try:
+        show_database(viewer, str(db), "myohand", "cylinder_193g")
+        names = set(viewer.nodes)
+        image = viewer.screenshot(tmp_path / "human.png", 640, 400)
+    finally:
+        viewer.stop()
+    _check_picture(image)
+    assert sum(n.startswith("/grasps/hand/") for n in names) >= 19          # carpals, metacarpals, phalanges
+    assert any(n.startswith("/grasps/contacts/") for n in names) and "/grasps/object" in names

@@ -105,6 +105,42 @@ def hand_parts(hand, world_T_hand: np.ndarray, joints: dict[str, float], name: s
     return [placed(g.surface, pose, f"{name}/{k}", colour) for k, (g, pose) in enumerate(zip(hand.geometries, poses))]
 
 
+@lru_cache(maxsize=1)
+def _human_hand():
+    from bimanual.human.muscles import MusculoskeletalHand
+
+    return MusculoskeletalHand()
+
+
+def human_hand_parts(world_T_hand: np.ndarray, joints: dict[str, float], name: str, colour) -> list[Part]:
+    """MyoSuite's MyoHand (a stored ``myohand`` grasp) at its joints: its bone meshes from the
+    carpals on, the hand model's world at world_T_hand."""
+    import mujoco
+
+    hand = _human_hand()
+    model, data = hand.model, hand.data
+    hand.moment_arms(hand.posture(joints))                 # puts the model at the joints
+    first = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "lunate_r")
+    parts = []
+    for geom in range(model.ngeom):
+        body = int(model.geom_bodyid[geom])
+        ancestor = body
+        while ancestor > first:
+            ancestor = int(model.body_parentid[ancestor])
+        if ancestor != first or model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_MESH:
+            continue
+        mesh = int(model.geom_dataid[geom])
+        start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        faces = model.mesh_face[model.mesh_faceadr[mesh]:model.mesh_faceadr[mesh] + model.mesh_facenum[mesh]]
+        world_T_geom = np.eye(4)
+        world_T_geom[:3, :3] = np.asarray(data.geom_xmat[geom]).reshape(3, 3)
+        world_T_geom[:3, 3] = data.geom_xpos[geom]
+        pose = np.asarray(world_T_hand, dtype=float) @ world_T_geom
+        vertices = np.asarray(model.mesh_vert[start:start + count], dtype=float) @ pose[:3, :3].T + pose[:3, 3]
+        parts.append(Part(f"{name}/{len(parts)}", vertices, np.asarray(faces, dtype=np.int64), colour))
+    return parts
+
+
 def cone_parts(contacts: list[dict], world_T_object: np.ndarray, friction: float, name: str, colour) -> list[Part]:
     """One friction cone per contact ({position, normal (inward), force_limit N}, object
     frame): apex at the contact, opening outwards (half-angle atan(mu)), its height

@@ -267,17 +267,18 @@ def show_database(viewer: Viewer, db: str, hand_name: str, object_name: str) -> 
     """The grasps of a hand on an object, one at a time (a slider), with their metrics and,
     where computed, their four transfer qualities."""
     from bimanual.db import GraspDatabase
+    from bimanual.human.build import HUMAN_HAND
     from bimanual.kinematics.hands import hand_model
     from bimanual.synthesis.build import resolve_object
-    from bimanual.view.scene import placed, cone_parts, hand_parts
+    from bimanual.view.scene import cone_parts, hand_parts, human_hand_parts, placed
 
     target = resolve_object(object_name)
-    hand = hand_model(hand_name)
+    hand = None if hand_name == HUMAN_HAND else hand_model(hand_name)
     with GraspDatabase(db, create=False) as database:
-        grasps = database.grasps(hand.spec.name, target.name)
+        grasps = database.grasps(HUMAN_HAND if hand is None else hand.spec.name, target.name)
         transfer = database.transfer_qualities([g["id"] for g in grasps]) if grasps else {}
     if not grasps:
-        raise InvalidInputError(f"{db} holds no grasps of {hand.spec.name} on {target.name}")
+        raise InvalidInputError(f"{db} holds no grasps of {hand_name} on {target.name}")
     viewer.show([placed(target.mesh, np.eye(4), "object", (90, 140, 220), 0.8)], "/grasps")
     gui = viewer.server.gui
     chooser = viewer.control(gui.add_slider("grasp", 0, len(grasps) - 1, 1, 0))
@@ -287,7 +288,9 @@ def show_database(viewer: Viewer, db: str, hand_name: str, object_name: str) -> 
         grasp = grasps[int(chooser.value)]
         viewer.remove("/grasps/hand")
         viewer.remove("/grasps/contacts")
-        parts = hand_parts(hand, np.asarray(grasp["object_T_hand"]), grasp["joints"], "hand", (60, 180, 75))
+        object_T_hand = np.asarray(grasp["object_T_hand"])
+        parts = human_hand_parts(object_T_hand, grasp["joints"], "hand", (230, 190, 160)) if hand is None else \
+            hand_parts(hand, object_T_hand, grasp["joints"], "hand", (60, 180, 75))
         parts += cone_parts(grasp["contacts"], np.eye(4), target.friction, "contacts", (245, 130, 48))
         viewer.show(parts, "/grasps")
         metrics = {**grasp["metrics"], **{k: v for k, v in transfer.get(grasp["id"], {}).items() if k.startswith("TQ")}}
