@@ -63,7 +63,7 @@ def realizable_normal_force(equations, contact_index: int) -> float:
 
 def _evaluate(hand, target, placement, index: int, names: tuple[str, str]) -> tuple[bool, dict | None]:
     """(closed with two contacts or more, the row of a force-closure grasp or None)."""
-    from bimanual.human.closure import DIGITS, _digit_bodies, close_hand, palm_pose
+    from bimanual.human.closure import DIGITS, digit_bodies, close_hand, palm_pose
     from bimanual.human.equilibrium import GraspEquations
     from bimanual.human.measures import human_contacts, human_grasp_measures
 
@@ -80,7 +80,7 @@ def _evaluate(hand, target, placement, index: int, names: tuple[str, str]) -> tu
     if not result["metrics"]["Q_C1"] > 0:
         return True, None
     equations = GraspEquations(hand, grasp.q, contacts, grasp.world_T_object[:3, 3], np.zeros(6))
-    digits = {digit: _digit_bodies(hand, [hand.joint_names.index(j) for j in joints])
+    digits = {digit: digit_bodies(hand, [hand.joint_names.index(j) for j in joints])
               for digit, joints in DIGITS.items()}
     stored = []
     for i, (contact, entry) in enumerate(zip(contacts, result["contacts"])):

@@ -82,7 +82,7 @@ def palm_pose(hand, axis: np.ndarray, offset: float = 0.0, tilt: float = 0.0) ->
     world_axes = np.column_stack([across, normal, np.cross(across, normal)])
     pose = np.eye(4)
     pose[:3, :3] = world_axes @ object_axes.T
-    thumb = _digit_bodies(hand, [hand.joint_names.index(j) for j in DIGITS["thumb"]]) | {"firstmc_r"}
+    thumb = digit_bodies(hand, [hand.joint_names.index(j) for j in DIGITS["thumb"]]) | {"firstmc_r"}
     q = hand.posture(PRESHAPE)
     for gap in np.arange(0.0, 0.2, GAP_STEP):
         pose[:3, 3] = centre + gap * normal - offset * across
@@ -122,7 +122,7 @@ def _close_until_touch(hand, q: np.ndarray, joints: list[int], travel: np.ndarra
     """Move ``joints`` of q (in place) together by shares of ``travel`` (rad) until a body
     they move first touches the object (bisected to TOUCH_TOLERANCE); returns that body, or
     None when they reach the end of their travel untouched."""
-    bodies = _digit_bodies(hand, joints)
+    bodies = digit_bodies(hand, joints)
     start = q[joints].copy()
 
     def touching(share: float) -> str | None:
@@ -202,7 +202,7 @@ def _thumb_preshape(hand, q: np.ndarray, required: bool = True) -> np.ndarray | 
     return best
 
 
-def _digit_bodies(hand, joint_indices: list[int]) -> set[str]:
+def digit_bodies(hand, joint_indices: list[int]) -> set[str]:
     """The bodies a digit's joints move: theirs and every body below them."""
     import mujoco
 

@@ -2,7 +2,8 @@
 normalised as the seed does, from a closed MyoHand grasp (bimanual.human.closure).
 
 - Groups A, B, C1, C2 and D2 take the contacts as hard fingers with unit forces (the seed's
-  convention for them), torques about the object's centre of mass scaled by its radius.
+  convention for them), torques about the object's centre of mass scaled by its radius; D2's
+  hand Jacobian is over the thumb's and fingers' joints (the wrist held, as for the forces).
 - Q_B2 divides the grasp polygon's area by that of the MyoHand opened flat at its
   abduction limits (fingertips and thumb tip).
 - Q_C3 and Q_E1 take the soft-finger contacts and the muscles (bimanual.human.equilibrium),
@@ -19,7 +20,7 @@ import numpy as np
 from bimanual.errors import InvalidInputError
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.metrics import STANDARD_GRAVITY, contact_set_metrics, q_b2, q_d1, q_d2
-from bimanual.human.closure import DIGITS, HumanGrasp
+from bimanual.human.closure import DIGITS, HumanGrasp, digit_bodies
 from bimanual.human.equilibrium import (SKIN_FRICTION, GraspEquations, HumanContact, fatigue_index, least_fatigue,
                                         least_normal_forces, normalised_fatigue)
 
@@ -72,8 +73,8 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
     limits = hand.joint_limits
     middle = limits.mean(axis=1) if reference is None else np.asarray(reference, dtype=float)
     metrics["Q_D1"] = q_d1(grasp.q, middle, limits[:, 0], limits[:, 1])
-    jacobian = np.vstack([object_T_world[:3, :3] @ hand.point_jacobian(grasp.q, c.body, c.position)[0]
-                          for c in contacts])
+    jacobian = np.vstack([object_T_world[:3, :3] @ hand.point_jacobian(grasp.q, c.body, c.position)[0][:, hand.free_joints]
+                          for c in contacts])                  # over the thumb's and fingers' joints
     metrics["Q_D2"] = q_d2(contact_set, jacobian)
     centre = grasp.world_T_object[:3, :3] @ target.center_of_mass + grasp.world_T_object[:3, 3]
     down = np.asarray(gravity, dtype=float) / np.linalg.norm(gravity)
@@ -97,11 +98,9 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
 
 def _finger_points(hand, contacts: list[HumanContact], positions: np.ndarray) -> np.ndarray:
     """One point per touching digit (its most distal contact), thumb first, object frame."""
-    from bimanual.human.closure import _digit_bodies
-
     points = []
     for digit, joints in DIGITS.items():
-        bodies = _digit_bodies(hand, [hand.joint_names.index(j) for j in joints])
+        bodies = digit_bodies(hand, [hand.joint_names.index(j) for j in joints])
         touching = [k for k, c in enumerate(contacts) if c.body in bodies]
         if touching:
             points.append(positions[max(touching, key=lambda k: _depth(hand, contacts[k].body))])
