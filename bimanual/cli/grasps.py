@@ -95,7 +95,8 @@ def add_commands(commands) -> None:
                               description="Approach rays (the characterisation paper's Table 6 parameters), closure with FCL, evaluation "
                                           "with realizable forces; only force-closure grasps are stored. Rerunning the "
                                           "same command continues a killed build to the target count.")
-    build.add_argument("--hand", required=True, help="a hand of 'bimanual hands list', or myohand (MyoSuite's human hand)")
+    build.add_argument("--hand", required=True,
+                       help="a hand of 'bimanual hands list', or myohand (MyoSuite's human hand)")
     build.add_argument("--object", required=True,
                        help="an object of 'bimanual objects list', or a mesh file (STL, OBJ, PLY, GLB, DAE)")
     build.add_argument("--scale", type=float, default=1.0, help="mesh file units to metres (e.g. 0.001 for mm)")

@@ -1,18 +1,20 @@
 """Closing the human hand on an object: each digit flexes until it touches.
 
-The object is put in front of the palm (``palm_pose``: its centre on the palm's normal, a
-chosen object axis across the palm, shifted along that axis by ``offset``, and backed off
-the palm until the open fingers, and the thumb in one of its preshapes, are clear of it);
-the thumb takes the preshape of its CMC
-joint's range (flexion, abduction) that is clear of the object and nearest to it; then
-every digit closes on its own: its
-joints move together from the preshape towards the limit on the side that brings the digit's
-tip nearer the object (flexion, for the fingers), a share t of the way, t stepped until one of the digit's contact geoms touches the object (MuJoCo's
-collision, the hand's contact geoms against the object's convex hull) and then bisected to
-the first touch within TOUCH_TOLERANCE; the joints that carry the touching body then stop and
-the ones beyond it close on (a finger wraps), until each has touched or reached its limit.
-The contacts are those of the final posture: their
-points, inward normals and the hand bodies touching.
+1. The object is put in front of the palm (``palm_pose``): its centre on the palm's normal,
+   a chosen object axis across the palm, shifted along that axis by ``offset``, and backed
+   off the palm until the open fingers, and the thumb in one of its preshapes, are clear.
+2. The thumb takes the preshape of its CMC joint's range (flexion, abduction) that is clear
+   of the object and nearest to it.
+3. Every digit closes on its own: its joints move together from the preshape towards the
+   limit on the side that brings the digit's tip nearer the object (flexion, for the
+   fingers), a share t of the way, t stepped until one of the digit's contact geoms touches
+   the object (MuJoCo's collision: the hand's contact geoms against the object's convex hull)
+   and then bisected to the first touch within TOUCH_TOLERANCE. The joints that carry the
+   touching body then stop and the ones beyond it close on (a finger wraps), until each has
+   touched or reached its limit.
+
+The contacts are those of the final posture: their points, inward normals and the hand
+bodies touching.
 """
 
 from __future__ import annotations

@@ -73,8 +73,9 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
     limits = hand.joint_limits
     middle = limits.mean(axis=1) if reference is None else np.asarray(reference, dtype=float)
     metrics["Q_D1"] = q_d1(grasp.q, middle, limits[:, 0], limits[:, 1])
-    jacobian = np.vstack([object_T_world[:3, :3] @ hand.point_jacobian(grasp.q, c.body, c.position)[0][:, hand.free_joints]
-                          for c in contacts])                  # over the thumb's and fingers' joints
+    free = hand.free_joints                                    # the thumb's and fingers' joints
+    jacobian = np.vstack([object_T_world[:3, :3] @ hand.point_jacobian(grasp.q, c.body, c.position)[0][:, free]
+                          for c in contacts])
     metrics["Q_D2"] = q_d2(contact_set, jacobian)
     centre = grasp.world_T_object[:3, :3] @ target.center_of_mass + grasp.world_T_object[:3, 3]
     down = np.asarray(gravity, dtype=float) / np.linalg.norm(gravity)
