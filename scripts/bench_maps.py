@@ -39,6 +39,22 @@ from bimanual.reachability.maps import ReachabilityMap  # noqa: E402
 from bimanual.spatial import pose, rotation_about  # noqa: E402
 
 
+def distinct_pairs(hand_1: np.ndarray, count: int, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` grasp pairs at hand_1's position: hand 1 in random orientations, hand 2 in a
+    random orientation relative to it, 0.2 m away in a random direction (no two pairs share
+    their relative pose, so nothing of one pair's fusion serves another's)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    first, second = np.repeat(np.eye(4)[None], count, 0), np.repeat(np.eye(4)[None], count, 0)
+    first[:, :3, :3] = Rotation.random(count, random_state=seed).as_matrix()
+    first[:, :3, 3] = hand_1[:3, 3]
+    second[:, :3, :3] = first[:, :3, :3] @ Rotation.random(count, random_state=seed + 1).as_matrix()
+    directions = rng.normal(size=(count, 3))
+    second[:, :3, 3] = first[:, :3, 3] + 0.2 * directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    return first, second
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=MAP_SAMPLES,
@@ -115,16 +131,18 @@ def main() -> None:
         start = time.perf_counter()
         unconstrained = fusion.unconstrained(hand_1, hand_2)
         unconstrained_s = min(unconstrained_s, time.perf_counter() - start)
-    batch = 16
-    fusion.unconstrained_volumes(np.repeat(hand_1[None], 2, 0), np.repeat(hand_2[None], 2, 0))
+    batch = 64
+    batch_1, batch_2 = distinct_pairs(hand_1, batch)
+    fusion.unconstrained_volumes(batch_1[:2], batch_2[:2])
     start = time.perf_counter()
-    fusion.unconstrained_volumes(np.repeat(hand_1[None], batch, 0), np.repeat(hand_2[None], batch, 0))
+    fusion.unconstrained_volumes(batch_1, batch_2)
     batch_ms = (time.perf_counter() - start) / batch * 1e3
     print(f"\n3. Fusion, hands 0.24 m apart facing each other, one core: preparing the two maps "
           f"{prepare_s:.2f} s (before: 32.5 s), peak memory of this process {peak_mb:,.0f} MB (before: 3.6 GB; "
           f"target 500 MB); R_nt {constrained_ms:.3f} ms (seed 10 ms, target <= 1 ms), {constrained.volume:.3f} m^3; "
           f"R_n {unconstrained_s * 1e3:.1f} ms (seed 7 s, before 480-850 ms, target <= 20 ms), "
-          f"{unconstrained.volume:.3f} m^3; R_n in a batch of {batch} pairs {batch_ms:.1f} ms per pair")
+          f"{unconstrained.volume:.3f} m^3; R_n in a batch of {batch} distinct pairs (random orientations, "
+          f"hands 0.2 m apart) {batch_ms:.1f} ms per pair")
 
 
 if __name__ == "__main__":

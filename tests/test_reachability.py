@@ -439,3 +439,28 @@ def test_a_read_map_keeps_its_columns_beside_it(both_arms, tmp_path):
     replaced = BinColumns.of(ReachabilityMap.load(path))
     np.testing.assert_array_equal(replaced.words, BinColumns.of(right).words)
     assert len(list(tmp_path.glob("left.h5.*.columns.npy"))) == 1
+
+
+def test_a_batch_of_distinct_pairs_fuses_as_each_pair_alone(both_arms):
+    """More pairs than a block of the batch kernel (PAIR_BLOCK), in random relative poses:
+    each batch volume equals the one-pair fusion's (itself the per-voxel algorithm's, above),
+    and the first against the per-voxel algorithm directly."""
+    from scipy.spatial.transform import Rotation
+
+    from bimanual.reachability.columns import PAIR_BLOCK
+    from bimanual.reachability.fusion import FusionMaps, fuse_per_voxel
+
+    left, right = both_arms
+    maps = FusionMaps(left, right)
+    count = PAIR_BLOCK + 5
+    rng = np.random.default_rng(3)
+    first, second = np.repeat(np.eye(4)[None], count, 0), np.repeat(np.eye(4)[None], count, 0)
+    first[:, :3, :3] = Rotation.random(count, random_state=3).as_matrix()
+    first[:, :3, 3] = [0.7, 0.0, 0.2]
+    second[:, :3, :3] = first[:, :3, :3] @ Rotation.random(count, random_state=4).as_matrix()
+    second[:, :3, 3] = first[:, :3, 3] + rng.uniform(-0.2, 0.2, size=(count, 3))
+    volumes = maps.unconstrained_volumes(first, second)
+    alone = [maps.unconstrained(a, b).volume for a, b in zip(first, second)]
+    np.testing.assert_allclose(volumes, alone, rtol=0, atol=1e-12)
+    assert volumes[0] == pytest.approx(fuse_per_voxel(left, right, first[0], second[0], "unconstrained").sum() * 0.1**3)
+    assert np.count_nonzero(volumes) > count // 2

@@ -132,6 +132,9 @@ def _untranspose(words, nx, ny, nz, reached):
                         set_cell(reached, voxel, b)
 
 
+PAIR_BLOCK = 16      # pairs fused together bin by bin (their occupied columns stay in cache)
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _shifted_word(column, w, sz):
     """Word w of a column (W,) uint64 read from bit 64 w + sz on (zeros beyond its ends)."""
@@ -168,14 +171,18 @@ def _or_and_shifted_sparse(first, xs, ys, start, stop, second, shift, out):
             ix, iy = xs[e], ys[e]
             jx, jy = ix + sx, iy + sy
             if 0 <= jx < nx2 and 0 <= jy < ny2:
-                out[ix, iy, 0] |= first[ix, iy, 0] & ((second[jx, jy, 0] >> right) << left)
+                missing = first[ix, iy, 0] & ~out[ix, iy, 0]      # only bits not set yet need map 2
+                if missing:
+                    out[ix, iy, 0] |= missing & ((second[jx, jy, 0] >> right) << left)
         return
     for e in range(start, stop):
         ix, iy = xs[e], ys[e]
         jx, jy = ix + sx, iy + sy
         if 0 <= jx < nx2 and 0 <= jy < ny2:
             for w in range(w1):
-                out[ix, iy, w] |= first[ix, iy, w] & _shifted_word(second[jx, jy], w, sz)
+                missing = first[ix, iy, w] & ~out[ix, iy, w]
+                if missing:
+                    out[ix, iy, w] |= missing & _shifted_word(second[jx, jy], w, sz)
 
 
 @njit(cache=True, nogil=True)
@@ -219,11 +226,17 @@ def fuse_pairs_of_bins(first, second, first_bins, second_bins, shifts, counts):
 @njit(cache=True, nogil=True, parallel=True)
 def fuse_many_bins(first, starts, xs, ys, second, second_bins, shifts, counts):
     """Unconstrained fusion of P pairs at once: second_bins (P, bins), shifts (P, bins, 3);
-    counts[p] = occupied voxels of pair p."""
-    for p in prange(second_bins.shape[0]):
-        occupied = np.zeros(first.shape[1:], dtype=np.uint64)
+    counts[p] = occupied voxels of pair p. Pairs go in blocks of PAIR_BLOCK, bin by bin, so
+    each bin of map 1 is read once per block, not once per pair."""
+    pairs = second_bins.shape[0]
+    blocks = (pairs + PAIR_BLOCK - 1) // PAIR_BLOCK
+    for b in prange(blocks):
+        first_pair, last_pair = b * PAIR_BLOCK, min(pairs, (b + 1) * PAIR_BLOCK)
+        occupied = np.zeros((last_pair - first_pair,) + first.shape[1:], dtype=np.uint64)
         for j in range(first.shape[0]):
             if starts[j] < starts[j + 1]:
-                _or_and_shifted_sparse(first[j], xs, ys, starts[j], starts[j + 1], second[second_bins[p, j]],
-                                       shifts[p, j], occupied)
-        counts[p] = _count_bits(occupied)
+                for p in range(first_pair, last_pair):
+                    _or_and_shifted_sparse(first[j], xs, ys, starts[j], starts[j + 1], second[second_bins[p, j]],
+                                           shifts[p, j], occupied[p - first_pair])
+        for p in range(first_pair, last_pair):
+            counts[p] = _count_bits(occupied[p - first_pair])
