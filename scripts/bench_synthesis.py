@@ -6,10 +6,14 @@
    yield (force-closure grasps per hypothesis), for the Panda gripper on the cookie box and
    the Allegro hand on the coffee mug (targets of the grasp-database issue: <= 50 ms and
    <= 150 ms per force-closure grasp on one core).
+   Also the database's write time, the spread of the grasps over the object (the share of 26
+   directions from its centre of mass holding a grasp), and a worker's start-up.
 2. Where the time goes, on one core over the first --hypotheses of the enumeration (profiled
-   with cProfile, so the split is of the real functions): closure (FCL), the force-closure
-   test (epsilon of GWS_S), the other metrics, and the two wrench-space epsilons in newtons
-   (GWS_F, GWS_U); each as a share of the time and in ms per force-closure grasp.
+   with cProfile, so the split is of the real functions): the enumeration, the prefilter (the
+   preshaped hand's collision test, which ends most hypotheses), closure (FCL), the
+   force-closure test (epsilon of GWS_S), the other metrics, and the two wrench-space
+   epsilons in newtons (GWS_F, GWS_U); each as a share of the time and in ms per
+   force-closure grasp.
 
 Usage: python scripts/bench_synthesis.py [--grasps 20] [--hypotheses 300]
 """
@@ -27,22 +31,56 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import numpy as np  # noqa: E402
+
+from bimanual.db import GraspDatabase  # noqa: E402
 from bimanual.kinematics.hands import hand_model  # noqa: E402
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet  # noqa: E402
 from bimanual.synthesis.build import build_grasps, resolve_object  # noqa: E402
 from bimanual.synthesis.grasps import open_hand_area, synthesize  # noqa: E402
 
 CASES = (("panda_gripper", "cookie_box", 50.0), ("allegro_right", "coffee_mug", 150.0))
-PARTS = (("closure", "close_hand"), ("force-closure test", "unit_epsilon_s"),
-         ("metrics", "contact_set_metrics"), ("Q_C3", "q_c3"), ("Q_D2", "q_d2"),
-         ("realizable forces", "contact_force_limits"))
+# (label, function, the caller it is counted under or None for all): cumulative seconds
+PARTS = (("enumeration (hypothesis poses)", "__getitem__", "split"),
+         ("prefilter: the preshaped hand's collision test", "collide", "<genexpr>"),   # any(...) in close_hand
+         ("closure", "close_hand", None), ("force-closure test", "unit_epsilon_s", None),
+         ("metrics", "contact_set_metrics", None), ("Q_C3", "q_c3", None), ("Q_D2", "q_d2", None),
+         ("realizable forces", "contact_force_limits", None),
+         ("epsilon_F_N, epsilon_U_N", "epsilon_incremental", "evaluate_grasp"))
 
 
-def built(hand: str, object_name: str, count: int, workers: int) -> tuple[float, dict]:
+def built(hand: str, object_name: str, count: int, workers: int) -> tuple[float, dict, float]:
+    """Wall seconds, the build's summary and the spread of its grasps over the object."""
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
         summary = build_grasps(hand, object_name, str(Path(folder) / "g.db"), count, workers=workers)
-        return time.perf_counter() - start, summary
+        seconds = time.perf_counter() - start
+        with GraspDatabase(str(Path(folder) / "g.db"), create=False) as database:
+            grasps = database.grasps(hand, resolve_object(object_name).name)
+        return seconds, summary, spread(grasps, resolve_object(object_name))
+
+
+def spread(grasps: list[dict], target) -> float:
+    """How evenly the grasps cover the object: the share of 26 directions from its centre of
+    mass (cube faces, edges and corners) in which some grasp's mean contact point lies
+    (within 45 degrees)."""
+    directions = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)],
+                          dtype=float)
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    centres = np.array([np.mean([c["position"] for c in g["contacts"]], axis=0) for g in grasps]) - target.center_of_mass
+    centres /= np.maximum(np.linalg.norm(centres, axis=1, keepdims=True), 1e-12)
+    return float(np.mean((centres @ directions.T).max(axis=0) > np.cos(np.pi / 4)))
+
+
+def start_up(hand: str, object_name: str) -> float:
+    """Seconds a build worker spends preparing (hand model, object mesh, FCL body, hypotheses),
+    once per worker and build."""
+    from bimanual.kinematics.hands import hand_data
+    from bimanual.synthesis.build import _parameters_dict, _setup
+
+    start = time.perf_counter()
+    _setup(hand_data(hand), object_name, _parameters_dict(ApproachParameters()), 0)
+    return time.perf_counter() - start
 
 
 def split(hand_name: str, object_name: str, hypotheses: int) -> tuple[dict, int, float]:
@@ -54,16 +92,17 @@ def split(hand_name: str, object_name: str, hypotheses: int) -> tuple[dict, int,
     profile = cProfile.Profile()
     start = time.perf_counter()
     profile.enable()
-    grasps = [synthesize(hand, target, body, enumeration[k], area) for k in range(hypotheses)]
+    grasps = []
+    for k in range(hypotheses):                   # a loop, not a comprehension: split() is the caller
+        grasps.append(synthesize(hand, target, body, enumeration[k], area))
     profile.disable()
     total = time.perf_counter() - start
     stats = pstats.Stats(profile).stats
-    seconds = {label: sum(entry[3] for (_, _, function), entry in stats.items() if function == name)
-               for label, name in PARTS}
-    # the two epsilons in newtons: epsilon_incremental called from evaluate_grasp directly
-    seconds["epsilon_F_N, epsilon_U_N"] = sum(
-        caller_entry[3] for (_, _, function), entry in stats.items() if function == "epsilon_incremental"
-        for (_, _, caller), caller_entry in entry[4].items() if caller == "evaluate_grasp")
+    seconds = {}
+    for label, name, under in PARTS:
+        seconds[label] = sum(
+            (entry[3] if under is None else sum(c[3] for (_, _, caller), c in entry[4].items() if caller == under))
+            for (_, _, function), entry in stats.items() if function == name)
     return seconds, sum(bool(g is not None and g.force_closure) for g in grasps), total
 
 
@@ -76,19 +115,22 @@ def main() -> None:
     print("1. Through build_grasps, a fresh database each")
     for hand, object_name, target in CASES:
         for workers in (1, cores):
-            seconds, summary = built(hand, object_name, args.grasps, workers)
+            seconds, summary, covered = built(hand, object_name, args.grasps, workers)
             per_grasp = seconds / max(summary["force_closure"], 1) * 1e3
             note = f" (target {target:.0f} ms: {per_grasp / target:.1f} x)" if workers == 1 else ""
             print(f"   {hand} on {object_name}, {workers} worker(s): {summary['force_closure']} force-closure grasps "
                   f"from {summary['hypotheses']} hypotheses (yield {summary['force_closure'] / summary['hypotheses']:.3f}) "
-                  f"in {seconds:.1f} s: {per_grasp:.0f} ms per force-closure grasp{note}")
+                  f"in {seconds:.1f} s: {per_grasp:.0f} ms per force-closure grasp{note}; database writes "
+                  f"{summary['write_seconds'] * 1e3:.0f} ms; grasps in {100 * covered:.0f} % of 26 directions")
+        print(f"   worker start-up (models, mesh, FCL body, hypotheses), once per worker and build: "
+              f"{start_up(hand, object_name):.2f} s")
     print(f"\n2. Where the time goes, first {args.hypotheses} hypotheses, one core (cProfile)")
     for hand, object_name, _ in CASES:
         seconds, force_closure, total = split(hand, object_name, args.hypotheses)
         print(f"   {hand} on {object_name}: {force_closure} force-closure grasps in {total:.1f} s "
               f"({total / max(force_closure, 1) * 1e3:.0f} ms each)")
         for label, value in sorted(seconds.items(), key=lambda item: -item[1]):
-            print(f"      {label:26}{100 * value / total:6.1f} %   {value / max(force_closure, 1) * 1e3:7.1f} ms per FC grasp")
+            print(f"      {label:48}{100 * value / total:6.1f} %   {value / max(force_closure, 1) * 1e3:7.1f} ms per FC grasp")
 
 
 if __name__ == "__main__":
