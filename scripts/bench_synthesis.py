@@ -130,7 +130,8 @@ def main() -> None:
         print(f"   {hand} on {object_name}: {force_closure} force-closure grasps in {total:.1f} s "
               f"({total / max(force_closure, 1) * 1e3:.0f} ms each)")
         for label, value in sorted(seconds.items(), key=lambda item: -item[1]):
-            print(f"      {label:48}{100 * value / total:6.1f} %   {value / max(force_closure, 1) * 1e3:7.1f} ms per FC grasp")
+            per_grasp = value / max(force_closure, 1) * 1e3
+            print(f"      {label:48}{100 * value / total:6.1f} %   {per_grasp:7.1f} ms per FC grasp")
 
 
 if __name__ == "__main__":
