@@ -112,6 +112,33 @@ def test_hull_volume_of_a_cube_and_point_set_epsilon():
     assert epsilon_qhull(corners) == pytest.approx(1.0)
 
 
+def test_hull_volume_with_coplanar_points_and_box_face_wrenches():
+    """Q_C2's volume against an exact one, a 6D cross-polytope (volume 2^6 / 6!) with points
+    on its facets, and against qhull called directly on the unit-force GWS of contacts on two
+    parallel faces of a box (many coplanar wrenches)."""
+    from itertools import combinations
+    from math import factorial
+
+    from scipy.spatial import ConvexHull
+
+    from bimanual.grasp.contacts import ContactSet
+    from bimanual.grasp.metrics import unit_force_contacts
+    from bimanual.grasp.wrench_space import contact_wrench_generators
+
+    axes = np.vstack([np.eye(6), -np.eye(6)])
+    on_facets = np.array([(axes[i] + axes[j]) / 2 for i, j in combinations(range(12), 2) if abs(i - j) != 6])
+    assert hull_volume(np.vstack([axes, on_facets, np.zeros((1, 6))])) == pytest.approx(2.0**6 / factorial(6),
+                                                                                    rel=1e-12)
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        positions = np.column_stack([np.repeat([0.03, -0.03], 3), rng.uniform(-0.05, 0.05, (6, 2))])
+        normals = np.repeat([[-1.0, 0, 0], [1.0, 0, 0]], 3, axis=0)
+        contacts = ContactSet.create(positions, normals, 0.5, torque_scale=0.1)
+        points = np.vstack([contact_wrench_generators(unit_force_contacts(contacts), 8).reshape(-1, 6),
+                            np.zeros((1, 6))])
+        assert hull_volume(points) == pytest.approx(ConvexHull(points).volume, rel=1e-9)
+
+
 contact_counts = st.integers(min_value=2, max_value=5)
 
 
