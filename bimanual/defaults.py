@@ -14,3 +14,8 @@ MAP_PLAIN_BATCHES = 200
 """Batches of plain samples before the orbits of the first joint start."""
 GRASP_BATCH = 16
 """Hypotheses per batch of a grasp build (one database transaction each)."""
+SPECIFIC_TENSION = 35.0e4
+"""N/m^2 (35 N/cm^2): the most cited specific tension of skeletal muscle (Arkin 1938, as listed
+by Buchanan, Med. Eng. Phys. 17(7):529-536, 1995, whose primary sources range 39-137 N/cm^2; a
+recent systematic review of human values suggests 26.8 N/cm^2). The MyoHand files give F_max
+only, so PCSA = F_max / this, and it is S_max of Q_E1N; the user can give another."""

@@ -27,7 +27,7 @@ def pinch(hand, mass: float):
     from bimanual.human.equilibrium import GraspEquations, HumanContact
 
     q = hand.posture(PINCH)
-    hand.moment_arms(q)                                            # puts the model at q
+    hand.set_posture(q)
     pads = [hand.data.geom_xpos[mujoco.mj_name2id(hand.model, mujoco.mjtObj.mjOBJ_GEOM, g)].copy() for _, g in PADS]
     towards_index = (pads[1] - pads[0]) / np.linalg.norm(pads[1] - pads[0])
     contacts = [HumanContact(PADS[0][0], pads[0], towards_index), HumanContact(PADS[1][0], pads[1], -towards_index)]
@@ -211,7 +211,7 @@ def test_a_realizable_normal_force_is_the_edge_of_what_the_muscles_hold(hand):
     (a feasibility LP with that force fixed), a slightly larger one is not."""
     from scipy.optimize import linprog
 
-    from bimanual.human.build import realizable_normal_force
+    from bimanual.human.equilibrium import realizable_normal_force
 
     equations = pinch(hand, 0.0)
     limit = realizable_normal_force(equations, 1)

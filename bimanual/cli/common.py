@@ -5,11 +5,27 @@ from __future__ import annotations
 
 import json
 import math
-from contextlib import contextmanager
+import sys
+from contextlib import contextmanager, redirect_stdout
 from pathlib import Path
 
 RAY_HELP = ("run the batches on a Ray cluster: HOST:PORT or auto joins one, no address starts a local "
             "instance (--workers: its CPUs); this process alone writes the file")
+
+
+def object_spec(name: str, scale: float = 1.0, mass=None, density=None, friction=None):
+    """The object spec of resolve_object for a command's --object: a catalogue name (with
+    another ``friction`` if given), or for a mesh file the user mesh with its scale, mass or
+    density and friction (default 0.5)."""
+    from bimanual.errors import InvalidInputError
+    from bimanual.geometry.objects import MESH_SUFFIXES
+
+    if Path(name).suffix.lower() in MESH_SUFFIXES:
+        return {"mesh": name, "scale": scale, "mass": mass, "density": density,
+                "friction": 0.5 if friction is None else friction, "name": Path(name).stem}
+    if mass is not None or density is not None:
+        raise InvalidInputError("--mass and --density are for mesh files; catalogue objects have their own")
+    return name if friction is None else {"catalogue": name, "friction": friction}
 
 
 def add_ray_option(parser) -> None:
@@ -21,9 +37,6 @@ def ray_cluster(args):
     """The bimanual.cluster.RayCluster of ``--ray`` for the command's run, None without it
     (Ray is then not imported). Ray's messages to the driver (a worker died, ...) go to
     standard error: standard output stays the command's answer."""
-    import sys
-    from contextlib import redirect_stdout
-
     if getattr(args, "ray", None) is None:
         yield None
         return

@@ -4,25 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bimanual.cli.common import add_ray_option, emit, number_list, ray_cluster, ray_summary
+from bimanual.cli.common import add_ray_option, emit, number_list, object_spec, ray_cluster, ray_summary
 
 def _grasps_build(args) -> int:
-    from bimanual.errors import InvalidInputError
-    from bimanual.geometry.objects import MESH_SUFFIXES
     from bimanual.progress import Progress
     from bimanual.synthesis.approach import ApproachParameters
     from bimanual.synthesis.build import build_grasps
 
-    obj = args.object
+    obj = object_spec(args.object, args.scale, args.mass, args.density, args.friction)
     if args.hand == "myohand":
-        return _human_build(args)
-    if Path(obj).suffix.lower() in MESH_SUFFIXES:
-        obj = {"mesh": obj, "scale": args.scale, "mass": args.mass, "density": args.density,
-               "friction": 0.5 if args.friction is None else args.friction, "name": Path(obj).stem}
-    elif any(v is not None for v in (args.mass, args.density)):
-        raise InvalidInputError("--mass and --density are for mesh files; catalogue objects have their own")
-    elif args.friction is not None:
-        obj = {"catalogue": obj, "friction": args.friction}
+        return _human_build(args, obj)
     defaults = ApproachParameters()
     parameters = ApproachParameters(
         delta=args.delta,
@@ -43,7 +34,7 @@ def _grasps_build(args) -> int:
     return 0
 
 
-def _human_build(args) -> int:
+def _human_build(args, obj) -> int:
     """grasps build --hand myohand: MyoSuite's human hand (bimanual.human.build), one process."""
     from bimanual.errors import InvalidInputError
     from bimanual.human.build import build_human_grasps
@@ -52,7 +43,7 @@ def _human_build(args) -> int:
     if args.ray is not None:
         raise InvalidInputError("--hand myohand builds in one process: leave out --ray")
     with Progress(args.grasps, f"myohand on {args.object}") as bar:
-        summary = build_human_grasps(args.object, args.db, args.grasps, seed=args.seed, progress=bar)
+        summary = build_human_grasps(obj, args.db, args.grasps, seed=args.seed, progress=bar)
     emit(summary, args.json, lambda s: (f"{s['force_closure']} force-closure MyoHand grasps from {s['grasps']} closed "
                                         f"grasps of {s['hypotheses']} placements (of {s['hypotheses_total']}), "
                                         f"{s['seconds']:.1f} s of work"))

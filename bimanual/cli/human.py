@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bimanual.cli.common import emit
+from bimanual.cli.common import emit, object_spec
 
 HUMAN_HELP = """\
 Close MyoSuite's musculoskeletal right hand (MyoHand, 23 joints, 39 muscles) on an object
@@ -23,14 +23,9 @@ def _human_grasp(args) -> int:
     from bimanual.human.muscles import MusculoskeletalHand
     from bimanual.synthesis.build import resolve_object
 
-    from pathlib import Path
-
-    from bimanual.geometry.objects import MESH_SUFFIXES
-
-    is_mesh = Path(args.object).suffix.lower() in MESH_SUFFIXES
     if not (np.isfinite(args.specific_tension) and args.specific_tension > 0):
         raise InvalidInputError("--specific-tension must be a positive number of N/cm^2")
-    target = resolve_object({"mesh": args.object, "name": Path(args.object).stem} if is_mesh else args.object)
+    target = resolve_object(object_spec(args.object))
     extents = np.asarray(target.mesh.extents)
     axis = {"x": 0, "y": 1, "z": 2}.get(args.axis, int(np.argmax(extents)))
     if abs(args.offset) > extents[axis] / 2:
@@ -59,7 +54,7 @@ def _human_grasp(args) -> int:
 def add_commands(commands) -> None:
     import argparse
 
-    from bimanual.human.muscles import SPECIFIC_TENSION
+    from bimanual.defaults import SPECIFIC_TENSION
 
     human = commands.add_parser("human", help="the human hand (MyoSuite's MyoHand): seed 000's measures")
     sub = human.add_subparsers(dest="human_command", required=True)

@@ -39,32 +39,10 @@ def hypotheses(target, seed: int) -> list[tuple[int, float, float]]:
     return [grid[k] for k in order]
 
 
-def realizable_normal_force(equations, contact_index: int) -> float:
-    """N: the largest normal force of one contact of ``equations`` (bimanual.human.
-    equilibrium.GraspEquations) that the muscles produce alone (no object balance); inf when
-    joint limits alone could hold any force, 0 when no free joint moves the contact."""
-    from scipy.optimize import linprog
-
-    k, m = equations.k, equations.m
-    cost = np.zeros(equations.equality.shape[1])
-    cost[contact_index * m:(contact_index + 1) * m] = -equations.cos_edge[contact_index]
-    keep = np.ones(len(cost), dtype=bool)                        # the other contacts push nothing
-    for other in range(k):
-        if other != contact_index:
-            keep[other * m:(other + 1) * m] = False
-            keep[k * m + 2 * other:k * m + 2 * other + 2] = False
-    bounds = [(0.0, u if keep[j] else 0.0) for j, u in enumerate(equations.upper)]
-    result = linprog(cost, A_ub=equations.torsion_rows, b_ub=np.zeros(k), A_eq=equations.equality[6:],
-                     b_eq=np.zeros(len(equations.equality) - 6), bounds=bounds, method="highs")
-    if result.status == 3:
-        return float("inf")
-    return max(0.0, -float(result.fun)) if result.status == 0 else 0.0
-
-
 def _evaluate(hand, target, placement, index: int, names: tuple[str, str]) -> tuple[bool, dict | None]:
     """(closed with two contacts or more, the row of a force-closure grasp or None)."""
-    from bimanual.human.closure import DIGITS, digit_bodies, close_hand, palm_pose
-    from bimanual.human.equilibrium import GraspEquations
+    from bimanual.human.closure import DIGITS, close_hand, palm_pose
+    from bimanual.human.equilibrium import GraspEquations, realizable_normal_force
     from bimanual.human.measures import human_contacts, human_grasp_measures
 
     axis, offset, tilt = placement
@@ -80,8 +58,7 @@ def _evaluate(hand, target, placement, index: int, names: tuple[str, str]) -> tu
     if not result["metrics"]["Q_C1"] > 0:
         return True, None
     equations = GraspEquations(hand, grasp.q, contacts, grasp.world_T_object[:3, 3], np.zeros(6))
-    digits = {digit: digit_bodies(hand, [hand.joint_names.index(j) for j in joints])
-              for digit, joints in DIGITS.items()}
+    digits = {digit: hand.bodies_moved_by(hand.joint_indices(joints)) for digit, joints in DIGITS.items()}
     stored = []
     for i, (contact, entry) in enumerate(zip(contacts, result["contacts"])):
         digit = next((d for d, bodies in digits.items() if contact.body in bodies), None)

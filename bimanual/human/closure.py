@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual.errors import InvalidInputError
+from bimanual.human.muscles import FINGERTIPS
 
 DIGITS = {
     "thumb": ("cmc_flexion_r", "cmc_abduction_r", "mp_flexion_r", "ip_flexion_r"),
@@ -84,7 +85,7 @@ def palm_pose(hand, axis: np.ndarray, offset: float = 0.0, tilt: float = 0.0) ->
     world_axes = np.column_stack([across, normal, np.cross(across, normal)])
     pose = np.eye(4)
     pose[:3, :3] = world_axes @ object_axes.T
-    thumb = digit_bodies(hand, [hand.joint_names.index(j) for j in DIGITS["thumb"]]) | {"firstmc_r"}
+    thumb = hand.bodies_moved_by(hand.joint_indices(DIGITS["thumb"])) | {"firstmc_r"}
     q = hand.posture(PRESHAPE)
     for gap in np.arange(0.0, 0.2, GAP_STEP):
         pose[:3, 3] = centre + gap * normal - offset * across
@@ -101,7 +102,7 @@ def close_hand(hand, world_T_object: np.ndarray) -> HumanGrasp:
     q = _thumb_preshape(hand, hand.posture(PRESHAPE))
     closed = {}
     for digit, joints in DIGITS.items():
-        indices = [hand.joint_names.index(j) for j in joints]
+        indices = hand.joint_indices(joints)
         start = q[indices].copy()
         travel = _closing_limits(hand, q, indices, digit) - start
         active = list(range(len(indices)))
@@ -110,7 +111,7 @@ def close_hand(hand, world_T_object: np.ndarray) -> HumanGrasp:
             if touched is None:
                 break
             # the joints that carry the touching body stop; the ones beyond it close on
-            carrying = _carrying_joints(hand, touched)
+            carrying = hand.carrying_joints(touched)
             remaining = [k for k in active if indices[k] not in carrying]
             if len(remaining) == len(active):
                 break
@@ -124,7 +125,7 @@ def _close_until_touch(hand, q: np.ndarray, joints: list[int], travel: np.ndarra
     """Move ``joints`` of q (in place) together by shares of ``travel`` (rad) until a body
     they move first touches the object (bisected to TOUCH_TOLERANCE); returns that body, or
     None when they reach the end of their travel untouched."""
-    bodies = digit_bodies(hand, joints)
+    bodies = hand.bodies_moved_by(joints)
     start = q[joints].copy()
 
     def touching(share: float) -> str | None:
@@ -149,23 +150,9 @@ def _close_until_touch(hand, q: np.ndarray, joints: list[int], travel: np.ndarra
     return touching(high)
 
 
-def _carrying_joints(hand, body: str) -> set[int]:
-    """The joints between the world and ``body`` (those that move it)."""
-    import mujoco
-
-    model = hand.model
-    index = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
-    joints = set()
-    while index > 0:
-        joints |= {j for j in range(model.njnt) if model.jnt_bodyid[j] == index}
-        index = int(model.body_parentid[index])
-    return joints
-
-
 def _closing_limits(hand, q: np.ndarray, indices: list[int], digit: str) -> np.ndarray:
     """Per joint of a digit, the limit towards which its tip nears the object's origin."""
-    tip = {"thumb": "distal_thumb_r", "index": "distph2_r", "middle": "distph3_r", "ring": "distph4_r",
-           "little": "distph5_r"}[digit]
+    tip = FINGERTIPS[digit]
     target = hand.data.mocap_pos[0].copy()
     limits = hand.joint_limits
 
@@ -186,7 +173,7 @@ def _thumb_preshape(hand, q: np.ndarray, required: bool = True) -> np.ndarray | 
     """q with the thumb's CMC flexion and abduction at the grid point clear of the object and
     nearest to it; when there is none, an InvalidInputError (None unless ``required``)."""
     limits = hand.joint_limits
-    flexion, abduction = (hand.joint_names.index(j) for j in ("cmc_flexion_r", "cmc_abduction_r"))
+    flexion, abduction = hand.joint_indices(("cmc_flexion_r", "cmc_abduction_r"))
     best, nearest = None, np.inf
     for f in np.linspace(*limits[flexion], THUMB_GRID):
         for a in np.linspace(*limits[abduction], THUMB_GRID):
@@ -195,26 +182,10 @@ def _thumb_preshape(hand, q: np.ndarray, required: bool = True) -> np.ndarray | 
             contacts = hand.object_contacts(trial)
             if any(d < 0 for *_, d in contacts):
                 continue
-            tip = hand.body_pose(trial, "distal_thumb_r")[:3, 3]
+            tip = hand.body_pose(trial, FINGERTIPS["thumb"])[:3, 3]
             distance = np.linalg.norm(tip - hand.data.mocap_pos[0])
             if distance < nearest:
                 best, nearest = trial, distance
     if best is None and required:
         raise InvalidInputError("the object is in the open hand: place it farther from the palm")
     return best
-
-
-def digit_bodies(hand, joint_indices: list[int]) -> set[str]:
-    """The bodies a digit's joints move: theirs and every body below them."""
-    import mujoco
-
-    model = hand.model
-    roots = {int(model.jnt_bodyid[j]) for j in joint_indices}
-    moved = set()
-    for body in range(model.nbody):
-        ancestor = body
-        while ancestor > 0 and ancestor not in roots:
-            ancestor = int(model.body_parentid[ancestor])
-        if ancestor in roots:
-            moved.add(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body))
-    return moved

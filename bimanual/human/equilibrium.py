@@ -32,6 +32,7 @@ from bimanual.errors import InvalidInputError
 CONE_EDGES = 8
 SKIN_FRICTION = 0.5            # skin on common objects; seed 000 takes its value from its ref. [29]
 TORSIONAL_LENGTH = 0.005       # m: gamma of |tau_n| <= gamma f_n for a fingertip pad (about its contact radius)
+OBJECT_ROWS = 6                # the equations' first rows: the object's balance; then the hand's joints
 LIMIT_TOLERANCE = 1e-3         # rad: a joint this near a limit of its range rests on it
 
 
@@ -96,10 +97,13 @@ class GraspEquations:
         # towards the inside of the range, as large as needed
         limits = hand.joint_limits[free]
         angles = np.asarray(q, dtype=float)[free]
-        at_lower = np.flatnonzero(angles <= limits[:, 0] + LIMIT_TOLERANCE)
-        at_upper = np.flatnonzero(angles >= limits[:, 1] - LIMIT_TOLERANCE)
-        self.stops = len(at_lower) + len(at_upper)
-        size = k * m + 2 * k + self.stops + muscles
+        self.stop_rows = [(j, 1.0) for j in np.flatnonzero(angles <= limits[:, 0] + LIMIT_TOLERANCE)] + \
+            [(j, -1.0) for j in np.flatnonzero(angles >= limits[:, 1] - LIMIT_TOLERANCE)]
+        # the columns: edge weights, then torsion (plus, minus) per contact, stops, tensions
+        self.torsion_start = k * m
+        self.stop_start = self.torsion_start + 2 * k
+        self.muscle_start = self.stop_start + len(self.stop_rows)
+        size = self.muscle_start + muscles
         object_rows = np.zeros((6, size))
         hand_rows = np.zeros((len(free), size))
         for i, contact in enumerate(contacts):
@@ -108,33 +112,31 @@ class GraspEquations:
             object_rows[:3, columns] = self.edges[i].T
             object_rows[3:, columns] = np.cross(positions[i] - centre, self.edges[i]).T
             hand_rows[:, columns] = -(linear[:, free].T @ self.edges[i].T)
-            for sign, column in ((1.0, k * m + 2 * i), (-1.0, k * m + 2 * i + 1)):
+            for sign, column in ((1.0, self.torsion_start + 2 * i), (-1.0, self.torsion_start + 2 * i + 1)):
                 object_rows[3:, column] = sign * normals[i]
                 hand_rows[:, column] = -sign * (angular[:, free].T @ normals[i])
-        self.stop_rows = [(j, 1.0) for j in at_lower] + [(j, -1.0) for j in at_upper]
         for column, (row, sign) in enumerate(self.stop_rows):
-            hand_rows[row, k * m + 2 * k + column] = sign
-        hand_rows[:, size - muscles:] = moment_arms
+            hand_rows[row, self.stop_start + column] = sign
+        hand_rows[:, self.muscle_start:] = moment_arms
         self.equality = np.vstack([object_rows, hand_rows])
         self.target = np.concatenate([-wrench, np.zeros(len(free))])
         # soft finger: tau+ + tau- - gamma f_n <= 0
         self.torsion_rows = np.zeros((k, size))
         for i in range(k):
             self.torsion_rows[i, i * m:(i + 1) * m] = -torsional_length * self.cos_edge[i]
-            self.torsion_rows[i, k * m + 2 * i:k * m + 2 * i + 2] = 1.0
-        self.upper = np.concatenate([np.full(k * m + 2 * k + self.stops, np.inf), hand.f_max])
-        self.normal_cost = np.concatenate([self.cos_edge.reshape(-1), np.zeros(2 * k + self.stops + muscles)])
+            self.torsion_rows[i, self.torsion_start + 2 * i:self.torsion_start + 2 * i + 2] = 1.0
+        self.upper = np.concatenate([np.full(self.muscle_start, np.inf), hand.f_max])
+        self.normal_cost = np.concatenate([self.cos_edge.reshape(-1), np.zeros(size - k * m)])
 
     def forces(self, x: np.ndarray) -> GraspForces:
-        k, m = self.k, self.m
-        weights = x[:k * m].reshape(k, m)
+        weights = x[:self.torsion_start].reshape(self.k, self.m)
         forces = np.einsum("km,kmj->kj", weights, self.edges)
-        torsion = x[k * m:k * m + 2 * k:2] - x[k * m + 1:k * m + 2 * k:2]
+        torsion = x[self.torsion_start:self.stop_start:2] - x[self.torsion_start + 1:self.stop_start:2]
         stops = np.zeros(len(self.hand.free_joints))
         for column, (row, sign) in enumerate(self.stop_rows):
-            stops[row] += sign * x[k * m + 2 * k + column]
-        return GraspForces(forces, torsion, np.einsum("km,km->k", weights, self.cos_edge), x[-self.muscles:].copy(),
-                           stops)
+            stops[row] += sign * x[self.stop_start + column]
+        return GraspForces(forces, torsion, np.einsum("km,km->k", weights, self.cos_edge),
+                           x[self.muscle_start:].copy(), stops)
 
     def residual(self, x: np.ndarray) -> float:
         """Largest violation of the equilibrium, relative to the largest term of its rows."""
@@ -163,7 +165,7 @@ def least_fatigue(equations: GraspEquations) -> tuple[GraspForces, np.ndarray] |
     from scipy import sparse
 
     size = equations.equality.shape[1]
-    muscles = slice(size - equations.muscles, size)
+    muscles = slice(equations.muscle_start, size)
     # stresses in MPa: the objective's entries near 1 for the solver
     weights = np.zeros(size)
     weights[muscles] = 1.0 / (equations.hand.pcsa * 1e6) ** 2
@@ -180,6 +182,29 @@ def least_fatigue(equations: GraspEquations) -> tuple[GraspForces, np.ndarray] |
         return None
     x = np.clip(np.asarray(solution.x), 0.0, equations.upper)
     return equations.forces(x), x
+
+
+def realizable_normal_force(equations, contact_index: int) -> float:
+    """N: the largest normal force of one contact of ``equations`` that the muscles produce
+    alone (no object balance, the hand's rows only); inf when joint limits alone could hold
+    any force, 0 when no free joint moves the contact."""
+    from scipy.optimize import linprog
+
+    k, m = equations.k, equations.m
+    cost = np.zeros(equations.equality.shape[1])
+    cost[contact_index * m:(contact_index + 1) * m] = -equations.cos_edge[contact_index]
+    keep = np.ones(len(cost), dtype=bool)                        # the other contacts push nothing
+    for other in range(k):
+        if other != contact_index:
+            keep[other * m:(other + 1) * m] = False
+            keep[equations.torsion_start + 2 * other:equations.torsion_start + 2 * other + 2] = False
+    bounds = [(0.0, u if keep[j] else 0.0) for j, u in enumerate(equations.upper)]
+    hand_rows = equations.equality[OBJECT_ROWS:]
+    result = linprog(cost, A_ub=equations.torsion_rows, b_ub=np.zeros(k), A_eq=hand_rows,
+                     b_eq=np.zeros(len(hand_rows)), bounds=bounds, method="highs")
+    if result.status == 3:
+        return float("inf")
+    return max(0.0, -float(result.fun)) if result.status == 0 else 0.0
 
 
 def fatigue_index(tensions: np.ndarray, pcsa: np.ndarray) -> float:

@@ -15,14 +15,18 @@ normalised as the seed does, from a closed MyoHand grasp (bimanual.human.closure
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from bimanual.errors import InvalidInputError
 from bimanual.grasp.contacts import ContactSet
-from bimanual.grasp.metrics import STANDARD_GRAVITY, contact_set_metrics, q_b2, q_d1, q_d2
-from bimanual.human.closure import DIGITS, HumanGrasp, digit_bodies
+from bimanual.grasp.metrics import (STANDARD_GRAVITY, contact_set_metrics, grasp_polygon, polygon_area, q_b2, q_d1,
+                                    q_d2)
+from bimanual.human.closure import DIGITS, HumanGrasp
 from bimanual.human.equilibrium import (SKIN_FRICTION, GraspEquations, HumanContact, fatigue_index, least_fatigue,
                                         least_normal_forces, normalised_fatigue)
+from bimanual.human.muscles import FINGERTIPS
 
 CONE_EDGES = 8
 TOUCH = 1e-3          # m: a contact of the closed hand counts up to this far from the object
@@ -37,10 +41,10 @@ def human_contacts(hand, grasp: HumanGrasp) -> list[HumanContact]:
     return [HumanContact(body, position, normal) for body, (position, normal, _) in deepest.items()]
 
 
+@lru_cache(maxsize=4)
 def flat_hand_area(hand) -> float:
-    """m^2: the polygon of the fingertips and thumb tip, the hand flat at its abduction limits."""
-    from bimanual.grasp.metrics import grasp_polygon, polygon_area
-
+    """m^2: the polygon of the fingertips and thumb tip, the hand flat at its abduction limits
+    (once per hand)."""
     limits = hand.joint_limits
     joints = {}
     for k, digit in enumerate(("2", "3", "4", "5")):
@@ -48,8 +52,7 @@ def flat_hand_area(hand) -> float:
         joints[name] = float(limits[hand.joint_names.index(name)][0 if k < 2 else 1])
     joints["cmc_abduction_r"] = float(limits[hand.joint_names.index("cmc_abduction_r")][1])
     q = hand.posture(joints)
-    tips = ["distal_thumb_r", "distph2_r", "distph3_r", "distph4_r", "distph5_r"]
-    return polygon_area(grasp_polygon(np.array([hand.body_pose(q, b)[:3, 3] for b in tips])))
+    return polygon_area(grasp_polygon(np.array([hand.body_pose(q, b)[:3, 3] for b in FINGERTIPS.values()])))
 
 
 def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray | None = None,
@@ -101,19 +104,8 @@ def _finger_points(hand, contacts: list[HumanContact], positions: np.ndarray) ->
     """One point per touching digit (its most distal contact), thumb first, object frame."""
     points = []
     for digit, joints in DIGITS.items():
-        bodies = digit_bodies(hand, [hand.joint_names.index(j) for j in joints])
+        bodies = hand.bodies_moved_by(hand.joint_indices(joints))
         touching = [k for k, c in enumerate(contacts) if c.body in bodies]
         if touching:
-            points.append(positions[max(touching, key=lambda k: _depth(hand, contacts[k].body))])
+            points.append(positions[max(touching, key=lambda k: hand.depth(contacts[k].body))])
     return np.array(points).reshape(-1, 3)
-
-
-def _depth(hand, body: str) -> int:
-    """How many bodies lie between ``body`` and the world (more: more distal)."""
-    import mujoco
-
-    index = mujoco.mj_name2id(hand.model, mujoco.mjtObj.mjOBJ_BODY, body)
-    depth = 0
-    while index > 0:
-        index, depth = int(hand.model.body_parentid[index]), depth + 1
-    return depth

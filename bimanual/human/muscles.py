@@ -13,21 +13,15 @@ model files: no download), through MuJoCo: 23 joints (forearm, wrist, thumb, fou
 
 from __future__ import annotations
 
-import os
-import sys
 import warnings
 from contextlib import contextmanager
 from functools import cached_property
 
 import numpy as np
 
+from bimanual.defaults import SPECIFIC_TENSION
 from bimanual.errors import InvalidInputError
 
-# N/m^2 (35 N/cm^2): the most cited specific tension of skeletal muscle (Arkin 1938, as listed
-# by Buchanan, Med. Eng. Phys. 17(7):529-536, 1995, whose primary sources range 39-137 N/cm^2; a
-# recent systematic review of human values suggests 26.8 N/cm^2). The MyoHand files give F_max
-# only, so PCSA = F_max / this, and it is S_max of Q_E1N; the user can give another.
-SPECIFIC_TENSION = 35.0e4
 MODEL_NAME = "myohand_r"
 # the joints the hand's equilibrium is taken over: thumb and fingers; the forearm and wrist are
 # held by the arm (their torques are not asked of the hand's muscles)
@@ -37,17 +31,20 @@ FINGERTIPS = {"thumb": "distal_thumb_r", "index": "distph2_r", "middle": "distph
 
 
 @contextmanager
-def _quiet_stderr():
-    """Standard error closed at the file-descriptor level (MuJoCo's compiler prints there)."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with open(os.devnull, "w") as devnull:
-        os.dup2(devnull.fileno(), 2)
-        try:
-            yield
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
+def _mujoco_warnings_kept():
+    """MuJoCo's warnings collected here instead of printed and appended to MUJOCO_LOG.TXT in
+    the working folder (myo-sim's model attaches a spec with an empty prefix, which warns)."""
+    import mujoco
+
+    previous = mujoco.get_mju_user_warning()
+    kept: list[str] = []
+    mujoco.set_mju_user_warning(kept.append)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")          # the same note, raised again as a Python warning
+            yield kept
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 class MusculoskeletalHand:
@@ -61,18 +58,16 @@ class MusculoskeletalHand:
             raise InvalidInputError("the human hand needs MyoSuite's models: pip install myo-sim") from None
         if not (np.isfinite(specific_tension) and specific_tension > 0):
             raise InvalidInputError("the specific tension must be a positive number of N/m^2")
-        with warnings.catch_warnings(), _quiet_stderr():
-            warnings.simplefilter("ignore")          # myo-sim's note on an empty attachment prefix
+        with _mujoco_warnings_kept():
             spec = myo_sim.load_spec(MODEL_NAME)
-        if object_mesh is not None:                  # a mocap body: moved by place_object, touched by the hand
-            spec.add_mesh(name="object_mesh", uservert=np.asarray(object_mesh.vertices, np.float32).ravel(),
-                          userface=np.asarray(object_mesh.faces, np.int32).ravel())
-            spec.worldbody.add_body(name="object", mocap=True).add_geom(
-                type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object_mesh", contype=0, conaffinity=1)
-        with warnings.catch_warnings(), _quiet_stderr():
-            warnings.simplefilter("ignore")
+            if object_mesh is not None:              # a mocap body: moved by place_object, touched by the hand
+                spec.add_mesh(name="object_mesh", uservert=np.asarray(object_mesh.vertices, np.float32).ravel(),
+                              userface=np.asarray(object_mesh.faces, np.int32).ravel())
+                spec.worldbody.add_body(name="object", mocap=True).add_geom(
+                    type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object_mesh", contype=0, conaffinity=1)
             self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
+        self._posture = None                         # the q the data was last computed at
         self.specific_tension = float(specific_tension)
         model = self.model
         self.joint_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
@@ -114,14 +109,55 @@ class MusculoskeletalHand:
             q[self.joint_names.index(name)] = float(value)
         return q
 
-    def _at(self, q: np.ndarray) -> None:
+    def joint_indices(self, names) -> list[int]:
+        """The indices of joints by name."""
+        return [self.joint_names.index(name) for name in names]
+
+    def set_posture(self, q: np.ndarray) -> None:
+        """Compute the model at q (positions, tendons, contacts), unless it is there already."""
         import mujoco
 
         q = np.asarray(q, dtype=float)
         if q.shape != (self.model.nq,) or not np.all(np.isfinite(q)):
             raise InvalidInputError(f"a MyoHand posture is {self.model.nq} finite joint angles")
+        if self._posture is not None and np.array_equal(q, self._posture):
+            return
         self.data.qpos[:] = q
         mujoco.mj_fwdPosition(self.model, self.data)
+        self._posture = q.copy()
+
+    # -- the body tree ---------------------------------------------------------------------
+    def _chain(self, body: str) -> list[int]:
+        """Body ids from ``body`` up to the world (excluded)."""
+        index, chain = self._body(body), []
+        while index > 0:
+            chain.append(index)
+            index = int(self.model.body_parentid[index])
+        return chain
+
+    def depth(self, body: str) -> int:
+        """How many bodies lie between ``body`` and the world (more: more distal)."""
+        return len(self._chain(body))
+
+    def carrying_joints(self, body: str) -> set[int]:
+        """The joints between the world and ``body`` (those that move it)."""
+        chain = set(self._chain(body))
+        return {j for j in range(self.model.njnt) if int(self.model.jnt_bodyid[j]) in chain}
+
+    def bodies_below(self, roots: set[str]) -> set[str]:
+        """The bodies ``roots`` and every body below them, by name."""
+        import mujoco
+
+        ids = {self._body(name) for name in roots}
+        names = (mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, self.model.nbody))
+        return {name for name in names if name and ids & set(self._chain(name))}
+
+    def bodies_moved_by(self, joints: list[int]) -> set[str]:
+        """The bodies the joints (indices) move: theirs and every body below them."""
+        import mujoco
+
+        body_of = (int(self.model.jnt_bodyid[j]) for j in joints)
+        return self.bodies_below({mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, b) for b in body_of})
 
     def place_object(self, world_T_object: np.ndarray) -> None:
         """Put the object (given at construction) at world_T_object (4, 4)."""
@@ -132,6 +168,7 @@ class MusculoskeletalHand:
         x, y, z, w = Rotation.from_matrix(np.asarray(world_T_object)[:3, :3]).as_quat()
         self.data.mocap_pos[0] = np.asarray(world_T_object)[:3, 3]
         self.data.mocap_quat[0] = (w, x, y, z)
+        self._posture = None                          # the contacts change with the object
 
     def object_contacts(self, q: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray, float]]:
         """The hand's contacts with the object at q: (hand body, position (m, world), inward
@@ -139,7 +176,7 @@ class MusculoskeletalHand:
         of the hand's contact geoms with the object mesh (its convex hull)."""
         import mujoco
 
-        self._at(q)
+        self.set_posture(q)
         model, data = self.model, self.data
         object_body = model.nbody - 1
         found = []
@@ -155,14 +192,14 @@ class MusculoskeletalHand:
 
     def muscle_lengths(self, q: np.ndarray) -> np.ndarray:
         """(muscles,) m: the muscle-tendon lengths at q."""
-        self._at(q)
+        self.set_posture(q)
         return np.asarray(self.data.actuator_length, dtype=float).copy()
 
     def moment_arms(self, q: np.ndarray) -> np.ndarray:
         """R (joints, muscles) m at q: joint torques (N m) = R @ tensions (N)."""
         import mujoco
 
-        self._at(q)
+        self.set_posture(q)
         moment = np.zeros((self.model.nu, self.model.nv))
         mujoco.mju_sparse2dense(moment, self.data.actuator_moment, self.data.moment_rownnz,
                                 self.data.moment_rowadr, self.data.moment_colind)
@@ -170,7 +207,7 @@ class MusculoskeletalHand:
 
     def body_pose(self, q: np.ndarray, body: str) -> np.ndarray:
         """world_T_body (4, 4) at q (the model's world frame, m)."""
-        self._at(q)
+        self.set_posture(q)
         index = self._body(body)
         pose = np.eye(4)
         pose[:3, :3] = np.asarray(self.data.xmat[index]).reshape(3, 3)
@@ -182,7 +219,7 @@ class MusculoskeletalHand:
         coordinates at q, m) and the body's angular velocity, per joint velocity."""
         import mujoco
 
-        self._at(q)
+        self.set_posture(q)
         linear, angular = np.zeros((3, self.model.nv)), np.zeros((3, self.model.nv))
         mujoco.mj_jac(self.model, self.data, linear, angular, np.asarray(point, dtype=float), self._body(body))
         return linear, angular

@@ -119,15 +119,11 @@ def human_hand_parts(world_T_hand: np.ndarray, joints: dict[str, float], name: s
 
     hand = _human_hand()
     model, data = hand.model, hand.data
-    hand.moment_arms(hand.posture(joints))                 # puts the model at the joints
-    first = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "lunate_r")
+    hand.set_posture(hand.posture(joints))
+    shown = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in hand.bodies_below({"lunate_r"})}
     parts = []
     for geom in range(model.ngeom):
-        body = int(model.geom_bodyid[geom])
-        ancestor = body
-        while ancestor > first:
-            ancestor = int(model.body_parentid[ancestor])
-        if ancestor != first or model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_MESH:
+        if int(model.geom_bodyid[geom]) not in shown or model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_MESH:
             continue
         mesh = int(model.geom_dataid[geom])
         start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
