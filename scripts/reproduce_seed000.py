@@ -56,7 +56,8 @@ def grasps(name: str) -> list[dict]:
         for position, offset in (("centre", 0.0), ("extreme", EXTREME)):
             grasp = close_hand(hand, palm_pose(hand, axis, offset, tilt))
             world_axis = grasp.world_T_object[:3, :3] @ axis
-            across = np.array([0.0, 0.0, -1.0]) - world_axis * -world_axis[2]
+            down = np.array([0.0, 0.0, -1.0])
+            across = down - (down @ world_axis) * world_axis           # the weight across the axis
             for orientation, gravity in (("vertical", -world_axis), ("horizontal", across)):
                 result = human_grasp_measures(hand, grasp, target, gravity=gravity)
                 rows.append({"label": f"tilt {np.degrees(tilt):+.0f} {orientation} {position}", "position": position,
@@ -100,7 +101,7 @@ def main() -> None:
     args = parser.parse_args()
     light, heavy = grasps("cylinder_193g"), grasps("cylinder_464g")
     print_table(light, "Table 1 (ours), object 1 = 193 g")
-    print_table([{**r, **{m: r[m] for m in MEASURES}} for r in heavy], "\nTable 1 (ours), object 2 = 464 g")
+    print_table(heavy, "\nTable 1 (ours), object 2 = 464 g")
     print()
     print_correlations(correlations(light), PAPER_TABLE_2, "Table 2: Pearson correlations, 193 g")
     ours = correlations(heavy)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual.errors import InvalidInputError
+from bimanual.grasp.cones import tangent_basis
 from bimanual.human.muscles import FINGERTIPS
 
 DIGITS = {
@@ -78,10 +79,8 @@ def palm_pose(hand, axis: np.ndarray, offset: float = 0.0, tilt: float = 0.0) ->
     centre, along, across, normal = palm_frame(hand)
     across = np.cos(tilt) * across + np.sin(tilt) * along
     axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    second = np.cross(axis, helper)
-    second /= np.linalg.norm(second)
-    object_axes = np.column_stack([axis, second, np.cross(axis, second)])
+    second, third = (t[0] for t in tangent_basis(axis[None]))
+    object_axes = np.column_stack([axis, second, third])
     world_axes = np.column_stack([across, normal, np.cross(across, normal)])
     pose = np.eye(4)
     pose[:3, :3] = world_axes @ object_axes.T

@@ -12,10 +12,12 @@ from functools import lru_cache
 import numpy as np
 
 from bimanual.errors import InvalidInputError
+from bimanual.spatial import rotation_between
 
 CONE_METRES_PER_NEWTON = 0.002      # a friction cone's height per newton of realizable force
 CONE_HEIGHT_RANGE = (0.02, 0.06)    # m: the cones stay visible and do not hide the object
 ARROW_METRES_PER_NEWTON = 0.02      # the task force's arrow
+Z_AXIS = np.array([0.0, 0.0, 1.0])  # cones and arrows are built along z, then turned
 
 
 @dataclass
@@ -151,7 +153,7 @@ def cone_parts(contacts: list[dict], world_T_object: np.ndarray, friction: float
         cone.apply_translation((0, 0, -height))                 # apex at the origin, base along -z
         outward = -np.asarray(contact["normal"], dtype=float)
         pose = np.eye(4)
-        pose[:3, :3] = _rotation_taking_z_to(-outward)           # base towards the outside
+        pose[:3, :3] = rotation_between(Z_AXIS, -outward)           # base towards the outside
         pose[:3, 3] = contact["position"]
         parts.append(placed(cone, np.asarray(world_T_object) @ pose, f"{name}/{k}", colour, 0.6))
     return parts
@@ -170,7 +172,7 @@ def arrow_part(start: np.ndarray, force: np.ndarray, name: str, colour=(220, 40,
     head = trimesh.creation.cone(0.012, 0.2 * length)
     head.apply_translation((0, 0, 0.8 * length))
     pose = np.eye(4)
-    pose[:3, :3] = _rotation_taking_z_to(np.asarray(force) / magnitude)
+    pose[:3, :3] = rotation_between(Z_AXIS, force)
     pose[:3, 3] = start
     return placed(trimesh.util.concatenate([shaft, head]), pose, name, colour)
 
@@ -184,16 +186,7 @@ def table_part(table) -> Part:
     return placed(box, pose, "table", (150, 110, 70))
 
 
-def _rotation_taking_z_to(direction: np.ndarray) -> np.ndarray:
-    """A rotation matrix whose z axis is the unit vector ``direction``."""
-    z = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
-
-
-def plan_parts(document: dict, db: str | None = None) -> list[Part]:
+def plan_parts(document: dict) -> list[Part]:
     """Everything of a plan document (``bimanual plan`` or ``bimanual transfer plan``): robot,
     table, object, both hands, their contacts' cones and the task force. A document of an
     unknown setup, object or hand is an InvalidInputError."""
