@@ -28,7 +28,7 @@ def _human_grasp(args) -> int:
     target = resolve_object(object_spec(args.object))
     extents = np.asarray(target.mesh.extents)
     axis = {"x": 0, "y": 1, "z": 2}.get(args.axis, int(np.argmax(extents)))
-    if abs(args.offset) > extents[axis] / 2:
+    if not np.isfinite(args.offset) or abs(args.offset) > extents[axis] / 2:
         raise InvalidInputError(f"--offset {args.offset} m leaves the object ({extents[axis]:.3f} m along its axis)")
     hand = MusculoskeletalHand(args.specific_tension * 1e4, object_mesh=target.mesh)
     grasp = close_hand(hand, palm_pose(hand, np.eye(3)[axis], args.offset))
