@@ -14,7 +14,6 @@ and 0 otherwise (no force closure). Two ways to get it:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -57,118 +56,110 @@ class _InnerHull:
 
     The hull is kept as simplicial facets (qhull's triangulated output, "Qt") with their
     outward unit normals and offsets. A new point removes the facets it sees and joins the
-    horizon, the ridges those facets share with the rest, to itself: a few small array
-    operations instead of a qhull rebuild of every vertex (seed 002's Q_p and the GWS in
-    newtons grow by 1-5 vertices a step on hulls of thousands of facets). An insertion whose
-    result is not a closed hull with every vertex beneath every new facet (rounding on a
-    nearly flat horizon) falls back to a qhull rebuild, as does qhull's own refusal (then with
-    joggled input, "QJ"). scipy's incremental qhull mode is not used: on nearly degenerate 6D
-    input its add_points can end the whole process (qhull's exit code 5) instead of raising."""
+    horizon, the ridges those facets share with the rest, to itself (compiled:
+    :func:`bimanual.grasp.hull_kernels.insert_point`, in arrays with room to grow), instead
+    of a qhull rebuild of every vertex (seed 002's Q_p and the GWS in newtons grow by 1-5
+    vertices a step on hulls of thousands of facets). An insertion whose result is not a
+    closed hull with every vertex beneath every new facet (rounding on a nearly flat horizon)
+    falls back to a qhull rebuild, as does qhull's own refusal (then with joggled input,
+    "QJ"). scipy's incremental qhull mode is not used: on nearly degenerate 6D input its
+    add_points can end the whole process (qhull's exit code 5) instead of raising."""
 
     def __init__(self, points: np.ndarray):
-        self.points = np.unique(points, axis=0)
-        self._rebuild()
+        self._rebuild(np.unique(points, axis=0))
 
-    def _rebuild(self):
+    def _rebuild(self, points: np.ndarray):
         try:
-            hull = ConvexHull(self.points, qhull_options="Qt")
+            hull = ConvexHull(points, qhull_options="Qt")
         except QhullError:
-            hull = ConvexHull(self.points, qhull_options="QJ")
+            hull = ConvexHull(points, qhull_options="QJ")
         vertices = np.unique(hull.simplices)
-        index_of = np.full(len(self.points), -1, dtype=np.int64)
+        index_of = np.full(len(points), -1, dtype=np.int64)
         index_of[vertices] = np.arange(len(vertices))
-        self.points = self.points[vertices]
-        self.facets = index_of[hull.simplices]                   # (k, d) vertex indices
-        self.equations = hull.equations                          # (k, d + 1): n . x + e <= 0 inside
+        self._points = np.zeros((2 * len(vertices) + 16, points.shape[1]))
+        self._points[:len(vertices)] = points[vertices]
+        self._point_count = len(vertices)
+        facets = np.sort(index_of[hull.simplices], axis=1)      # (k, d) vertex indices, rows sorted
+        self._facets = np.full((2 * len(facets) + 64, facets.shape[1]), -1, dtype=np.int64)
+        self._equations = np.zeros((len(self._facets), facets.shape[1] + 1))
+        self._equations[:, -1] = -np.inf                         # spare rows: dead facets
+        self._facets[:len(facets)], self._equations[:len(facets)] = facets, hull.equations
+        self._facet_count = len(facets)
         self.interior = self.points.mean(axis=0)                 # stays inside: the hull only grows
         self.scale = float(np.max(np.abs(self.points)))
+
+    @property
+    def points(self) -> np.ndarray:
+        return self._points[:self._point_count]
+
+    @property
+    def _alive(self) -> np.ndarray:
+        return np.isfinite(self._equations[:self._facet_count, -1])
+
+    @property
+    def facets(self) -> np.ndarray:
+        """(k, d) vertex indices of the facets, into :attr:`points`."""
+        return self._facets[:self._facet_count][self._alive]
+
+    @property
+    def equations(self) -> np.ndarray:
+        """(k, d + 1) facet hyperplanes, n . x + e <= 0 inside, n a unit vector."""
+        return self._equations[:self._facet_count][self._alive]
 
     @property
     def vertices(self) -> np.ndarray:
         return self.points[np.unique(self.facets)]
 
+    def weakest(self, count: int) -> np.ndarray:
+        """(count, d + 1) hyperplanes of the facets nearest the origin, the nearest first."""
+        offsets = -self._equations[:self._facet_count, -1]
+        count = min(count, int(self._alive.sum()))
+        nearest = np.argpartition(offsets, count - 1)[:count] if count < len(offsets) else np.arange(len(offsets))
+        return self._equations[nearest[np.argsort(offsets[nearest], kind="stable")][:count]]
+
     def add(self, points: np.ndarray):
+        from bimanual.grasp import hull_kernels as kernels    # numba: loaded by the first insertion
+
         for k, point in enumerate(points):
-            if not self._insert(point):
-                self.points = np.vstack([self.points, points[k:]])
-                self._rebuild()
+            if self._point_count == len(self._points):
+                self._points = np.vstack([self._points, np.zeros_like(self._points)])
+            self._points[self._point_count] = point
+            while True:
+                outcome, facet_count = kernels.insert_point(
+                    self._points, self._point_count, self._facets, self._equations, self._facet_count,
+                    self.interior, 1e-12 * self.scale)
+                if outcome != kernels.NO_ROOM:
+                    break
+                self._grow()
+            if outcome == kernels.INVALID:
+                self._rebuild(np.vstack([self.points, points[k:]]))
                 return
+            if outcome == kernels.INSERTED:
+                self._point_count += 1
+                self._facet_count = facet_count
+                if facet_count > 2 * int(self._alive.sum()) + 64:
+                    self._compact()
 
-    def _insert(self, point: np.ndarray) -> bool:
-        """Beneath-beyond: True when the point was inside or joined the hull, False when the
-        new facets do not make a valid hull (the caller rebuilds)."""
-        tolerance = 1e-12 * self.scale
-        visible = self.equations[:, :-1] @ point + self.equations[:, -1] > tolerance
-        if not visible.any():
-            return True
-        horizon = _horizon(self.facets[visible], len(self.points) + 1)
-        if horizon is None:
-            return False
-        self.points = np.vstack([self.points, point])
-        facets = np.hstack([horizon, np.full((len(horizon), 1), len(self.points) - 1)])
-        equations = self._equations(self.points[facets])
-        if equations is None:
-            self.points = self.points[:-1]
-            return False
-        self.facets = np.vstack([self.facets[~visible], facets])
-        self.equations = np.vstack([self.equations[~visible], equations])
-        return True
+    def _grow(self):
+        spare = len(self._facets)
+        self._facets = np.vstack([self._facets, np.full((spare, self._facets.shape[1]), -1, dtype=np.int64)])
+        dead = np.zeros((spare, self._equations.shape[1]))
+        dead[:, -1] = -np.inf
+        self._equations = np.vstack([self._equations, dead])
 
-    def _equations(self, corners: np.ndarray) -> np.ndarray | None:
-        """(h, d + 1) outward hyperplanes of new simplices (h, d, d) with every vertex beneath,
-        or None. A flat simplex (a flat horizon ridge of qhull's triangulation joined to the
-        point) has no hyperplane of its own; it takes one of a proper new facet that holds
-        its corners, as its parent facet would."""
-        from bimanual.grasp.hull_kernels import orthogonal    # numba: loaded by the first insertion
-
-        tolerance = 1e-12 * self.scale
-        edges = corners[:, 1:] - corners[:, :1]                             # (h, d - 1, d)
-        normals = orthogonal(edges)
-        size = np.prod(np.linalg.norm(edges, axis=2), axis=1)
-        flat = np.linalg.norm(normals, axis=1) <= 1e-10 * size
-        proper = ~flat
-        if not proper.any():
-            return None
-        normals[proper] /= np.linalg.norm(normals[proper], axis=1, keepdims=True)
-        offsets = np.einsum("ij,ij->i", normals, corners[:, 0])
-        flip = normals @ self.interior > offsets
-        normals[flip], offsets[flip] = -normals[flip], -offsets[flip]
-        if flat.any():
-            flat_corners = corners[flat]
-            heights = np.abs(flat_corners.reshape(-1, corners.shape[2]) @ normals[proper].T - offsets[proper])
-            holding = heights.reshape(len(flat_corners), corners.shape[1], -1).max(axis=1) <= 1e3 * tolerance
-            if not holding.any(axis=1).all():
-                return None
-            parent = np.flatnonzero(proper)[np.argmax(holding, axis=1)]
-            normals[flat], offsets[flat] = normals[parent], offsets[parent]
-        if (offsets - normals @ self.interior <= tolerance).any():
-            return None
-        return np.hstack([normals, -offsets[:, None]])
-
-
-def _horizon(seen: np.ndarray, base: int) -> np.ndarray | None:
-    """The ridges (r, d - 1) of the facets (v, d) that no other of them shares, or None when
-    the facets do not form a patch of a closed hull (a ridge held by more than two)."""
-    dimension = seen.shape[1]
-    ridges = np.sort(seen[:, _leave_one_out(dimension)].reshape(-1, dimension - 1), axis=1)
-    if base ** (dimension - 1) < 2 ** 62:
-        keys = ridges @ (base ** np.arange(dimension - 1, dtype=np.int64))
-        _, first, counts = np.unique(keys, return_index=True, return_counts=True)
-    else:
-        _, first, counts = np.unique(ridges, axis=0, return_index=True, return_counts=True)
-    if np.any(counts > 2) or np.count_nonzero(counts == 1) < dimension:
-        return None
-    return ridges[first[counts == 1]]
-
-
-@lru_cache(maxsize=8)
-def _leave_one_out(dimension: int) -> np.ndarray:
-    """(d, d - 1) column indices: row k is every index but k."""
-    return np.array([[j for j in range(dimension) if j != k] for k in range(dimension)])
+    def _compact(self):
+        alive = self._alive
+        kept = int(alive.sum())
+        self._facets[:kept] = self._facets[:self._facet_count][alive]
+        self._equations[:kept] = self._equations[:self._facet_count][alive]
+        self._facets[kept:self._facet_count] = -1
+        self._equations[kept:self._facet_count] = 0.0
+        self._equations[kept:self._facet_count, -1] = -np.inf
+        self._facet_count = kept
 
 
 def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations: int = 2000,
-                        batch: int = 10, start: np.ndarray | None = None) -> EpsilonResult:
+                        batch: int = 1, start: np.ndarray | None = None) -> EpsilonResult:
     """Q-epsilon by incremental hull growth along the weakest facet (see the module doc).
 
     Args:
@@ -178,7 +169,8 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
             value found. Linearised cones end exactly; exact cones converge slowly in 6D, so
             ask them for about 1e-4.
         max_iterations: hull rebuilds before returning the lower bound reached.
-        batch: facets grown per rebuild, the weakest first (1: the plain one-facet method).
+        batch: facets grown per step, the weakest first (1, the plain one-facet method, is
+            the fastest since insertions are compiled: it inserts the fewest points).
         start: (k, d) points known to lie in K, added to the start set (e.g. the vertices of a
             larger set's hull that K keeps: the loop then only checks and mends that hull).
     """
@@ -204,20 +196,20 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
     lower, upper, best_normal = -np.inf, np.inf, directions[0]
     iteration, previous = 0, None
     for iteration in range(1, max_iterations + 1):
-        offsets = -hull.equations[:, -1]
-        weakest = np.argsort(offsets)[:batch]             # the weakest facet first
-        normal, bound = hull.equations[weakest[0], :-1].copy(), float(offsets[weakest[0]])
+        weakest = hull.weakest(batch)                      # the weakest facet first
+        offsets = -weakest[:, -1]
+        normal, bound = weakest[0, :-1].copy(), float(offsets[0])
         if previous is not None and np.allclose(previous, normal, rtol=0, atol=1e-12):
             break  # the new points did not move the weakest facet: rounding has the last word
         previous = normal
         lower = max(lower, bound)  # the inner hull only grows: its bound never drops
-        values, points = space.support(hull.equations[weakest, :-1])
+        values, points = space.support(weakest[:, :-1])
         if values[0] < upper:
             upper, best_normal = float(values[0]), normal
         if upper - lower <= tolerance * size or upper <= tolerance * size:
             break
-        # grow along the few weakest facets at once: fewer qhull rebuilds, the same end
-        growing = values - offsets[weakest] > tolerance * size
+        # grow along the weakest facet(s)
+        growing = values - offsets > tolerance * size
         hull.add(np.unique(points[growing], axis=0))
     return EpsilonResult(max(lower, 0.0) if upper > tolerance * size else 0.0, best_normal, iteration, hull.vertices)
 

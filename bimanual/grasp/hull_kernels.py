@@ -1,52 +1,231 @@
-"""The compiled (numba) kernel of the inner hull's growth (:mod:`bimanual.grasp.epsilon`),
-apart so that importing the epsilon code does not load numba."""
+"""The compiled (numba) kernels of the inner hull's growth (:mod:`bimanual.grasp.epsilon`),
+apart so that importing the epsilon code does not load numba.
+
+The hull lives in fixed-capacity arrays: ``facets`` (capacity, d) vertex indices, each row
+sorted, and ``equations`` (capacity, d + 1) outward unit normals n and offsets e with
+n . x + e <= 0 inside. A dead row (a facet removed by an insertion, or spare room) has
+n = 0 and e = -inf: no point ever sees it and its offset -e is +inf, so it is never the
+weakest facet.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
+INSIDE, INSERTED, INVALID, NO_ROOM = 0, 1, -1, -2
+"""Outcomes of :func:`insert_point`: the point was beneath every facet; it joined the hull;
+the new facets would not make a valid hull (the caller rebuilds with qhull); the facet
+arrays are too small (the caller grows them and calls again). Nothing is changed unless
+the outcome is INSERTED."""
+
+@njit(cache=True, nogil=True)
+def _orthogonal_one(a: np.ndarray, out: np.ndarray) -> None:
+    """out (d,): a vector orthogonal to the d - 1 rows of ``a`` (overwritten), scaled as the
+    generalised cross product (norm: the rows' parallelotope volume; zero when they are
+    dependent): Gaussian elimination with full pivoting, then back substitution."""
+    rows, columns = a.shape
+    out[:] = 0.0
+    order = np.arange(columns)
+    volume = 1.0
+    for k in range(rows):
+        best, pivot_row, pivot_column = 0.0, k, k
+        for i in range(k, rows):
+            for j in range(k, columns):
+                if abs(a[i, j]) > best:
+                    best, pivot_row, pivot_column = abs(a[i, j]), i, j
+        if best == 0.0:
+            return
+        for j in range(columns):
+            a[k, j], a[pivot_row, j] = a[pivot_row, j], a[k, j]
+        for i in range(rows):
+            a[i, k], a[i, pivot_column] = a[i, pivot_column], a[i, k]
+        order[k], order[pivot_column] = order[pivot_column], order[k]
+        volume *= a[k, k]
+        for i in range(k + 1, rows):
+            factor = a[i, k] / a[k, k]
+            for j in range(k, columns):
+                a[i, j] -= factor * a[k, j]
+    # the free unknown is the last column: U x = -u, then n = (x, 1) in the pivoted order
+    x = np.zeros(columns)
+    x[columns - 1] = 1.0
+    for k in range(rows - 1, -1, -1):
+        total = a[k, columns - 1]
+        for j in range(k + 1, rows):
+            total += a[k, j] * x[j]
+        x[k] = -total / a[k, k]
+    for j in range(columns):
+        out[order[j]] = x[j] * abs(volume)          # the last cofactor is +-volume
+
 
 @njit(cache=True, nogil=True)
 def orthogonal(edges: np.ndarray) -> np.ndarray:
-    """(h, d) vectors orthogonal to the d - 1 rows of each (h, d - 1, d) matrix, scaled as the
-    generalised cross product (norm: the rows' parallelotope volume; zero when they are
-    dependent): Gaussian elimination with full pivoting, then back substitution."""
-    count, rows, columns = edges.shape
+    """(h, d) vectors orthogonal to the d - 1 rows of each (h, d - 1, d) matrix (see
+    :func:`_orthogonal_one`)."""
+    count, _, columns = edges.shape
     result = np.zeros((count, columns))
     for h in range(count):
-        a = edges[h].copy()
-        order = np.arange(columns)
-        volume = 1.0
-        for k in range(rows):
-            best, pivot_row, pivot_column = 0.0, k, k
-            for i in range(k, rows):
-                for j in range(k, columns):
-                    if abs(a[i, j]) > best:
-                        best, pivot_row, pivot_column = abs(a[i, j]), i, j
-            if best == 0.0:
-                volume = 0.0
-                break
-            for j in range(columns):
-                a[k, j], a[pivot_row, j] = a[pivot_row, j], a[k, j]
-            for i in range(rows):
-                a[i, k], a[i, pivot_column] = a[i, pivot_column], a[i, k]
-            order[k], order[pivot_column] = order[pivot_column], order[k]
-            volume *= a[k, k]
-            for i in range(k + 1, rows):
-                factor = a[i, k] / a[k, k]
-                for j in range(k, columns):
-                    a[i, j] -= factor * a[k, j]
-        if volume == 0.0:
-            continue
-        # the free unknown is the last column: U x = -u, then n = (x, 1) in the pivoted order
-        x = np.zeros(columns)
-        x[columns - 1] = 1.0
-        for k in range(rows - 1, -1, -1):
-            total = a[k, columns - 1]
-            for j in range(k + 1, rows):
-                total += a[k, j] * x[j]
-            x[k] = -total / a[k, k]
-        for j in range(columns):
-            result[h, order[j]] = x[j] * abs(volume)          # the last cofactor is +-volume
+        _orthogonal_one(edges[h].copy(), result[h])
     return result
+
+
+@njit(cache=True, nogil=True)
+def _faces(cells: np.ndarray) -> np.ndarray:
+    """(c * k, k - 1): each row of ``cells`` (c, k) with one entry left out, in turn (sorted
+    rows give sorted faces)."""
+    count, width = cells.shape
+    faces = np.empty((count * width, width - 1), dtype=np.int64)
+    r = 0
+    for f in range(count):
+        for leave in range(width):
+            c = 0
+            for j in range(width):
+                if j != leave:
+                    faces[r, c] = cells[f, j]
+                    c += 1
+            r += 1
+    return faces
+
+
+@njit(cache=True, nogil=True)
+def _multiplicity(rows: np.ndarray, base: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rows (r, k) of indices below ``base`` sorted, the last column first (then the one
+    before it, ...), and how often each row occurs: the count at a row's first place in that
+    order, 0 at its repeats; (order (r,), counts (r,) in that order). One sort of exact
+    integer keys when base^k fits in 62 bits, else a stable sort per column."""
+    count, width = rows.shape
+    exact = float(base) ** width < 2.0 ** 62
+    keys = np.zeros(count, dtype=np.int64)
+    if exact:
+        for r in range(count):
+            for j in range(width - 1, -1, -1):
+                keys[r] = keys[r] * base + rows[r, j]
+        order = np.argsort(keys)
+    else:
+        order = np.arange(count)
+        for j in range(width):                       # least significant column first, stable
+            order = order[np.argsort(rows[order, j], kind="mergesort")]
+    counts = np.zeros(count, dtype=np.int64)
+    first = 0
+    for i in range(count):
+        same = i > 0
+        if same and exact:
+            same = keys[order[i]] == keys[order[first]]
+        elif same:
+            for j in range(width):
+                if rows[order[i], j] != rows[order[first], j]:
+                    same = False
+                    break
+        if same:
+            counts[first] += 1
+        else:
+            first = i
+            counts[i] = 1
+    return order, counts
+
+
+@njit(cache=True, nogil=True)
+def _horizon(facets: np.ndarray, base: int) -> np.ndarray:
+    """The ridges (r, d - 1) of the visible facets (v, d) that no other of them shares, rows
+    sorted; an empty array when the facets are not a patch of a closed hull bounded by a
+    closed horizon: a ridge held by more than two of them, fewer than d ridges on the
+    horizon, or a horizon pinched at a face (held by more than two horizon ridges), where
+    the new facets would not close."""
+    dimension = facets.shape[1]
+    nothing = np.empty((0, dimension - 1), dtype=np.int64)
+    ridges = _faces(facets)
+    order, counts = _multiplicity(ridges, base)
+    if np.any(counts > 2):
+        return nothing
+    horizon = ridges[order[counts == 1]]
+    if len(horizon) < dimension:
+        return nothing
+    if np.any(_multiplicity(_faces(horizon), base)[1] > 2):
+        return nothing
+    return horizon
+
+
+@njit(cache=True, nogil=True)
+def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equations: np.ndarray,
+                 facet_count: int, interior: np.ndarray, tolerance: float) -> tuple[int, int]:
+    """Beneath-beyond insertion of ``points[point_count]`` (already written by the caller).
+
+    The facets it sees are removed and the horizon joined to it. A new simplex that is flat
+    (a flat horizon ridge of qhull's triangulation joined to the point) has no hyperplane of
+    its own; it takes one of a proper new facet that holds its corners, as its parent facet
+    would. Returns (outcome, facet rows in use); see INSIDE, INSERTED, INVALID, NO_ROOM."""
+    dimension = points.shape[1]
+    point = points[point_count]
+    seen = np.empty(facet_count, dtype=np.int64)
+    visible_count = 0
+    for f in range(facet_count):
+        height = equations[f, dimension]
+        for j in range(dimension):
+            height += equations[f, j] * point[j]
+        if height > tolerance:
+            seen[visible_count] = f
+            visible_count += 1
+    if visible_count == 0:
+        return INSIDE, facet_count
+    visible = seen[:visible_count]
+    horizon = _horizon(facets[visible], point_count + 1)
+    new_count = len(horizon)
+    if new_count == 0:
+        return INVALID, facet_count
+    if facet_count + max(0, new_count - visible_count) > len(facets):
+        return NO_ROOM, facet_count
+    normals = np.empty((new_count, dimension))
+    offsets = np.empty(new_count)
+    flat = np.zeros(new_count, dtype=np.bool_)
+    edges = np.empty((dimension - 1, dimension))
+    for h in range(new_count):
+        base = points[horizon[h, 0]]                      # the simplex's first corner
+        size = 1.0
+        for k in range(dimension - 1):                    # edges to its other corners, the point last
+            corner = points[horizon[h, k + 1]] if k < dimension - 2 else point
+            length = 0.0
+            for j in range(dimension):
+                edges[k, j] = corner[j] - base[j]
+                length += edges[k, j] ** 2
+            size *= np.sqrt(length)
+        _orthogonal_one(edges, normals[h])
+        norm = np.sqrt(np.sum(normals[h] ** 2))
+        if norm <= 1e-10 * size:
+            flat[h] = True
+            continue
+        normals[h] /= norm
+        offsets[h] = np.dot(normals[h], base)
+        if np.dot(normals[h], interior) > offsets[h]:
+            normals[h] = -normals[h]
+            offsets[h] = -offsets[h]
+    proper = np.flatnonzero(~flat)
+    if len(proper) == 0:
+        return INVALID, facet_count
+    for h in np.flatnonzero(flat):
+        parent = -1
+        for k in proper:
+            highest = abs(np.dot(normals[k], point) - offsets[k])
+            for c in range(dimension - 1):
+                highest = max(highest, abs(np.dot(normals[k], points[horizon[h, c]]) - offsets[k]))
+            if highest <= 1e3 * tolerance:
+                parent = k
+                break
+        if parent < 0:
+            return INVALID, facet_count
+        normals[h] = normals[parent]
+        offsets[h] = offsets[parent]
+    for h in range(new_count):
+        if offsets[h] - np.dot(normals[h], interior) <= tolerance:
+            return INVALID, facet_count
+    # write the new facets over the visible ones, then after the rows in use
+    for h in range(new_count):
+        row = visible[h] if h < visible_count else facet_count + h - visible_count
+        facets[row, :dimension - 1] = horizon[h]
+        facets[row, dimension - 1] = point_count           # the largest index: the row stays sorted
+        equations[row, :dimension] = normals[h]
+        equations[row, dimension] = -offsets[h]
+    for h in range(new_count, visible_count):
+        facets[visible[h]] = -1
+        equations[visible[h], :dimension] = 0.0
+        equations[visible[h], dimension] = -np.inf
+    return INSERTED, facet_count + max(0, new_count - visible_count)
