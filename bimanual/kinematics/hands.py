@@ -221,6 +221,7 @@ class HandModel:
         finger_of_link = {link: index for index, finger in enumerate(spec.fingers) for link in finger.links}
         hand_links = set(finger_of_link) | set(spec.palm_links)
         self.geometries: list[LinkGeometry] = []
+        self._moved_by: dict[frozenset, list[int]] = {}
         for item in collision.geometryObjects:
             link = self.model.frames[item.parentFrame].name
             if link not in hand_links:
@@ -267,13 +268,15 @@ class HandModel:
     def _world_T_root(self) -> np.ndarray:
         return self.data.oMf[self.root_frame_id].homogeneous
 
-    def geometry_poses(self, q: np.ndarray) -> np.ndarray:
-        """hand_T_geometry (G, 4, 4) of the collision bodies at q, in the root (hand) frame."""
+    def geometry_poses(self, q: np.ndarray, indices=None) -> np.ndarray:
+        """hand_T_geometry (G, 4, 4) of the collision bodies at q (those of ``indices``, or
+        all), in the root (hand) frame."""
         self._pin.forwardKinematics(self.model, self.data, q)
         self._pin.updateFramePlacement(self.model, self.data, self.root_frame_id)
         root_T_world = np.linalg.inv(self._world_T_root())
+        chosen = self.geometries if indices is None else [self.geometries[i] for i in indices]
         return np.stack([root_T_world @ self.data.oMi[g.joint_id].homogeneous @ g.joint_T_geometry
-                         for g in self.geometries])
+                         for g in chosen]).reshape(-1, 4, 4)
 
     def place(self, object_T_hand: np.ndarray, q: np.ndarray) -> None:
         """Move the collision bodies to the hand at object_T_hand with joints q (the poses,
@@ -281,6 +284,22 @@ class HandModel:
         self.placed_poses = object_T_hand @ self.geometry_poses(q)
         for geometry, pose in zip(self.geometries, self.placed_poses):
             geometry.body.move(pose)
+
+    def move_bodies(self, object_T_hand: np.ndarray, q: np.ndarray, indices) -> None:
+        """Move only the collision bodies of ``indices`` to the hand at object_T_hand with
+        joints q (``placed_poses`` is left as the last :meth:`place` made it)."""
+        for index, pose in zip(indices, object_T_hand @ self.geometry_poses(q, indices)):
+            self.geometries[index].body.move(pose)
+
+    def bodies_moved_by(self, joints) -> list[int]:
+        """Indices of the collision bodies that any of the named joints moves (the joint of the
+        body's link or one before it in the chain)."""
+        key = frozenset(joints)
+        if key not in self._moved_by:
+            moving = {self.joint_ids[joint] for joint in key}
+            self._moved_by[key] = [index for index, g in enumerate(self.geometries)
+                                   if moving & set(self.model.supports[g.joint_id])]
+        return self._moved_by[key]
 
     def surface_vertices(self, object_T_hand: np.ndarray, q: np.ndarray) -> np.ndarray:
         """The vertices (K, 3) of all the hand's collision surfaces at joints q, in the frame

@@ -74,19 +74,31 @@ def surface_grid_rays(mesh, delta: float) -> list[ApproachRay]:
     return [ApproachRay(hit, normal) for hit, normal in zip(hits, inward)]
 
 
-def tilted_directions(direction: np.ndarray, alphas, azimuths: int) -> list[np.ndarray]:
-    """The direction itself for alpha = 0, and ``azimuths`` tilts by each alpha > 0."""
-    result = []
-    helper = np.array([1.0, 0, 0]) if abs(direction[0]) < 0.9 else np.array([0, 1.0, 0])
-    side = np.cross(direction, helper)
-    side /= np.linalg.norm(side)
-    for alpha in alphas:
-        if alpha == 0:
-            result.append(direction)
-            continue
-        tilted = rotation_about(side, alpha) @ direction
-        result.extend(rotation_about(direction, 2 * np.pi * k / azimuths) @ tilted for k in range(azimuths))
-    return result
+def tilted_directions(directions: np.ndarray, alpha: float, azimuths: int) -> np.ndarray:
+    """(R, k, 3): for each unit direction (R, 3), itself (k = 1) for alpha = 0, else its
+    ``azimuths`` tilts by alpha (rad) (k = azimuths), turned about it from a side axis."""
+    directions = np.asarray(directions, dtype=float).reshape(-1, 3)
+    if alpha == 0:
+        return directions[:, None, :]
+    helpers = np.where((np.abs(directions[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    sides = _cross(directions, helpers)
+    sides /= np.linalg.norm(sides, axis=1, keepdims=True)
+    tilted = _rotated(directions, sides, np.array([alpha]))[:, 0]
+    return _rotated(tilted, directions, 2 * np.pi * np.arange(azimuths) / azimuths)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of (..., 3) arrays (np.cross costs more than the product on small ones)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _rotated(vectors: np.ndarray, unit_axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(R, N, 3): each of ``vectors`` (R, 3) turned about its ``unit_axes`` row (R, 3) by each
+    of ``angles`` (N,) rad (Rodrigues' formula)."""
+    cosines, sines = np.cos(angles)[None, :, None], np.sin(angles)[None, :, None]
+    along = np.sum(unit_axes * vectors, axis=1)[:, None, None] * unit_axes[:, None, :]
+    return vectors[:, None, :] * cosines + _cross(unit_axes, vectors)[:, None, :] * sines + along * (1 - cosines)
 
 
 def hand_pose(point: np.ndarray, direction: np.ndarray, roll: float, standoff: float,
@@ -126,10 +138,12 @@ class HypothesisSet:
         if not self.rays:
             raise InvalidInputError("no approach ray hits the object: is the grid spacing larger than the object?")
         self.hand_spec = hand_spec
+        ray_directions = np.array([ray.direction for ray in self.rays])
+        tilts = [tilted_directions(ray_directions, alpha, parameters.azimuths) for alpha in parameters.alphas]
         self.entries = [(ray_index, alpha, direction, standoff, roll, preshape)
-                        for ray_index, ray in enumerate(self.rays)
-                        for alpha in parameters.alphas
-                        for direction in tilted_directions(ray.direction, [alpha], parameters.azimuths)
+                        for ray_index in range(len(self.rays))
+                        for alpha, directions in zip(parameters.alphas, tilts)
+                        for direction in directions[ray_index]
                         for standoff in parameters.standoffs
                         for roll in parameters.rolls
                         for preshape in preshapes]

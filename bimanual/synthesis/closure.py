@@ -86,14 +86,16 @@ def close_hand(hand, target, target_body, object_T_hand: np.ndarray, preshape: d
                 scale = 0.1 if prismatic[joint] else 1.0
                 velocity[hand.q_index[joint]] = spec.closing_direction[joint] * coupling.get(joint, 1.0) * step * scale
         proposal = _clip(hand, q + velocity)
-        touching = _touching(hand, target_body, object_T_hand, proposal)
+        # only bodies a moving joint carries can meet the object: q is collision-free
+        candidates = hand.bodies_moved_by([joint for joint, active in moving.items() if active])
+        touching = _touching(hand, target_body, object_T_hand, proposal, candidates)
         if not touching:
             q = _stop_at_limits(hand, q, proposal, moving)
             continue
         low, high = 0.0, 1.0
         for _ in range(bisections):
             middle = 0.5 * (low + high)
-            touching_middle = _touching(hand, target_body, object_T_hand, q + middle * (proposal - q))
+            touching_middle = _touching(hand, target_body, object_T_hand, q + middle * (proposal - q), candidates)
             if touching_middle:
                 high, touching = middle, touching_middle
             else:
@@ -141,9 +143,10 @@ def _stop_at_limits(hand, q, proposal, moving) -> np.ndarray:
     return proposal
 
 
-def _touching(hand, target_body, object_T_hand, q) -> list[int]:
-    hand.place(object_T_hand, q)
-    return [index for index, g in enumerate(hand.geometries) if collide(g.body, target_body)]
+def _touching(hand, target_body, object_T_hand, q, candidates: list[int]) -> list[int]:
+    """Which of the candidate bodies overlap the object with the hand at q."""
+    hand.move_bodies(object_T_hand, q, candidates)
+    return [index for index in candidates if collide(hand.geometries[index].body, target_body)]
 
 
 MESH_PATCH_TOLERANCE = 2e-3
@@ -186,9 +189,10 @@ def _contacts(hand, target, target_body, tolerance: float) -> list[HandContact]:
 
 def _near_mesh(geometry, local: np.ndarray, reach: float) -> np.ndarray:
     """Which points (geometry frame, m) lie within ``reach`` of the body's mesh surface (the
-    bounding sphere culls the rest first)."""
+    mesh's axis box, grown by ``reach``, culls the rest first)."""
     near = np.zeros(len(local), dtype=bool)
-    candidates = np.flatnonzero(np.linalg.norm(local - geometry.bound_centre, axis=1) <= geometry.bound_radius + reach)
+    lower, upper = geometry.mesh.bounds
+    candidates = np.flatnonzero(np.all((local >= lower - reach) & (local <= upper + reach), axis=1))
     if len(candidates):
         _, gaps, _ = geometry.mesh.nearest.on_surface(local[candidates])
         near[candidates[gaps <= reach]] = True
