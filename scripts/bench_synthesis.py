@@ -15,7 +15,7 @@
    epsilons in newtons (GWS_F, GWS_U); each as a share of the time and in ms per
    force-closure grasp.
 
-Usage: python scripts/bench_synthesis.py [--grasps 20] [--hypotheses 300]
+Usage: python scripts/bench_synthesis.py [--grasps 100] [--hypotheses 300]
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import argparse
 import cProfile
 import os
 import pstats
+import subprocess
 import sys
 import tempfile
 import time
@@ -72,15 +73,21 @@ def spread(grasps: list[dict], target) -> float:
     return float(np.mean((centres @ directions.T).max(axis=0) > np.cos(np.pi / 4)))
 
 
-def start_up(hand: str, object_name: str) -> float:
-    """Seconds a build worker spends preparing (hand model, object mesh, FCL body, hypotheses),
-    once per worker and build."""
-    from bimanual.kinematics.hands import hand_data
-    from bimanual.synthesis.build import _parameters_dict, _setup
-
-    start = time.perf_counter()
-    _setup(hand_data(hand), object_name, _parameters_dict(ApproachParameters()), 0)
-    return time.perf_counter() - start
+def start_up(hand: str, object_name: str) -> tuple[float, float]:
+    """Seconds a fresh build worker spends preparing, once per worker and build: importing
+    the libraries, then its setup (hand model, object mesh, FCL body, hypotheses); measured in
+    a new Python process, as a spawned worker starts."""
+    script = (
+        "import time; start = time.perf_counter()\n"
+        "from bimanual.kinematics.hands import hand_data\n"
+        "from bimanual.synthesis.approach import ApproachParameters\n"
+        "from bimanual.synthesis.build import _parameters_dict, _setup\n"
+        "imported = time.perf_counter()\n"
+        f"_setup(hand_data({hand!r}), {object_name!r}, _parameters_dict(ApproachParameters()), 0)\n"
+        "print(imported - start, time.perf_counter() - imported)\n")
+    output = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True,
+                            cwd=Path(__file__).resolve().parents[1]).stdout.split()
+    return float(output[-2]), float(output[-1])
 
 
 def split(hand_name: str, object_name: str, hypotheses: int) -> tuple[dict, int, float]:
@@ -108,7 +115,7 @@ def split(hand_name: str, object_name: str, hypotheses: int) -> tuple[dict, int,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--grasps", type=int, default=20, help="force-closure grasps per build")
+    parser.add_argument("--grasps", type=int, default=100, help="force-closure grasps per build (the issue measured 100)")
     parser.add_argument("--hypotheses", type=int, default=300, help="hypotheses profiled per hand")
     args = parser.parse_args()
     cores = os.cpu_count() or 1
@@ -122,8 +129,9 @@ def main() -> None:
                   f"from {summary['hypotheses']} hypotheses (yield {summary['force_closure'] / summary['hypotheses']:.3f}) "
                   f"in {seconds:.1f} s: {per_grasp:.0f} ms per force-closure grasp{note}; database writes "
                   f"{summary['write_seconds'] * 1e3:.0f} ms; grasps in {100 * covered:.0f} % of 26 directions")
-        print(f"   worker start-up (models, mesh, FCL body, hypotheses), once per worker and build: "
-              f"{start_up(hand, object_name):.2f} s")
+        imports, setup = start_up(hand, object_name)
+        print(f"   a fresh worker's start-up, once per worker and build: {imports:.2f} s of imports, "
+              f"{setup:.2f} s of setup (models, mesh, FCL body, hypotheses)")
     print(f"\n2. Where the time goes, first {args.hypotheses} hypotheses, one core (cProfile)")
     for hand, object_name, _ in CASES:
         seconds, force_closure, total = split(hand, object_name, args.hypotheses)

@@ -113,6 +113,8 @@ class _InnerHull:
     def weakest(self, count: int) -> np.ndarray:
         """(count, d + 1) hyperplanes of the facets nearest the origin, the nearest first."""
         offsets = -self._equations[:self._facet_count, -1]
+        if count == 1:
+            return self._equations[np.argmin(offsets)][None]
         count = min(count, int(self._alive.sum()))
         nearest = np.argpartition(offsets, count - 1)[:count] if count < len(offsets) else np.arange(len(offsets))
         return self._equations[nearest[np.argsort(offsets[nearest], kind="stable")][:count]]
@@ -199,7 +201,7 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
         weakest = hull.weakest(batch)                      # the weakest facet first
         offsets = -weakest[:, -1]
         normal, bound = weakest[0, :-1].copy(), float(offsets[0])
-        if previous is not None and np.allclose(previous, normal, rtol=0, atol=1e-12):
+        if previous is not None and np.max(np.abs(previous - normal)) <= 1e-12:
             break  # the new points did not move the weakest facet: rounding has the last word
         previous = normal
         lower = max(lower, bound)  # the inner hull only grows: its bound never drops
@@ -210,7 +212,7 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
             break
         # grow along the weakest facet(s)
         growing = values - offsets > tolerance * size
-        hull.add(np.unique(points[growing], axis=0))
+        hull.add(points[growing] if batch == 1 else np.unique(points[growing], axis=0))
     return EpsilonResult(max(lower, 0.0) if upper > tolerance * size else 0.0, best_normal, iteration, hull.vertices)
 
 
