@@ -13,8 +13,12 @@ def skew(vector: np.ndarray) -> np.ndarray:
 
 
 def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
-    """(3, 3) rotation by ``angle`` (rad) about ``axis`` (3,), normalised here."""
-    return rotations_about(axis, np.array([angle]))[0]
+    """(3, 3) rotation by ``angle`` (rad) about ``axis`` (3,), normalised here (Rodrigues'
+    formula: I cos + [k]x sin + k k^T (1 - cos))."""
+    unit = np.asarray(axis, dtype=float)
+    unit = unit / np.sqrt(unit @ unit)
+    cosine, sine = np.cos(angle), np.sin(angle)
+    return cosine * np.eye(3) + sine * skew(unit) + (1.0 - cosine) * np.outer(unit, unit)
 
 
 def rotations_about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
@@ -27,10 +31,19 @@ def rotations_about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
 
 
 def rotation_between(source: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """(3, 3), the smallest rotation taking the direction ``source`` (3,) to ``target`` (3,)."""
-    from scipy.spatial.transform import Rotation
+    """(3, 3), the smallest rotation taking the direction ``source`` (3,) to ``target`` (3,):
+    about source x target by the angle between them (scipy's align_vectors when they are
+    within 1e-6 rad of parallel or opposite, where that axis is lost in rounding)."""
+    source = np.asarray(source, dtype=float)
+    target = np.asarray(target, dtype=float)
+    source_unit, target_unit = source / np.sqrt(source @ source), target / np.sqrt(target @ target)
+    axis = skew(source_unit) @ target_unit                  # source x target (np.cross costs more)
+    sine = float(np.sqrt(axis @ axis))
+    if sine < 1e-6:
+        from scipy.spatial.transform import Rotation
 
-    return Rotation.align_vectors([np.asarray(target, dtype=float)], [np.asarray(source, dtype=float)])[0].as_matrix()
+        return Rotation.align_vectors([target], [source])[0].as_matrix()
+    return rotation_about(axis, np.arctan2(sine, float(source_unit @ target_unit)))
 
 
 def rigid_pose(value, what: str) -> np.ndarray:

@@ -187,8 +187,13 @@ def evaluate_grasp(hand, target, hypothesis: Hypothesis, closure, area_max: floa
                            [hand.lower[n] for n in names], [hand.upper[n] for n in names])
     metrics["Q_D2"] = q_d2(contact_set, hand_jacobian)
     actuated = contact_set.subset(~passive)
-    for kind in "FU":
-        metrics[f"epsilon_{kind}_N"] = epsilon_incremental(GraspWrenchSpace(actuated, kind, CONE_EDGES)).value
+    epsilon_u = epsilon_incremental(GraspWrenchSpace(actuated, "U", CONE_EDGES))
+    # GWS_U lies in GWS_F. Under one actuator its vertices are single cone edges, and starting
+    # GWS_F's hull with them halves its growth (a parallel jaw: 28 -> 15 ms; with several
+    # actuators it costs more than it saves, bench_synthesis)
+    start = epsilon_u.vertices if actuated.actuation_matrix.shape[0] == 1 else None
+    metrics["epsilon_F_N"] = epsilon_incremental(GraspWrenchSpace(actuated, "F", CONE_EDGES), start=start).value
+    metrics["epsilon_U_N"] = epsilon_u.value
     grasp.metrics = metrics
     return grasp
 
