@@ -177,6 +177,31 @@ def test_a_mismatched_or_corrupt_map_is_refused(small_map, tmp_path):
     assert result.returncode != 0 and len(result.stderr.strip().splitlines()) == 1
 
 
+def test_a_lazily_loaded_map_reads_its_bits_on_first_use_and_refuses_a_changed_file(small_map, tmp_path):
+    """``load(lazy=True)`` leaves the bits in the file: a fusion from the cached columns never
+    reads them, the first use of ``reached`` does (the same bits as an eager load), and a
+    file rewritten in between is refused rather than read."""
+    import shutil
+
+    from bimanual.reachability.columns import BinColumns
+
+    path, _ = small_map
+    eager = ReachabilityMap.load(path)
+    BinColumns.of(eager)                                  # writes the columns beside the file
+    lazy = ReachabilityMap.load(path, lazy=True)
+    columns = BinColumns.of(lazy)                         # from the cached columns: bits untouched
+    assert not isinstance(lazy.__dict__["_reached"], np.ndarray)
+    np.testing.assert_array_equal(columns.words, BinColumns.of(eager).words)
+    np.testing.assert_array_equal(lazy.reached, eager.reached)
+    copy = tmp_path / "copy.h5"
+    shutil.copy(path, copy)
+    changed = ReachabilityMap.load(copy, lazy=True)
+    time.sleep(0.01)
+    eager.save(copy)
+    with pytest.raises(MapFileError, match="changed since"):
+        changed.reached
+
+
 def test_a_killed_build_resumes_to_the_same_map(tmp_path):
     command = [sys.executable, "-m", "bimanual.cli", "maps", "build", "--robot", "baxter", "--arm", "right",
                "--voxel", "0.1", "--directions", "40", "--rolls", "8", "--samples", "2000000", "--batch", "20000",

@@ -67,20 +67,29 @@ def _maps_fuse(args) -> int:
     from bimanual.reachability.fusion import FusionMaps
     from bimanual.reachability.maps import ReachabilityMap
 
-    left, right = ReachabilityMap.load(args.left), ReachabilityMap.load(args.right)
+    left, right = ReachabilityMap.load(args.left, lazy=True), ReachabilityMap.load(args.right, lazy=True)
     hand_1, hand_2 = (pose_file(Path(path), "world_T_tcp") for path in (args.grasp_left, args.grasp_right))
     maps = FusionMaps(left, right)
-    start = time.perf_counter()
-    if args.mode == "constrained":
-        fused = maps.constrained(hand_1, hand_2)
-    else:
-        fused = maps.unconstrained(hand_1, hand_2, keep_cells=args.output is not None)
-    seconds = time.perf_counter() - start
+
+    def fuse():
+        if args.mode == "constrained":
+            return maps.constrained(hand_1, hand_2)
+        return maps.unconstrained(hand_1, hand_2, keep_cells=args.output is not None)
+
+    # the first run also loads the compiled kernels and reads the maps' columns from disk
+    # (and, unconstrained, lists map 1's non-empty columns, which a planner does once per map)
+    runs = []
+    for _ in range(2):
+        start = time.perf_counter()
+        fused = fuse()
+        runs.append(time.perf_counter() - start)
     if args.output:
         fused.to_map(left).save(args.output)
-    summary = {"mode": args.mode, "voxels": fused.voxels, "volume_m3": fused.volume, "seconds": seconds}
+    summary = {"mode": args.mode, "voxels": fused.voxels, "volume_m3": fused.volume, "seconds": runs[1],
+               "first_run_seconds": runs[0]}
     emit(summary, args.json, lambda s: f"{s['mode']} fusion: {s['voxels']} voxels, {s['volume_m3']:.4f} m^3, "
-                                         f"{s['seconds'] * 1e3:.2f} ms")
+                                         f"{s['seconds'] * 1e3:.2f} ms ({s['first_run_seconds'] * 1e3:.0f} ms the "
+                                         "first time, loading the kernels and the maps' columns)")
     return 0
 
 
@@ -167,7 +176,9 @@ def add_commands(commands) -> None:
     fuse = maps.add_parser("fuse", help="bimanual volume of a two-hand grasp: fuse the two arms' maps",
                            description="Sundaram et al.'s Alg. 3 (constrained: the object only translates) and Alg. 4 "
                                        "(unconstrained: any rotation). G1/G2 hold the hands' 4x4 TCP poses in the "
-                                       "setup's world frame. 'seconds' times the fusion alone, maps loaded.")
+                                       "setup's world frame. 'seconds' times the fusion alone, maps loaded and "
+                                       "kernels ready; 'first_run_seconds' the first run, which also loads the "
+                                       "compiled kernels and reads the maps' columns from disk.")
     fuse.add_argument("left")
     fuse.add_argument("right")
     fuse.add_argument("--grasp-left", required=True, help="G1.json: world_T_tcp of the left hand")

@@ -138,14 +138,19 @@ class ReachabilityMap:
         partial.replace(path)
 
     @classmethod
-    def load(cls, path: str | Path, expected: MapIdentity | None = None) -> "ReachabilityMap":
+    def load(cls, path: str | Path, expected: MapIdentity | None = None, lazy: bool = False) -> "ReachabilityMap":
         """Read a map; MapFileError if it is corrupt, of another version, or (given
-        ``expected``) built for another robot, arm, URDF, TCP or base placement."""
+        ``expected``) built for another robot, arm, URDF, TCP or base placement.
+
+        ``lazy``: leave the bits in the file until ``reached`` is first used (fusion from the
+        map's cached columns never reads them: see bimanual.reachability.columns); reading
+        them later refuses a file changed since."""
         import h5py
 
         path = Path(path)
         if not path.exists():
             raise MapFileError(f"{path}: no such map file")
+        stamp = path.stat()
         try:
             with h5py.File(path, "r") as f:
                 if f.attrs.get("format") != FORMAT:
@@ -161,7 +166,8 @@ class ReachabilityMap:
                 grid = VoxelGrid(np.asarray(f.attrs["grid_lower"], dtype=float), float(f.attrs["voxel"]),
                                  tuple(int(v) for v in f.attrs["grid_shape"]))
                 bins = OrientationBins(int(f.attrs["directions"]), int(f.attrs["rolls"]))
-                reached = f["reached"][...]
+                reached = _BitsInFile(path, (stamp.st_size, stamp.st_mtime_ns), f["reached"].shape) if lazy \
+                    else f["reached"][...]
                 coverage = [tuple(int(v) for v in row) for row in f["coverage"][...]]
                 samples = int(f.attrs["samples"])
                 self_collision = bool(f.attrs.get("self_collision", False))
@@ -175,3 +181,40 @@ class ReachabilityMap:
         if expected is not None:
             expected.check(identity, path)
         return cls(identity, grid, bins, reached, samples, coverage, self_collision, frontier, source=path)
+
+
+class _BitsInFile:
+    """A map's bits still in its file (``ReachabilityMap.load(lazy=True)``): the file, its
+    (size, mtime) when the map was read, and the bits' shape."""
+
+    def __init__(self, path: Path, stamp: tuple[int, int], shape: tuple[int, ...]):
+        self.path, self.stamp, self.shape = path, stamp, tuple(shape)
+
+    def read(self) -> np.ndarray:
+        import h5py
+
+        try:
+            stat = self.path.stat()
+            if (stat.st_size, stat.st_mtime_ns) != self.stamp:
+                raise MapFileError(f"{self.path}: the map file changed since it was read; load it again")
+            with h5py.File(self.path, "r") as f:
+                return f["reached"][...]
+        except (OSError, KeyError, ValueError) as error:
+            raise MapFileError(f"{self.path}: corrupt or unreadable map file ({error})") from None
+
+
+def _reached(self) -> np.ndarray:
+    bits = self.__dict__["_reached"]
+    if isinstance(bits, _BitsInFile):
+        bits = self.__dict__["_reached"] = bits.read()
+    return bits
+
+
+def _set_reached(self, bits) -> None:
+    self.__dict__["_reached"] = bits
+
+
+# The bits, read from the map's file on first use when it was loaded lazily: a property set
+# after the dataclass is made, so that its generated __init__, __eq__ and repr go through it.
+ReachabilityMap.reached = property(_reached, _set_reached, doc="bits (voxels, ceil(orientations / 8)) uint8")
+
