@@ -4,11 +4,12 @@ every figure next to the seed 003 figure or the issue's target, from one run.
 
 1. Build time and coverage curve of Baxter's arms (cells reached against samples). Converged
    means a run four times longer adds under 1 % of the cells: the build stops once the samples
-   after its first quarter added under 1 % (target: converged in <= 10 min).
+   after its first quarter added under 1 % (target: converged in <= 10 min), and the map's size on disk.
 2. Queries per millisecond in batches of 100,000 poses (seed: about 3,500; target >= 10,000).
 3. R_nt (constrained) and R_n (unconstrained) fusion times for a two-hand grasp, one core,
    maps loaded (seed: 10 ms and 7 s; targets <= 1 ms and <= 0.7 s).
-4. Map size on disk.
+4. `bimanual maps fuse` in a fresh process: wall time, peak memory and the seconds it reports
+   (targets: <= 2 s, <= 500 MB; constrained <= 1 ms, unconstrained <= 20 ms reported).
 
 The maps are built with self-collision filtering, as `bimanual maps build` does by default
 (--no-self-collision: without, several times faster).
@@ -143,6 +144,42 @@ def main() -> None:
           f"R_n {unconstrained_s * 1e3:.1f} ms (seed 7 s, before 480-850 ms, target <= 20 ms), "
           f"{unconstrained.volume:.3f} m^3; R_n in a batch of {batch} distinct pairs (random orientations, "
           f"hands 0.2 m apart) {batch_ms:.1f} ms per pair")
+    print("\n4. `bimanual maps fuse` in a fresh process, the same hands (targets: wall <= 2 s, peak <= 500 MB; "
+          "reported seconds: constrained <= 1 ms, unconstrained <= 20 ms)")
+    for mode, before in (("constrained", "2.49 s, 453 MB, reported 0.30 s"),
+                         ("unconstrained", "2.88 s, 890 MB, reported 1.44 s")):
+        wall, peak_mb, report = fuse_in_fresh_process(paths, hand_1, hand_2, mode, folder)
+        print(f"   {mode}: wall {wall:.2f} s, peak {peak_mb:,.0f} MB, reported {report['seconds'] * 1e3:.2f} ms "
+              f"(the first run {report['first_run_seconds']:.2f} s, loading the kernels and the columns); "
+              f"before: {before}")
+
+
+def fuse_in_fresh_process(paths, hand_1, hand_2, mode: str, folder: Path) -> tuple[float, float, dict]:
+    """Wall seconds, peak resident MB and the JSON report of one `bimanual maps fuse` run."""
+    import json
+    import subprocess
+
+    grasps = []
+    for name, hand in (("left", hand_1), ("right", hand_2)):
+        grasps.append(folder / f"fuse_{name}.json")
+        grasps[-1].write_text(json.dumps({"world_T_tcp": hand.tolist()}))
+    arguments = ["maps", "fuse", str(paths[0]), str(paths[1]), "--grasp-left", str(grasps[0]),
+                 "--grasp-right", str(grasps[1]), "--mode", mode, "--json"]
+    # the CLI run as `python -m bimanual.cli`, printing its peak resident memory (VmHWM: of this
+    # program alone; a child's ru_maxrss would count the bench's own memory, copied at fork)
+    script = ("import atexit, runpy, sys\n"
+              "atexit.register(lambda: print(next(line for line in open('/proc/self/status') "
+              "if line.startswith('VmHWM')), file=sys.stderr))\n"
+              f"sys.argv = ['bimanual'] + {arguments!r}\n"
+              "runpy.run_module('bimanual.cli', run_name='__main__')\n")
+    start = time.perf_counter()
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                            cwd=Path(__file__).resolve().parents[1])
+    wall = time.perf_counter() - start
+    if result.returncode != 0:
+        raise SystemExit(f"maps fuse failed: {result.stderr}")
+    peak_kb = float(result.stderr.strip().splitlines()[-1].split()[1])
+    return wall, peak_kb / 1024, json.loads(result.stdout)
 
 
 if __name__ == "__main__":
