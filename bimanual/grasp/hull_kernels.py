@@ -19,8 +19,9 @@ the new facets would not make a valid hull (the caller rebuilds with qhull); the
 arrays are too small (the caller grows them and calls again). Nothing is changed unless
 the outcome is INSERTED."""
 
+
 @njit(cache=True, nogil=True)
-def _orthogonal_one(a: np.ndarray, out: np.ndarray) -> None:
+def _orthogonal(a: np.ndarray, out: np.ndarray) -> None:
     """out (d,): a vector orthogonal to the d - 1 rows of ``a`` (overwritten), scaled as the
     generalised cross product (norm: the rows' parallelotope volume; zero when they are
     dependent): Gaussian elimination with full pivoting, then back substitution."""
@@ -56,17 +57,6 @@ def _orthogonal_one(a: np.ndarray, out: np.ndarray) -> None:
         x[k] = -total / a[k, k]
     for j in range(columns):
         out[order[j]] = x[j] * abs(volume)          # the last cofactor is +-volume
-
-
-@njit(cache=True, nogil=True)
-def orthogonal(edges: np.ndarray) -> np.ndarray:
-    """(h, d) vectors orthogonal to the d - 1 rows of each (h, d - 1, d) matrix (see
-    :func:`_orthogonal_one`)."""
-    count, _, columns = edges.shape
-    result = np.zeros((count, columns))
-    for h in range(count):
-        _orthogonal_one(edges[h].copy(), result[h])
-    return result
 
 
 @njit(cache=True, nogil=True)
@@ -188,7 +178,7 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
                 edges[k, j] = corner[j] - base[j]
                 length += edges[k, j] ** 2
             size *= np.sqrt(length)
-        _orthogonal_one(edges, normals[h])
+        _orthogonal(edges, normals[h])
         norm = np.sqrt(np.sum(normals[h] ** 2))
         if norm <= 1e-10 * size:
             flat[h] = True
