@@ -148,14 +148,16 @@ def main() -> None:
           "reported seconds: constrained <= 1 ms, unconstrained <= 20 ms)")
     for mode, before in (("constrained", "2.49 s, 453 MB, reported 0.30 s"),
                          ("unconstrained", "2.88 s, 890 MB, reported 1.44 s")):
-        wall, peak_mb, report = fuse_in_fresh_process(paths, hand_1, hand_2, mode, folder)
-        print(f"   {mode}: wall {wall:.2f} s, peak {peak_mb:,.0f} MB, reported {report['seconds'] * 1e3:.2f} ms "
+        wall, peak_mb, anonymous_mb, report = fuse_in_fresh_process(paths, hand_1, hand_2, mode, folder)
+        print(f"   {mode}: wall {wall:.2f} s, peak {peak_mb:,.0f} MB (at its end {anonymous_mb:,.0f} MB of it "
+              f"anonymous, the rest file pages: libraries and the maps' columns mapped from disk), reported {report['seconds'] * 1e3:.2f} ms "
               f"(the first run {report['first_run_seconds']:.2f} s, loading the kernels and the columns); "
               f"before: {before}")
 
 
-def fuse_in_fresh_process(paths, hand_1, hand_2, mode: str, folder: Path) -> tuple[float, float, dict]:
-    """Wall seconds, peak resident MB and the JSON report of one `bimanual maps fuse` run."""
+def fuse_in_fresh_process(paths, hand_1, hand_2, mode: str, folder: Path) -> tuple[float, float, float, dict]:
+    """Wall seconds, peak resident MB, anonymous resident MB at the end and the JSON report of
+    one `bimanual maps fuse` run."""
     import json
     import subprocess
 
@@ -168,8 +170,8 @@ def fuse_in_fresh_process(paths, hand_1, hand_2, mode: str, folder: Path) -> tup
     # the CLI run as `python -m bimanual.cli`, printing its peak resident memory (VmHWM: of this
     # program alone; a child's ru_maxrss would count the bench's own memory, copied at fork)
     script = ("import atexit, runpy, sys\n"
-              "atexit.register(lambda: print(next(line for line in open('/proc/self/status') "
-              "if line.startswith('VmHWM')), file=sys.stderr))\n"
+              "atexit.register(lambda: print(*(line.split()[1] for line in open('/proc/self/status') "
+              "if line.startswith(('VmHWM', 'RssAnon'))), file=sys.stderr))\n"
               f"sys.argv = ['bimanual'] + {arguments!r}\n"
               "runpy.run_module('bimanual.cli', run_name='__main__')\n")
     start = time.perf_counter()
@@ -178,8 +180,8 @@ def fuse_in_fresh_process(paths, hand_1, hand_2, mode: str, folder: Path) -> tup
     wall = time.perf_counter() - start
     if result.returncode != 0:
         raise SystemExit(f"maps fuse failed: {result.stderr}")
-    peak_kb = float(result.stderr.strip().splitlines()[-1].split()[1])
-    return wall, peak_kb / 1024, json.loads(result.stdout)
+    peak_kb, anonymous_kb = (float(v) for v in result.stderr.strip().splitlines()[-1].split())
+    return wall, peak_kb / 1024, anonymous_kb / 1024, json.loads(result.stdout)
 
 
 if __name__ == "__main__":
