@@ -89,7 +89,7 @@ def robot_parts(setup, arm_joints: dict[str, dict[str, float]]) -> list[Part]:
     configurations = setup.robot_configurations(q_arms)
     parts = []
     for name, instance in setup.instances.items():
-        visual = load_robot(instance.model_name).visual_model
+        visual = load_robot(instance.model_name, visual=True).visual_model
         data, visual_data = instance.model.createData(), visual.createData()
         pin.forwardKinematics(instance.model, data, configurations[name])
         pin.updateGeometryPlacements(instance.model, data, visual, visual_data)
