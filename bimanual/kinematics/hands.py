@@ -285,12 +285,6 @@ class HandModel:
         for geometry, pose in zip(self.geometries, self.placed_poses):
             geometry.body.move(pose)
 
-    def move_bodies(self, object_T_hand: np.ndarray, q: np.ndarray, indices) -> None:
-        """Move only the collision bodies of ``indices`` to the hand at object_T_hand with
-        joints q (``placed_poses`` is left as the last :meth:`place` made it)."""
-        for index, pose in zip(indices, object_T_hand @ self.geometry_poses(q, indices)):
-            self.geometries[index].body.move(pose)
-
     def bodies_moved_by(self, joints) -> list[int]:
         """Indices of the collision bodies that any of the named joints moves (the joint of the
         body's link or one before it in the chain)."""

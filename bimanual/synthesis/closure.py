@@ -62,8 +62,7 @@ def close_hand(hand, target, target_body, object_T_hand: np.ndarray, preshape: d
     """
     spec = hand.spec
     q = hand.configuration(preshape)
-    hand.place(object_T_hand, q)
-    if any(collide(g.body, target_body) for g in hand.geometries):
+    if _touching(hand, target_body, object_T_hand, q, range(len(hand.geometries)), first=True):
         return ClosureResult(hand.joint_values(q), initial_collision=True)
 
     coupling = {}
@@ -143,10 +142,18 @@ def _stop_at_limits(hand, q, proposal, moving) -> np.ndarray:
     return proposal
 
 
-def _touching(hand, target_body, object_T_hand, q, candidates: list[int]) -> list[int]:
-    """Which of the candidate bodies overlap the object with the hand at q."""
-    hand.move_bodies(object_T_hand, q, candidates)
-    return [index for index in candidates if collide(hand.geometries[index].body, target_body)]
+def _touching(hand, target_body, object_T_hand, q, candidates, first: bool = False) -> list[int]:
+    """Which of the candidate bodies overlap the object with the hand at q (with ``first``,
+    only the first found: the bodies after it are neither moved nor tested)."""
+    found = []
+    for index, pose in zip(candidates, object_T_hand @ hand.geometry_poses(q, candidates)):
+        body = hand.geometries[index].body
+        body.move(pose)
+        if collide(body, target_body):
+            found.append(index)
+            if first:
+                break
+    return found
 
 
 MESH_PATCH_TOLERANCE = 2e-3
@@ -189,10 +196,14 @@ def _contacts(hand, target, target_body, tolerance: float) -> list[HandContact]:
 
 def _near_mesh(geometry, local: np.ndarray, reach: float) -> np.ndarray:
     """Which points (geometry frame, m) lie within ``reach`` of the body's mesh surface (the
-    mesh's axis box, grown by ``reach``, culls the rest first)."""
+    mesh's axis box grown by ``reach``, then its convex hull's face planes, cull the rest
+    first: a point more than ``reach`` beyond one of them is farther than that from the mesh)."""
     near = np.zeros(len(local), dtype=bool)
     lower, upper = geometry.mesh.bounds
     candidates = np.flatnonzero(np.all((local >= lower - reach) & (local <= upper + reach), axis=1))
+    hull = geometry.mesh.convex_hull                         # trimesh caches it with the mesh
+    heights = local[candidates] @ hull.face_normals.T - np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0])
+    candidates = candidates[heights.max(axis=1, initial=-np.inf) <= reach]
     if len(candidates):
         _, gaps, _ = geometry.mesh.nearest.on_surface(local[candidates])
         near[candidates[gaps <= reach]] = True
