@@ -216,3 +216,22 @@ def test_a_hull_grown_point_by_point_has_the_facets_of_qhull(seed, kind):
     # the facets cover the boundary: each ridge is held by exactly two of them
     ridges = np.sort(np.vstack([np.delete(hull.facets, k, axis=1) for k in range(6)]), axis=1)
     assert set(np.unique(ridges, axis=0, return_counts=True)[1]) == {2}
+
+
+@pytest.mark.parametrize("base", [50, 10**6])
+def test_ridge_counting_of_the_hull_kernels_against_numpy(base):
+    """The inner hull's ridge bookkeeping (exact keys when base^k fits in 62 bits, ranks from a
+    sort per column otherwise): each row's count at its first occurrence, 0 at its repeats,
+    and keys ordered as the rows with the last column first, against numpy's unique."""
+    from bimanual.grasp.hull_kernels import _multiplicity
+
+    rng = np.random.default_rng(base)
+    rows = np.sort(rng.integers(0, base, (300, 5)), axis=1)
+    rows = np.vstack([rows, rows[rng.integers(0, 300, 200)]])[rng.permutation(500)]
+    keys, counts = _multiplicity(rows, base)
+    unique, first, expected = np.unique(rows[:, ::-1], axis=0, return_index=True, return_counts=True)
+    assert counts.sum() == len(rows) and np.count_nonzero(counts) == len(unique)
+    np.testing.assert_array_equal(counts[first], expected)
+    np.testing.assert_array_equal(np.argsort(keys[first]), np.arange(len(unique)))   # the lexicographic order
+    for k in range(len(rows)):
+        assert (keys == keys[k]).sum() == np.all(rows == rows[k], axis=1).sum()

@@ -78,58 +78,69 @@ def _faces(cells: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
+def _key_counts(keys: np.ndarray) -> np.ndarray:
+    """(r,) how often each key occurs: the count at its first place, 0 at its repeats (an
+    open-addressing hash table, one pass: a sort costs several times more)."""
+    count = len(keys)
+    size = 1
+    while size < 2 * count:
+        size *= 2
+    slots = np.full(size, -1, dtype=np.int64)             # the first row with the slot's key
+    counts = np.zeros(count, dtype=np.int64)
+    for r in range(count):
+        slot = (keys[r] * np.int64(-7046029254386353131)) & (size - 1)    # multiplicative hash (wraps)
+        while slots[slot] >= 0 and keys[slots[slot]] != keys[r]:
+            slot = (slot + 1) & (size - 1)
+        if slots[slot] < 0:
+            slots[slot] = r
+        counts[slots[slot]] += 1
+    return counts
+
+
+@njit(cache=True, nogil=True)
 def _multiplicity(rows: np.ndarray, base: int) -> tuple[np.ndarray, np.ndarray]:
-    """The rows (r, k) of indices below ``base`` sorted, the last column first (then the one
-    before it, ...), and how often each row occurs: the count at a row's first place in that
-    order, 0 at its repeats; (order (r,), counts (r,) in that order). One sort of exact
-    integer keys when base^k fits in 62 bits, else a stable sort per column."""
+    """Rows (r, k) of indices below ``base``: exact integer keys (r,), the last column most
+    significant, so that their order is the rows' order, the last column first; and how
+    often each row occurs (the count at its first place, 0 at its repeats). Rows too wide
+    for 62-bit keys get their rank in that order as key (a stable sort per column)."""
     count, width = rows.shape
-    exact = float(base) ** width < 2.0 ** 62
     keys = np.zeros(count, dtype=np.int64)
-    if exact:
+    if float(base) ** width < 2.0 ** 62:
         for r in range(count):
             for j in range(width - 1, -1, -1):
                 keys[r] = keys[r] * base + rows[r, j]
-        order = np.argsort(keys)
-    else:
-        order = np.arange(count)
-        for j in range(width):                       # least significant column first, stable
-            order = order[np.argsort(rows[order, j], kind="mergesort")]
-    counts = np.zeros(count, dtype=np.int64)
-    first = 0
+        return keys, _key_counts(keys)
+    order = np.arange(count)
+    for j in range(width):                                # least significant column first, stable
+        order = order[np.argsort(rows[order, j], kind="mergesort")]
+    rank = 0
     for i in range(count):
-        same = i > 0
-        if same and exact:
-            same = keys[order[i]] == keys[order[first]]
-        elif same:
+        if i > 0:
             for j in range(width):
-                if rows[order[i], j] != rows[order[first], j]:
-                    same = False
+                if rows[order[i], j] != rows[order[i - 1], j]:
+                    rank += 1
                     break
-        if same:
-            counts[first] += 1
-        else:
-            first = i
-            counts[i] = 1
-    return order, counts
+        keys[order[i]] = rank
+    return keys, _key_counts(keys)
 
 
 @njit(cache=True, nogil=True)
 def _horizon(facets: np.ndarray, base: int) -> np.ndarray:
     """The ridges (r, d - 1) of the visible facets (v, d) that no other of them shares, rows
-    sorted; an empty array when the facets are not a patch of a closed hull bounded by a
-    closed horizon: a ridge held by more than two of them, fewer than d ridges on the
-    horizon, or a horizon pinched at a face (held by more than two horizon ridges), where
-    the new facets would not close."""
+    sorted and in key order (see :func:`_multiplicity`); an empty array when the facets are
+    not a patch of a closed hull bounded by a closed horizon: a ridge held by more than two
+    of them, fewer than d ridges on the horizon, or a horizon pinched at a face (held by
+    more than two horizon ridges), where the new facets would not close."""
     dimension = facets.shape[1]
     nothing = np.empty((0, dimension - 1), dtype=np.int64)
     ridges = _faces(facets)
-    order, counts = _multiplicity(ridges, base)
+    keys, counts = _multiplicity(ridges, base)
     if np.any(counts > 2):
         return nothing
-    horizon = ridges[order[counts == 1]]
-    if len(horizon) < dimension:
+    single = np.flatnonzero(counts == 1)
+    if len(single) < dimension:
         return nothing
+    horizon = ridges[single[np.argsort(keys[single])]]
     if np.any(_multiplicity(_faces(horizon), base)[1] > 2):
         return nothing
     return horizon
