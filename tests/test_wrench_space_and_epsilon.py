@@ -214,6 +214,7 @@ def test_a_hull_grown_point_by_point_has_the_facets_of_qhull(seed, kind):
     assert np.all(points @ hull.equations[:, :-1].T + hull.equations[:, -1] <= 1e-9)
     assert np.min(-hull.equations[:, -1]) == pytest.approx(np.min(-reference.equations[:, -1]), abs=1e-12)
     # the facets cover the boundary: each ridge is held by exactly two of them
+    assert hull._alive_count == len(hull.facets)
     ridges = np.sort(np.vstack([np.delete(hull.facets, k, axis=1) for k in range(6)]), axis=1)
     assert set(np.unique(ridges, axis=0, return_counts=True)[1]) == {2}
 

@@ -84,7 +84,7 @@ class _InnerHull:
         self._equations = np.zeros((len(self._facets), facets.shape[1] + 1))
         self._equations[:, -1] = -np.inf                         # spare rows: dead facets
         self._facets[:len(facets)], self._equations[:len(facets)] = facets, hull.equations
-        self._facet_count = len(facets)
+        self._facet_count = self._alive_count = len(facets)
         self.interior = self.points.mean(axis=0)                 # stays inside: the hull only grows
         self.scale = float(np.max(np.abs(self.points)))
 
@@ -115,7 +115,7 @@ class _InnerHull:
         offsets = -self._equations[:self._facet_count, -1]
         if count == 1:
             return self._equations[np.argmin(offsets)][None]
-        count = min(count, int(self._alive.sum()))
+        count = min(count, self._alive_count)
         nearest = np.argpartition(offsets, count - 1)[:count] if count < len(offsets) else np.arange(len(offsets))
         return self._equations[nearest[np.argsort(offsets[nearest], kind="stable")][:count]]
 
@@ -127,7 +127,7 @@ class _InnerHull:
                 self._points = np.vstack([self._points, np.zeros_like(self._points)])
             self._points[self._point_count] = point
             while True:
-                outcome, facet_count = kernels.insert_point(
+                outcome, facet_count, gained = kernels.insert_point(
                     self._points, self._point_count, self._facets, self._equations, self._facet_count,
                     self.interior, 1e-12 * self.scale)
                 if outcome != kernels.NO_ROOM:
@@ -138,8 +138,8 @@ class _InnerHull:
                 return
             if outcome == kernels.INSERTED:
                 self._point_count += 1
-                self._facet_count = facet_count
-                if facet_count > 2 * int(self._alive.sum()) + 64:
+                self._facet_count, self._alive_count = facet_count, self._alive_count + gained
+                if facet_count > 2 * self._alive_count + 64:
                     self._compact()
 
     def _grow(self):
@@ -157,7 +157,7 @@ class _InnerHull:
         self._facets[kept:self._facet_count] = -1
         self._equations[kept:self._facet_count] = 0.0
         self._equations[kept:self._facet_count, -1] = -np.inf
-        self._facet_count = kept
+        self._facet_count = self._alive_count = kept
 
 
 def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations: int = 2000,

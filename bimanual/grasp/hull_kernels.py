@@ -148,13 +148,14 @@ def _horizon(facets: np.ndarray, base: int) -> np.ndarray:
 
 @njit(cache=True, nogil=True)
 def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equations: np.ndarray,
-                 facet_count: int, interior: np.ndarray, tolerance: float) -> tuple[int, int]:
+                 facet_count: int, interior: np.ndarray, tolerance: float) -> tuple[int, int, int]:
     """Beneath-beyond insertion of ``points[point_count]`` (already written by the caller).
 
     The facets it sees are removed and the horizon joined to it. A new simplex that is flat
     (a flat horizon ridge of qhull's triangulation joined to the point) has no hyperplane of
     its own; it takes one of a proper new facet that holds its corners, as its parent facet
-    would. Returns (outcome, facet rows in use); see INSIDE, INSERTED, INVALID, NO_ROOM."""
+    would. Returns (outcome, facet rows in use, facets gained: new minus removed); see INSIDE,
+    INSERTED, INVALID, NO_ROOM."""
     dimension = points.shape[1]
     point = points[point_count]
     seen = np.empty(facet_count, dtype=np.int64)
@@ -167,14 +168,14 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
             seen[visible_count] = f
             visible_count += 1
     if visible_count == 0:
-        return INSIDE, facet_count
+        return INSIDE, facet_count, 0
     visible = seen[:visible_count]
     horizon = _horizon(facets[visible], point_count + 1)
     new_count = len(horizon)
     if new_count == 0:
-        return INVALID, facet_count
+        return INVALID, facet_count, 0
     if facet_count + max(0, new_count - visible_count) > len(facets):
-        return NO_ROOM, facet_count
+        return NO_ROOM, facet_count, 0
     normals = np.empty((new_count, dimension))
     offsets = np.empty(new_count)
     flat = np.zeros(new_count, dtype=np.bool_)
@@ -201,7 +202,7 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
             offsets[h] = -offsets[h]
     proper = np.flatnonzero(~flat)
     if len(proper) == 0:
-        return INVALID, facet_count
+        return INVALID, facet_count, 0
     for h in np.flatnonzero(flat):
         parent = -1
         for k in proper:
@@ -212,12 +213,12 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
                 parent = k
                 break
         if parent < 0:
-            return INVALID, facet_count
+            return INVALID, facet_count, 0
         normals[h] = normals[parent]
         offsets[h] = offsets[parent]
     for h in range(new_count):
         if offsets[h] - np.dot(normals[h], interior) <= tolerance:
-            return INVALID, facet_count
+            return INVALID, facet_count, 0
     # write the new facets over the visible ones, then after the rows in use
     for h in range(new_count):
         row = visible[h] if h < visible_count else facet_count + h - visible_count
@@ -229,4 +230,4 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
         facets[visible[h]] = -1
         equations[visible[h], :dimension] = 0.0
         equations[visible[h], dimension] = -np.inf
-    return INSERTED, facet_count + max(0, new_count - visible_count)
+    return INSERTED, facet_count + max(0, new_count - visible_count), new_count - visible_count
