@@ -43,7 +43,7 @@ from bimanual.synthesis.grasps import open_hand_area, synthesize  # noqa: E402
 CASES = (("panda_gripper", "cookie_box", 50.0), ("allegro_right", "coffee_mug", 150.0))
 # (label, function, the caller it is counted under or None for all): cumulative seconds
 PARTS = (("enumeration (hypothesis poses)", "__getitem__", "split"),
-         ("prefilter: the preshaped hand's collision test", "collide", "<genexpr>"),   # any(...) in close_hand
+         ("prefilter: the preshaped hand's collision test", "_preshape_collides", None),
          ("closure", "close_hand", None), ("force-closure test", "unit_epsilon_s", None),
          ("metrics", "contact_set_metrics", None), ("Q_C3", "q_c3", None), ("Q_D2", "q_d2", None),
          ("realizable forces", "contact_force_limits", None),

@@ -62,7 +62,7 @@ def close_hand(hand, target, target_body, object_T_hand: np.ndarray, preshape: d
     """
     spec = hand.spec
     q = hand.configuration(preshape)
-    if _touching(hand, target_body, object_T_hand, q, range(len(hand.geometries)), first=True):
+    if _preshape_collides(hand, target_body, object_T_hand, q):
         return ClosureResult(hand.joint_values(q), initial_collision=True)
 
     coupling = {}
@@ -140,6 +140,12 @@ def _stop_at_limits(hand, q, proposal, moving) -> np.ndarray:
         if moving[joint] and abs(proposal[index] - q[index]) < 1e-12:
             moving[joint] = False
     return proposal
+
+
+def _preshape_collides(hand, target_body, object_T_hand, q) -> bool:
+    """Whether the preshaped hand meets the object (the hypothesis is void); the test stops at
+    the first body that does."""
+    return bool(_touching(hand, target_body, object_T_hand, q, range(len(hand.geometries)), first=True))
 
 
 def _touching(hand, target_body, object_T_hand, q, candidates, first: bool = False) -> list[int]:
