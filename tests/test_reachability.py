@@ -239,6 +239,29 @@ def both_arms(tmp_path_factory):
 
 
 @pytest.mark.parametrize("mode", ["constrained", "unconstrained"])
+def test_the_maps_fuse_command_reports_the_per_voxel_volume(both_arms, mode, tmp_path):
+    """`bimanual maps fuse --json` in its own process, from the map files (their bits left in
+    the files): the voxels of the seeds' per-voxel fusion, and both runs' seconds."""
+    from bimanual.reachability.fusion import fuse_per_voxel
+
+    left, right = both_arms
+    hand_1, hand_2 = facing_hands()
+    grasps, files = [], []
+    for name, hand, reachability in (("left", hand_1, left), ("right", hand_2, right)):
+        grasps.append(tmp_path / f"{name}.json")
+        grasps[-1].write_text(json.dumps({"world_T_tcp": hand.tolist()}))
+        files.append(tmp_path / f"{name}.h5")
+        reachability.save(files[-1])
+    result = subprocess.run([sys.executable, "-m", "bimanual.cli", "maps", "fuse", str(files[0]), str(files[1]),
+                             "--grasp-left", str(grasps[0]), "--grasp-right", str(grasps[1]), "--mode", mode, "--json"],
+                            capture_output=True, text=True, check=True)
+    report = json.loads(result.stdout)
+    assert report["voxels"] == int(fuse_per_voxel(left, right, hand_1, hand_2, mode).sum()) > 0
+    assert report["volume_m3"] == pytest.approx(report["voxels"] * 0.001)
+    assert 0 < report["seconds"] and 0 < report["first_run_seconds"]
+
+
+@pytest.mark.parametrize("mode", ["constrained", "unconstrained"])
 def test_fusion_equals_the_per_voxel_algorithm(both_arms, mode):
     from bimanual.reachability.fusion import FusionMaps, fuse_per_voxel
 

@@ -78,8 +78,9 @@ def _maps_fuse(args) -> int:
 
     # the first run also loads the compiled kernels and reads the maps' columns from disk
     # (and, unconstrained, lists map 1's non-empty columns, which a planner does once per map)
-    runs = []
+    runs, fused = [], None
     for _ in range(2):
+        fused = None                              # the first run's cells go before the second's come
         start = time.perf_counter()
         fused = fuse()
         runs.append(time.perf_counter() - start)
