@@ -250,8 +250,11 @@ def test_ctrl_c_ends_the_viewer_cleanly(tmp_path):
     build_map("baxter", "left", tmp_path / "left.h5", voxel=0.1, directions=40, rolls=8, samples=20_000,
               batch_size=20_000, workers=1, self_collision=False)
     port = free_port()
+    # SIGINT at its default in the viewer even when the suite itself runs with it ignored (a
+    # job started with `&` by a non-interactive shell inherits SIG_IGN, and Python keeps it)
     process = subprocess.Popen(["bimanual", "view", "--map", str(tmp_path / "left.h5"), "--port", str(port)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert process.stdout.readline().startswith(f"viewer at http://127.0.0.1:{port}")
         assert urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=30).status == 200
