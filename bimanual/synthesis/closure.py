@@ -207,9 +207,13 @@ def _near_mesh(geometry, local: np.ndarray, reach: float) -> np.ndarray:
     near = np.zeros(len(local), dtype=bool)
     lower, upper = geometry.mesh.bounds
     candidates = np.flatnonzero(np.all((local >= lower - reach) & (local <= upper + reach), axis=1))
-    hull = geometry.mesh.convex_hull                         # trimesh caches it with the mesh
-    heights = local[candidates] @ hull.face_normals.T - np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0])
-    candidates = candidates[heights.max(axis=1, initial=-np.inf) <= reach]
+    try:
+        hull = geometry.mesh.convex_hull                     # trimesh caches it with the mesh
+    except Exception:                                        # a flat mesh has no 3D hull: the box culls alone
+        hull = None
+    if hull is not None and len(hull.faces):
+        heights = local[candidates] @ hull.face_normals.T - np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0])
+        candidates = candidates[heights.max(axis=1) <= reach]
     if len(candidates):
         _, gaps, _ = geometry.mesh.nearest.on_surface(local[candidates])
         near[candidates[gaps <= reach]] = True
