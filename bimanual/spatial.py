@@ -12,6 +12,20 @@ def skew(vector: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of (..., 3) arrays (np.cross costs more than the product on small ones)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def turned(vectors: np.ndarray, unit_axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(R, N, 3): each of ``vectors`` (R, 3) turned about its ``unit_axes`` row (R, 3) by each
+    of ``angles`` (N,) rad (Rodrigues' formula)."""
+    cosines, sines = np.cos(angles)[None, :, None], np.sin(angles)[None, :, None]
+    along = np.sum(unit_axes * vectors, axis=1)[:, None, None] * unit_axes[:, None, :]
+    return vectors[:, None, :] * cosines + cross(unit_axes, vectors)[:, None, :] * sines + along * (1 - cosines)
+
+
 def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     """(3, 3) rotation by ``angle`` (rad) about ``axis`` (3,), normalised here (Rodrigues'
     formula: I cos + [k]x sin + k k^T (1 - cos))."""
@@ -37,7 +51,7 @@ def rotation_between(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     source = np.asarray(source, dtype=float)
     target = np.asarray(target, dtype=float)
     source_unit, target_unit = source / np.sqrt(source @ source), target / np.sqrt(target @ target)
-    axis = skew(source_unit) @ target_unit                  # source x target (np.cross costs more)
+    axis = cross(source_unit, target_unit)
     sine = float(np.sqrt(axis @ axis))
     if sine < 1e-6:
         from scipy.spatial.transform import Rotation

@@ -78,7 +78,7 @@ def _maps_fuse(args) -> int:
 
     # the first run also loads the compiled kernels and reads the maps' columns from disk
     # (and, unconstrained, lists map 1's non-empty columns, which a planner does once per map)
-    runs, fused = [], None
+    runs = []
     for _ in range(2):
         fused = None                              # the first run's cells go before the second's come
         start = time.perf_counter()

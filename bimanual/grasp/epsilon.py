@@ -14,6 +14,7 @@ and 0 otherwise (no force closure). Two ways to get it:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from math import factorial
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -80,9 +81,7 @@ class _InnerHull:
         self._points[:len(vertices)] = points[vertices]
         self._point_count = len(vertices)
         facets = np.sort(index_of[hull.simplices], axis=1)      # (k, d) vertex indices, rows sorted
-        self._facets = np.full((2 * len(facets) + 64, facets.shape[1]), -1, dtype=np.int64)
-        self._equations = np.zeros((len(self._facets), facets.shape[1] + 1))
-        self._equations[:, -1] = -np.inf                         # spare rows: dead facets
+        self._facets, self._equations = _dead_rows(2 * len(facets) + 64, facets.shape[1])
         self._facets[:len(facets)], self._equations[:len(facets)] = facets, hull.equations
         self._facet_count = self._alive_count = len(facets)
         self.interior = self.points.mean(axis=0)                 # stays inside: the hull only grows
@@ -110,14 +109,9 @@ class _InnerHull:
     def vertices(self) -> np.ndarray:
         return self.points[np.unique(self.facets)]
 
-    def weakest(self, count: int) -> np.ndarray:
-        """(count, d + 1) hyperplanes of the facets nearest the origin, the nearest first."""
-        offsets = -self._equations[:self._facet_count, -1]
-        if count == 1:
-            return self._equations[np.argmin(offsets)][None]
-        count = min(count, self._alive_count)
-        nearest = np.argpartition(offsets, count - 1)[:count] if count < len(offsets) else np.arange(len(offsets))
-        return self._equations[nearest[np.argsort(offsets[nearest], kind="stable")][:count]]
+    def weakest(self) -> np.ndarray:
+        """(d + 1,) the hyperplane of the facet nearest the origin (dead rows are at +inf)."""
+        return self._equations[np.argmin(-self._equations[:self._facet_count, -1])]
 
     def add(self, points: np.ndarray):
         from bimanual.grasp import hull_kernels as kernels    # numba: loaded by the first insertion
@@ -143,25 +137,29 @@ class _InnerHull:
                     self._compact()
 
     def _grow(self):
-        spare = len(self._facets)
-        self._facets = np.vstack([self._facets, np.full((spare, self._facets.shape[1]), -1, dtype=np.int64)])
-        dead = np.zeros((spare, self._equations.shape[1]))
-        dead[:, -1] = -np.inf
-        self._equations = np.vstack([self._equations, dead])
+        facets, equations = _dead_rows(len(self._facets), self._facets.shape[1])
+        self._facets, self._equations = np.vstack([self._facets, facets]), np.vstack([self._equations, equations])
 
     def _compact(self):
         alive = self._alive
         kept = int(alive.sum())
         self._facets[:kept] = self._facets[:self._facet_count][alive]
         self._equations[:kept] = self._equations[:self._facet_count][alive]
-        self._facets[kept:self._facet_count] = -1
-        self._equations[kept:self._facet_count] = 0.0
-        self._equations[kept:self._facet_count, -1] = -np.inf
+        self._facets[kept:self._facet_count], self._equations[kept:self._facet_count] = \
+            _dead_rows(self._facet_count - kept, self._facets.shape[1])
         self._facet_count = self._alive_count = kept
 
 
+def _dead_rows(count: int, dimension: int) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` empty facet rows: vertex indices -1 and the hyperplane n = 0, e = -inf (see
+    bimanual.grasp.hull_kernels: no point sees it, its offset is +inf)."""
+    equations = np.zeros((count, dimension + 1))
+    equations[:, -1] = -np.inf
+    return np.full((count, dimension), -1, dtype=np.int64), equations
+
+
 def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations: int = 2000,
-                        batch: int = 1, start: np.ndarray | None = None) -> EpsilonResult:
+                        start: np.ndarray | None = None) -> EpsilonResult:
     """Q-epsilon by incremental hull growth along the weakest facet (see the module doc).
 
     Args:
@@ -171,8 +169,6 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
             value found. Linearised cones end exactly; exact cones converge slowly in 6D, so
             ask them for about 1e-4.
         max_iterations: hull rebuilds before returning the lower bound reached.
-        batch: facets grown per step, the weakest first (1, the plain one-facet method, is
-            the fastest since insertions are compiled: it inserts the fewest points).
         start: (k, d) points known to lie in K, added to the start set (e.g. the vertices of a
             larger set's hull that K keeps: the loop then only checks and mends that hull).
     """
@@ -198,21 +194,20 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
     lower, upper, best_normal = -np.inf, np.inf, directions[0]
     iteration, previous = 0, None
     for iteration in range(1, max_iterations + 1):
-        weakest = hull.weakest(batch)                      # the weakest facet first
-        offsets = -weakest[:, -1]
-        normal, bound = weakest[0, :-1].copy(), float(offsets[0])
+        weakest = hull.weakest()
+        normal, bound = weakest[:-1].copy(), float(-weakest[-1])
         if previous is not None and np.max(np.abs(previous - normal)) <= 1e-12:
             break  # the new points did not move the weakest facet: rounding has the last word
         previous = normal
         lower = max(lower, bound)  # the inner hull only grows: its bound never drops
-        values, points = space.support(weakest[:, :-1])
+        values, points = space.support(normal[None])
         if values[0] < upper:
             upper, best_normal = float(values[0]), normal
         if upper - lower <= tolerance * size or upper <= tolerance * size:
             break
-        # grow along the weakest facet(s)
-        growing = values - offsets > tolerance * size
-        hull.add(points[growing] if batch == 1 else np.unique(points[growing], axis=0))
+        # grow along the weakest facet (one facet a step inserts the fewest points)
+        if values[0] - bound > tolerance * size:
+            hull.add(points)
     return EpsilonResult(max(lower, 0.0) if upper > tolerance * size else 0.0, best_normal, iteration, hull.vertices)
 
 
@@ -241,8 +236,6 @@ def hull_volume(points: np.ndarray) -> float:
     in 6D). The volume is then summed over the simplices joining the *given* points of each
     boundary simplex to the centroid: a point the joggle made a vertex lies on the exact
     boundary, so the sum is the exact hull's volume, in half the time."""
-    from math import factorial
-
     points = np.asarray(points, dtype=float)
     scale = float(np.max(np.abs(points))) if points.size else 0.0
     if scale == 0.0 or len(points) <= points.shape[1] or not _full_dimensional(points, scale):

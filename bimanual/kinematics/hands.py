@@ -275,8 +275,8 @@ class HandModel:
         self._pin.updateFramePlacement(self.model, self.data, self.root_frame_id)
         root_T_world = np.linalg.inv(self._world_T_root())
         chosen = self.geometries if indices is None else [self.geometries[i] for i in indices]
-        return np.stack([root_T_world @ self.data.oMi[g.joint_id].homogeneous @ g.joint_T_geometry
-                         for g in chosen]).reshape(-1, 4, 4)
+        return np.array([root_T_world @ self.data.oMi[g.joint_id].homogeneous @ g.joint_T_geometry
+                         for g in chosen]).reshape(-1, 4, 4)              # (0, 4, 4) for no bodies
 
     def place(self, object_T_hand: np.ndarray, q: np.ndarray) -> None:
         """Move the collision bodies to the hand at object_T_hand with joints q (the poses,

@@ -76,12 +76,12 @@ class BinColumns:
     def sparse(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The non-zero columns bin by bin: starts (bins + 1,) into xs, ys (K,) int32, the
         columns (ix, iy) of bin j being those of starts[j]:starts[j + 1]."""
-        counts = np.zeros(self.bins, dtype=np.int64)
-        _count_columns(self.words, counts)
-        starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        xs, ys = np.empty(starts[-1], dtype=np.int32), np.empty(starts[-1], dtype=np.int32)
-        _list_columns(self.words, starts, xs, ys)
-        return starts, xs, ys
+        occupied = np.zeros(self.words.shape[:3], dtype=np.bool_)
+        _occupied_columns(self.words, occupied)
+        starts = np.concatenate([[0], np.cumsum(occupied.sum(axis=(1, 2)))]).astype(np.int64)
+        ny = self.shape[1]
+        columns = (np.flatnonzero(occupied) % (self.shape[0] * ny)).astype(np.int32)   # bin by bin, in order
+        return starts, columns // ny, columns % ny
 
     @property
     def bins(self) -> int:
@@ -103,32 +103,16 @@ class BinColumns:
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _count_columns(words: np.ndarray, counts: np.ndarray) -> None:
-    """counts (bins,): how many voxel columns (ix, iy) of each bin hold a reached cell."""
+def _occupied_columns(words: np.ndarray, occupied: np.ndarray) -> None:
+    """occupied (bins, nx, ny): whether voxel column (ix, iy) of a bin holds a reached cell
+    (numpy's any over the words would make a temporary of the whole map)."""
     bins, nx, ny, width = words.shape
     for j in prange(bins):
-        total = 0
         for ix in range(nx):
             for iy in range(ny):
                 for w in range(width):
                     if words[j, ix, iy, w] != 0:
-                        total += 1
-                        break
-        counts[j] = total
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def _list_columns(words: np.ndarray, starts: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> None:
-    """The non-zero columns of bin j into xs, ys [starts[j], starts[j + 1]), in (ix, iy) order."""
-    bins, nx, ny, width = words.shape
-    for j in prange(bins):
-        k = starts[j]
-        for ix in range(nx):
-            for iy in range(ny):
-                for w in range(width):
-                    if words[j, ix, iy, w] != 0:
-                        xs[k], ys[k] = ix, iy
-                        k += 1
+                        occupied[j, ix, iy] = True
                         break
 
 

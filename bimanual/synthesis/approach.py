@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual.errors import InvalidInputError
-from bimanual.spatial import rotation_about, rotation_between
+from bimanual.spatial import cross, rotation_about, rotation_between, turned
 
 
 @dataclass(frozen=True)
@@ -81,24 +81,10 @@ def tilted_directions(directions: np.ndarray, alpha: float, azimuths: int) -> np
     if alpha == 0:
         return directions[:, None, :]
     helpers = np.where((np.abs(directions[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    sides = _cross(directions, helpers)
+    sides = cross(directions, helpers)
     sides /= np.linalg.norm(sides, axis=1, keepdims=True)
-    tilted = _rotated(directions, sides, np.array([alpha]))[:, 0]
-    return _rotated(tilted, directions, 2 * np.pi * np.arange(azimuths) / azimuths)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a x b of (..., 3) arrays (np.cross costs more than the product on small ones)."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
-def _rotated(vectors: np.ndarray, unit_axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """(R, N, 3): each of ``vectors`` (R, 3) turned about its ``unit_axes`` row (R, 3) by each
-    of ``angles`` (N,) rad (Rodrigues' formula)."""
-    cosines, sines = np.cos(angles)[None, :, None], np.sin(angles)[None, :, None]
-    along = np.sum(unit_axes * vectors, axis=1)[:, None, None] * unit_axes[:, None, :]
-    return vectors[:, None, :] * cosines + _cross(unit_axes, vectors)[:, None, :] * sines + along * (1 - cosines)
+    tilted = turned(directions, sides, np.array([alpha]))[:, 0]
+    return turned(tilted, directions, 2 * np.pi * np.arange(azimuths) / azimuths)
 
 
 def hand_pose(point: np.ndarray, direction: np.ndarray, roll: float, standoff: float,
