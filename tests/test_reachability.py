@@ -489,6 +489,42 @@ def test_a_read_map_keeps_its_columns_beside_it(both_arms, tmp_path):
     assert len(list(tmp_path.glob("left.h5.*.columns.npy"))) == 1
 
 
+def _resident_file_kb() -> int:
+    return next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("RssFile"))
+
+
+def test_a_streamed_fusion_gives_back_the_maps_pages_and_fuses_the_same(both_arms, tmp_path, monkeypatch):
+    """``FusionMaps(stream=True)`` from memory-mapped columns, a few bins at a time: the
+    per-voxel fusion's voxels, and the pages it read are no longer resident after (the kernel's
+    RssFile count); an array in memory is left as it is."""
+    from bimanual.reachability import columns as columns_module
+    from bimanual.reachability.fusion import FusionMaps, fuse_per_voxel
+
+    left, right = both_arms
+    loaded = []
+    for name, reachability in (("left", left), ("right", right)):
+        reachability.save(tmp_path / f"{name}.h5")
+        transposed = columns_module.BinColumns.of(ReachabilityMap.load(tmp_path / f"{name}.h5"))
+        assert not isinstance(transposed.words, np.memmap)             # the first use writes the columns
+        loaded.append(ReachabilityMap.load(tmp_path / f"{name}.h5", lazy=True))
+    monkeypatch.setattr(columns_module, "STREAM_BINS", 7)              # several passes over the 320 bins
+    hand_1, hand_2 = facing_hands()
+    maps = FusionMaps(*loaded, stream=True)
+    assert all(isinstance(c.words, np.memmap) for c in maps.columns)
+    np.testing.assert_array_equal(maps.unconstrained(hand_1, hand_2).occupied,
+                                  fuse_per_voxel(left, right, hand_1, hand_2, "unconstrained"))
+
+    words = maps.columns[0].words
+    before = _resident_file_kb()
+    assert int(np.bitwise_or.reduce(words, axis=None)) > 0            # every page of map 1 read
+    touched = _resident_file_kb()
+    columns_module.release_pages(words)
+    assert touched - _resident_file_kb() >= 0.9 * words.nbytes / 1024 - 8 and touched >= before
+    in_memory = np.array(words)
+    columns_module.release_pages(in_memory)
+    np.testing.assert_array_equal(in_memory, words)                   # untouched, and the file still reads
+
+
 def test_a_batch_of_distinct_pairs_fuses_as_each_pair_alone(both_arms):
     """More pairs than a block of the batch kernel (PAIR_BLOCK), in random relative poses:
     each batch volume equals the one-pair fusion's (itself the per-voxel algorithm's, above),

@@ -11,6 +11,8 @@ operations, and nothing is unpacked to a byte per cell.
 
 from __future__ import annotations
 
+import ctypes
+import mmap
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,11 +75,15 @@ class BinColumns:
             _write_cache(cache, Path(source), words)
         return cls(words, (nx, ny, nz))
 
-    def sparse(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sparse(self, stream: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The non-zero columns bin by bin: starts (bins + 1,) into xs, ys (K,) int32, the
-        columns (ix, iy) of bin j being those of starts[j]:starts[j + 1]."""
+        columns (ix, iy) of bin j being those of starts[j]:starts[j + 1]. With ``stream``, the
+        pages of a memory-mapped map are given back as the scan passes (:func:`release_pages`)."""
         occupied = np.zeros(self.words.shape[:3], dtype=np.bool_)
-        _occupied_columns(self.words, occupied)
+        for start, stop in bin_chunks(self.bins, stream):
+            _occupied_columns(self.words[start:stop], occupied[start:stop])
+            if stream:
+                release_pages(self.words, start, stop)
         starts = np.concatenate([[0], np.cumsum(occupied.sum(axis=(1, 2)))]).astype(np.int64)
         ny = self.shape[1]
         columns = (np.flatnonzero(occupied) % (self.shape[0] * ny)).astype(np.int32)   # bin by bin, in order
@@ -100,6 +106,34 @@ class BinColumns:
         reached = empty_bits(nx * ny * nz, len(words))
         _untranspose(words, nx, ny, nz, reached)
         return reached
+
+
+STREAM_BINS = 1024     # bins of a map a streamed pass over its columns keeps resident
+
+
+def bin_chunks(bins: int, stream: bool) -> list[tuple[int, int]]:
+    """The ranges of bins a pass goes through: all at once, or STREAM_BINS at a time."""
+    step = STREAM_BINS if stream else max(bins, 1)
+    return [(start, min(start + step, bins)) for start in range(0, bins, step)]
+
+
+def release_pages(words: np.ndarray, start: int = 0, stop: int | None = None) -> None:
+    """Give back the resident pages of bins [start, stop) of columns memory-mapped read-only
+    from their file (madvise MADV_DONTNEED; the pages wholly inside the range). They are clean
+    file pages: a later read maps them again from the page cache, so a pass over a map keeps a
+    few bins resident instead of the whole file. Nothing happens to an array in memory (where
+    MADV_DONTNEED would drop data) or where madvise is not available."""
+    if not (isinstance(words, np.memmap) and words.mode == "r" and hasattr(mmap, "MADV_DONTNEED")):
+        return
+    stop = len(words) if stop is None else stop
+    bin_bytes = words[0].nbytes if len(words) else 0
+    first = -(-(words.ctypes.data + start * bin_bytes) // mmap.PAGESIZE) * mmap.PAGESIZE
+    last = (words.ctypes.data + stop * bin_bytes) // mmap.PAGESIZE * mmap.PAGESIZE
+    if last > first:
+        try:
+            ctypes.CDLL(None).madvise(ctypes.c_void_p(first), ctypes.c_size_t(last - first), mmap.MADV_DONTNEED)
+        except (OSError, AttributeError):
+            pass
 
 
 @njit(cache=True, nogil=True, parallel=True)

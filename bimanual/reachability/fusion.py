@@ -23,8 +23,8 @@ import numpy as np
 
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.bits import empty_bits, set_bin
-from bimanual.reachability.columns import (BinColumns, fuse_all_bins, fuse_many_bins, fuse_pairs_of_bins,
-                                           or_and_shifted)
+from bimanual.reachability.columns import (BinColumns, bin_chunks, fuse_all_bins, fuse_many_bins,
+                                           fuse_pairs_of_bins, or_and_shifted, release_pages)
 from bimanual.reachability.maps import ReachabilityMap
 
 
@@ -62,15 +62,19 @@ class FusedMap:
 
 class FusionMaps:
     """Two maps prepared for fusion: their bits transposed once into packed voxel columns per
-    orientation bin (:class:`BinColumns`, one bit per cell: no byte per cell is unpacked)."""
+    orientation bin (:class:`BinColumns`, one bit per cell: no byte per cell is unpacked).
 
-    def __init__(self, first: ReachabilityMap, second: ReachabilityMap):
+    With ``stream``, a pass over every bin (the unconstrained fusion, the listing of map 1's
+    columns) gives back the pages of memory-mapped columns as it goes (one fusion's resident
+    memory stays under the maps' size; the next pass reads them again from the page cache)."""
+
+    def __init__(self, first: ReachabilityMap, second: ReachabilityMap, stream: bool = False):
         if (first.grid.voxel != second.grid.voxel or first.bins.directions != second.bins.directions
                 or first.bins.rolls != second.bins.rolls):
             raise InvalidInputError("fusion needs two maps of the same voxel size and orientation bins")
         if first.identity.robot != second.identity.robot:
             raise InvalidInputError("fusion needs the two arms of one setup (one world frame)")
-        self.first, self.second = first, second
+        self.first, self.second, self.stream = first, second, stream
         self.bins = first.bins
         self.columns = (BinColumns.of(first), BinColumns.of(second))
         self._first_columns = None
@@ -79,7 +83,7 @@ class FusionMaps:
     def first_columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Map 1's non-zero columns per bin (BinColumns.sparse), found on first use."""
         if self._first_columns is None:
-            self._first_columns = self.columns[0].sparse()
+            self._first_columns = self.columns[0].sparse(self.stream)
         return self._first_columns
 
     def _shift(self, offsets: np.ndarray) -> np.ndarray:
@@ -121,7 +125,14 @@ class FusionMaps:
         first, second = self.columns
         occupied = np.zeros(first.words.shape[1:], dtype=np.uint64)
         cells = np.zeros_like(first.words) if keep_cells else np.zeros((1, 1, 1, 1), dtype=np.uint64)
-        fuse_all_bins(first.words, *self.first_columns, second.words, second_bins, shifts, occupied, cells, keep_cells)
+        starts, xs, ys = self.first_columns
+        for start, stop in bin_chunks(self.bins.count, self.stream):
+            fuse_all_bins(first.words[start:stop], starts[start:stop + 1], xs, ys, second.words,
+                          second_bins[start:stop], shifts[start:stop], occupied,
+                          cells[start:stop] if keep_cells else cells, keep_cells)
+            if self.stream:
+                release_pages(first.words, start, stop)
+                release_pages(second.words)
         return FusedMap(self.first.grid, first.voxels(occupied), None, cells if keep_cells else None)
 
     def unconstrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray) -> np.ndarray:
