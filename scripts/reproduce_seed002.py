@@ -10,10 +10,18 @@ collision body, python-fcl) does not meet MBB-P_h of j; Q_pmax is the best quali
 Q_gmax the best of all 500, so TQ*_MQ = Q_pmax / Q_gmax, TQ*_GQ = Q_pmax / Q_j (Q_j: right grasp
 j's quality), TQ*_RS = (compatible) / 500. Q is eq. 1 on unit frictional forces, the scale of
 the TQ (bimanual.transfer.quality). Printed: Table 1 for the detergent bottle (10 grasps), the
-Pearson correlations TQ-TQ* next to the paper's Table 2, and a scatter PNG like Fig. 7.
+Pearson correlations TQ-TQ* next to the paper's Table 2 (with 95 % bootstrap intervals over the
+30 grasps), and a scatter PNG like Fig. 7.
+
+With --simox, every Q is computed again as Simox's GraspStudio computes it, the tool whose
+quality the paper used (GraspQualityMeasureWrenchSpace::minOffset): qhull ("QJ") of the wrenches
+alone, and the distance from the mean of the hull's vertices, not from the origin, to its nearest
+facet; the OWS from --simox-points object points (Simox's own default is 300). It is printed as a
+second Table 1 and 2. It is not eq. 1 (a hull that misses the origin still has an offset), so the
+project's TQ do not use it; it shows how much of the gap to the paper's figures the measure makes.
 
 Usage: python scripts/reproduce_seed002.py [--db seed002.db] [--right 30] [--left 500] [--points 5000]
-       [--objects detergent_bottle,...] [--picture seed002.png]
+       [--objects detergent_bottle,...] [--picture seed002.png] [--simox] [--simox-points 300]
 """
 
 from __future__ import annotations
@@ -32,7 +40,7 @@ from bimanual.progress import Progress  # noqa: E402
 from bimanual.synthesis.build import build_grasps, resolve_object  # noqa: E402
 from bimanual.transfer.build import transfer_qualities  # noqa: E402
 from bimanual.transfer.clouds import hand_box  # noqa: E402
-from bimanual.transfer.quality import unit_grasp_quality  # noqa: E402
+from bimanual.transfer.quality import TransferScene, unit_grasp_quality  # noqa: E402
 
 OBJECTS = ("detergent_bottle", "coffee_mug", "cookie_box", "feeding_bottle", "milk_box")
 PAPER_TABLE_2 = {"detergent_bottle": (76.09, 80.00, 81.86, 81.31), "coffee_mug": (85.81, 72.52, 66.98, 64.50),
@@ -60,6 +68,80 @@ def pearson(x, y) -> float:
     return float(np.corrcoef(x, y)[0, 1])
 
 
+def bootstrap_interval(x, y, draws: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95 % percentile interval of the Pearson correlation over grasps drawn with replacement."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    finite = np.isfinite(x) & np.isfinite(y)
+    x, y = x[finite], y[finite]
+    picks = np.random.default_rng(seed).integers(0, len(x), size=(draws, len(x)))
+    values = np.array([pearson(x[k], y[k]) for k in picks])
+    values = values[np.isfinite(values)]
+    return (float(np.percentile(values, 2.5)), float(np.percentile(values, 97.5))) if len(values) else (np.nan, np.nan)
+
+
+def simox_offset(wrenches: np.ndarray) -> float:
+    """Simox's minOffset of a wrench set (N, 6): qhull "QJ" of the points alone, the distance
+    from the mean of the hull's vertices to the nearest facet plane (0 if no full-dimensional hull)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if len(wrenches) < 7:
+        return 0.0
+    try:
+        hull = ConvexHull(wrenches, qhull_options="QJ")
+    except (QhullError, ValueError):
+        return 0.0
+    center = wrenches[hull.vertices].mean(axis=0)
+    return float(np.min(-(hull.equations[:, :6] @ center + hull.equations[:, 6])))
+
+
+def grasp_wrenches(target, contacts: list[dict]) -> np.ndarray:
+    """The primitive wrenches (N, 6) of a stored grasp's contacts, on the TQ's scale (unit
+    forces, the object's friction, 8 cone edges, torques over its radius)."""
+    from bimanual.grasp.contacts import ContactSet
+    from bimanual.grasp.wrench_space import contact_wrench_generators
+
+    contact_set = ContactSet.create([c["position"] for c in contacts], [c["normal"] for c in contacts],
+                                    target.friction, center_of_mass=target.center_of_mass,
+                                    torque_scale=target.radius, limit_kind="magnitude")
+    return contact_wrench_generators(contact_set, 8).reshape(-1, 6)
+
+
+def auxiliary(left_q: np.ndarray, keep: np.ndarray, q_j: float) -> dict:
+    """TQ*_MQ and TQ*_GQ (eqs. 10, 11) of one right grasp: left qualities (500,), which left
+    grasps are compatible (500,) bool, the right grasp's own quality Q_j."""
+    q_pmax = float(left_q[keep].max()) if keep.any() else 0.0
+    return {"TQ*_MQ": q_pmax / left_q.max(), "TQ*_GQ": q_pmax / q_j if q_j > 0 else np.nan}
+
+
+def simox_rows(target, right_grasps: list[dict], boxes: list, keeps: list, left: list[dict], rows: list[dict],
+               points: int) -> list[dict]:
+    """The rows again with every Q as Simox's minOffset (see the module doc); TQ_SA, TQ_NP and
+    TQ*_RS do not involve Q and stay."""
+    scene = TransferScene(target, points)
+    with Progress(len(right_grasps) + 1, f"Simox's measure on {target.name}") as bar:
+        q_g = simox_offset(scene.wrenches.reshape(-1, 6))
+        bar.update(1)
+        left_q = np.array([simox_offset(grasp_wrenches(target, g["contacts"])) for g in left])
+        result = []
+        for grasp, box, keep, row in zip(right_grasps, boxes, keeps, rows):
+            q_p = simox_offset(scene.wrenches[~box.contains(scene.points)].reshape(-1, 6))
+            q_i = simox_offset(grasp_wrenches(target, grasp["contacts"]))
+            result.append({**row, "TQ_MQ": q_p / q_g, "TQ_GQ": q_p / q_i if q_i > 0 else None,
+                           **auxiliary(left_q, keep, q_i)})
+            bar.update(1)
+    return result
+
+
+def correlations(rows: list[dict]) -> dict:
+    """Pearson correlation and its bootstrap interval per pair of PAIRS."""
+    result = {}
+    for a, b in PAIRS:
+        x, y = [r[a] if r[a] is not None else np.nan for r in rows], [r[b] for r in rows]
+        finite = np.isfinite(np.asarray(x, float)) & np.isfinite(np.asarray(y, float))
+        result[f"{a}-{b}"] = (pearson(np.asarray(x)[finite], np.asarray(y)[finite]), *bootstrap_interval(x, y))
+    return result
+
+
 def study(object_name: str, args) -> dict:
     for hand, count in (("allegro_right", args.right), ("allegro_left", args.left)):
         with Progress(count, f"{hand} on {object_name}") as bar:
@@ -74,18 +156,16 @@ def study(object_name: str, args) -> dict:
         left = database.grasps("allegro_left", target.name)[:args.left]
         stored = database.transfer_qualities([v["id"] for v in values])
     left_q = np.array([unit_grasp_quality(target, g["contacts"]) for g in left])
-    rows = []
-    for value in values:
-        grasp = right[value["id"]]
-        box = hand_box(right_hand, grasp)
-        keep = compatible(left_hand, left, box)
-        q_pmax = float(left_q[keep].max()) if keep.any() else 0.0
-        q_j = stored[value["id"]]["Q_i"]
-        rows.append({**value, "TQ*_MQ": q_pmax / left_q.max(), "TQ*_GQ": q_pmax / q_j if q_j > 0 else np.nan,
-                     "TQ*_RS": float(keep.mean())})
-    correlations = {f"{a}-{b}": pearson([r[a] if r[a] is not None else np.nan for r in rows], [r[b] for r in rows])
-                    for a, b in PAIRS}
-    return {"rows": rows, "correlations": correlations}
+    right_grasps = [right[value["id"]] for value in values]
+    boxes = [hand_box(right_hand, grasp) for grasp in right_grasps]
+    keeps = [compatible(left_hand, left, box) for box in boxes]
+    rows = [{**value, **auxiliary(left_q, keep, stored[value["id"]]["Q_i"]), "TQ*_RS": float(keep.mean())}
+            for value, keep in zip(values, keeps)]
+    result = {"eq. 1": {"rows": rows, "correlations": correlations(rows)}}
+    if args.simox:
+        simox = simox_rows(target, right_grasps, boxes, keeps, left, rows, args.simox_points)
+        result["Simox"] = {"rows": simox, "correlations": correlations(simox)}
+    return result
 
 
 def main() -> None:
@@ -96,27 +176,35 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=5000)
     parser.add_argument("--objects", default=",".join(OBJECTS))
     parser.add_argument("--picture", default="seed002.png")
+    parser.add_argument("--simox", action="store_true", help="also every Q as Simox's minOffset (see above)")
+    parser.add_argument("--simox-points", type=int, default=300, help="object points of the OWS under --simox")
     args = parser.parse_args()
-    results = {name: study(name, args) for name in args.objects.split(",")}
+    studies = {name: study(name, args) for name in args.objects.split(",")}
+    for measure in ("eq. 1", "Simox") if args.simox else ("eq. 1",):
+        _report({name: result[measure] for name, result in studies.items()}, measure)
+    _scatter({name: result["eq. 1"] for name, result in studies.items()}, args.picture)
+    print(f"scatter plot (like the paper's Fig. 7, Q by eq. 1): {args.picture}")
 
+
+def _report(results: dict, measure: str) -> None:
     if "detergent_bottle" in results:
-        print("\nTable 1, detergent bottle (ours; the paper's: TQ_MQ 0.97-0.99, TQ_GQ 2.4-3.9, TQ_SA 0.63-0.77, "
-              "TQ_NP 0.39-0.76)")
+        print(f"\nTable 1, detergent bottle, Q by {measure} (ours; the paper's: TQ_MQ 0.97-0.99, TQ_GQ 2.4-3.9, "
+              "TQ_SA 0.63-0.77, TQ_NP 0.39-0.76, TQ*_MQ 0.68-0.93, TQ*_GQ 2.2-3.5, TQ*_RS 0.51-0.76)")
         print(f"{'grasp':>5} {'TQ_MQ':>7} {'TQ_GQ':>7} {'TQ_SA':>7} {'TQ_NP':>7} {'TQ*_MQ':>7} {'TQ*_GQ':>7} {'TQ*_RS':>7}")
         for k, r in enumerate(results["detergent_bottle"]["rows"][:10], 1):
             print(f"{k:>5} {r['TQ_MQ']:7.3f} {r['TQ_GQ'] or float('inf'):7.3f} {r['TQ_SA']:7.3f} {r['TQ_NP']:7.3f} "
                   f"{r['TQ*_MQ']:7.3f} {r['TQ*_GQ']:7.3f} {r['TQ*_RS']:7.3f}")
-    print("\nTable 2, Pearson correlations TQ-TQ* in % (ours | the paper's)")
-    print(f"{'object':18}" + "".join(f"{a + '-' + b:>22}" for a, b in PAIRS))
+    print(f"\nTable 2, Q by {measure}: Pearson correlations TQ-TQ* in %, [95 % bootstrap interval] | the paper's")
+    print(f"{'object':18}" + "".join(f"{a + '-' + b:>28}" for a, b in PAIRS))
     strong = 0
     for name, result in results.items():
-        ours = [100 * result["correlations"][f"{a}-{b}"] for a, b in PAIRS]
+        ours = [result["correlations"][f"{a}-{b}"] for a, b in PAIRS]
         paper = PAPER_TABLE_2.get(name, (np.nan,) * 4)
-        print(f"{name:18}" + "".join(f"{o:>13.1f} | {p:>6.2f}" for o, p in zip(ours, paper)))
-        strong += ours[0] >= 60 and ours[1] >= 60
-    print(f"\nobjects with TQ_MQ and TQ_GQ correlations >= 60 %: {strong} of {len(results)} (target: 4 of 5)")
-    _scatter(results, args.picture)
-    print(f"scatter plot (like the paper's Fig. 7): {args.picture}")
+        print(f"{name:18}" + "".join(f"{100 * r:>6.1f} [{100 * lo:4.0f},{100 * hi:4.0f}] | {p:>5.1f}"
+                                     for (r, lo, hi), p in zip(ours, paper)))
+        strong += ours[0][0] >= 0.6 and ours[1][0] >= 0.6
+    print(f"objects with TQ_MQ and TQ_GQ correlations >= 60 % (Q by {measure}): {strong} of {len(results)} "
+          "(target: 4 of 5)")
 
 
 def _scatter(results: dict, path: str) -> None:
@@ -130,7 +218,7 @@ def _scatter(results: dict, path: str) -> None:
         for name, result in results.items():
             rows = result["rows"]
             axis.scatter([r[a] if r[a] is not None else np.nan for r in rows], [r[b] for r in rows], s=12,
-                         label=f"{name} ({100 * result['correlations'][f'{a}-{b}']:.0f} %)")
+                         label=f"{name} ({100 * result['correlations'][f'{a}-{b}'][0]:.0f} %)")
         axis.set_xlabel(a)
         axis.set_ylabel(b)
         if a == "TQ_GQ":                        # ratios over two orders of magnitude
