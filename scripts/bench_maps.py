@@ -7,7 +7,8 @@ every figure next to the seed 003 figure or the issue's target, from one run.
    after its first quarter added under 1 % (target: converged in <= 10 min), and the map's size on disk.
 2. Queries per millisecond in batches of 100,000 poses (seed: about 3,500; target >= 10,000).
 3. R_nt (constrained) and R_n (unconstrained) fusion times for a two-hand grasp, one core,
-   maps loaded (seed: 10 ms and 7 s; targets <= 1 ms and <= 0.7 s).
+   maps loaded (seed: 10 ms and 7 s; targets <= 1 ms and <= 20 ms); R_n also streamed (the
+   maps' pages given back as the fusion passes, as `maps fuse` runs it to bound its memory).
 4. `bimanual maps fuse` in a fresh process: wall time, peak memory and the seconds it reports
    (targets: <= 2 s, <= 500 MB; constrained <= 1 ms, unconstrained <= 20 ms reported).
 
@@ -132,6 +133,11 @@ def main() -> None:
         start = time.perf_counter()
         unconstrained = fusion.unconstrained(hand_1, hand_2)
         unconstrained_s = min(unconstrained_s, time.perf_counter() - start)
+    streamed, streamed_s = FusionMaps(left, right, stream=True), np.inf
+    for _ in range(3):                  # as `maps fuse` runs it: the columns' pages given back as it passes
+        start = time.perf_counter()
+        streamed.unconstrained(hand_1, hand_2)
+        streamed_s = min(streamed_s, time.perf_counter() - start)
     batch = 64
     batch_1, batch_2 = distinct_pairs(hand_1, batch)
     fusion.unconstrained_volumes(batch_1[:2], batch_2[:2])
@@ -142,7 +148,8 @@ def main() -> None:
           f"{prepare_s:.2f} s (before: 32.5 s), peak memory of this process {peak_mb:,.0f} MB (before: 3.6 GB; "
           f"target 500 MB); R_nt {constrained_ms:.3f} ms (seed 10 ms, target <= 1 ms), {constrained.volume:.3f} m^3; "
           f"R_n {unconstrained_s * 1e3:.1f} ms (seed 7 s, before 480-850 ms, target <= 20 ms), "
-          f"{unconstrained.volume:.3f} m^3; R_n in a batch of {batch} distinct pairs (random orientations, "
+          f"{unconstrained.volume:.3f} m^3 ({streamed_s * 1e3:.1f} ms streamed, as `maps fuse` runs it: the maps' "
+          f"pages given back and read again); R_n in a batch of {batch} distinct pairs (random orientations, "
           f"hands 0.2 m apart) {batch_ms:.1f} ms per pair")
     print("\n4. `bimanual maps fuse` in a fresh process, the same hands (targets: wall <= 2 s, peak <= 500 MB; "
           "reported seconds: constrained <= 1 ms, unconstrained <= 20 ms)")
