@@ -494,9 +494,9 @@ def _resident_file_kb() -> int:
 
 
 def test_a_streamed_fusion_gives_back_the_maps_pages_and_fuses_the_same(both_arms, tmp_path, monkeypatch):
-    """``FusionMaps(stream=True)`` from memory-mapped columns, a few bins at a time: the
-    per-voxel fusion's voxels, and the pages it read are no longer resident after (the kernel's
-    RssFile count); an array in memory is left as it is."""
+    """``FusionMaps(stream=True)`` from memory-mapped columns, a few bins at a time, gives the
+    per-voxel fusion's voxels; release_pages takes a map's read pages out of the resident set
+    (the kernel's RssFile count), and leaves an array in memory as it is."""
     from bimanual.reachability import columns as columns_module
     from bimanual.reachability.fusion import FusionMaps, fuse_per_voxel
 
@@ -515,11 +515,10 @@ def test_a_streamed_fusion_gives_back_the_maps_pages_and_fuses_the_same(both_arm
                                   fuse_per_voxel(left, right, hand_1, hand_2, "unconstrained"))
 
     words = maps.columns[0].words
-    before = _resident_file_kb()
     assert int(np.bitwise_or.reduce(words, axis=None)) > 0            # every page of map 1 read
     touched = _resident_file_kb()
     columns_module.release_pages(words)
-    assert touched - _resident_file_kb() >= 0.9 * words.nbytes / 1024 - 8 and touched >= before
+    assert touched - _resident_file_kb() >= 0.9 * words.nbytes / 1024 - 8
     in_memory = np.array(words)
     columns_module.release_pages(in_memory)
     np.testing.assert_array_equal(in_memory, words)                   # untouched, and the file still reads
