@@ -498,6 +498,7 @@ def test_a_streamed_fusion_gives_back_the_maps_pages_and_fuses_the_same(both_arm
     per-voxel fusion's voxels; release_pages takes a map's read pages out of the resident set
     (the kernel's RssFile count), and leaves an array in memory as it is."""
     from bimanual.reachability import columns as columns_module
+    from bimanual.reachability import fusion as fusion_module
     from bimanual.reachability.fusion import FusionMaps, fuse_per_voxel
 
     left, right = both_arms
@@ -509,6 +510,9 @@ def test_a_streamed_fusion_gives_back_the_maps_pages_and_fuses_the_same(both_arm
         loaded.append(ReachabilityMap.load(tmp_path / f"{name}.h5", lazy=True))
     monkeypatch.setattr(columns_module, "STREAM_BINS", 7)              # several passes over the 320 bins
     hand_1, hand_2 = facing_hands()
+    assert not FusionMaps(*loaded, stream=None).stream                 # small maps keep their pages
+    monkeypatch.setattr(fusion_module, "STREAM_ABOVE_BYTES", 0)
+    assert FusionMaps(*loaded, stream=None).stream
     maps = FusionMaps(*loaded, stream=True)
     assert all(isinstance(c.words, np.memmap) for c in maps.columns)
     np.testing.assert_array_equal(maps.unconstrained(hand_1, hand_2).occupied,

@@ -69,7 +69,7 @@ def _maps_fuse(args) -> int:
 
     left, right = ReachabilityMap.load(args.left, lazy=True), ReachabilityMap.load(args.right, lazy=True)
     hand_1, hand_2 = (pose_file(Path(path), "world_T_tcp") for path in (args.grasp_left, args.grasp_right))
-    maps = FusionMaps(left, right, stream=True)     # one fusion: the maps' pages go back as it passes
+    maps = FusionMaps(left, right, stream=None)     # one fusion: large maps' pages go back as it passes
 
     def fuse():
         if args.mode == "constrained":

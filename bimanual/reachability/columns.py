@@ -12,6 +12,7 @@ operations, and nothing is unpacked to a byte per cell.
 from __future__ import annotations
 
 import ctypes
+import functools
 import mmap
 import os
 from dataclasses import dataclass
@@ -131,9 +132,14 @@ def release_pages(words: np.ndarray, start: int = 0, stop: int | None = None) ->
     last = (words.ctypes.data + stop * bin_bytes) // mmap.PAGESIZE * mmap.PAGESIZE
     if last > first:
         try:
-            ctypes.CDLL(None).madvise(ctypes.c_void_p(first), ctypes.c_size_t(last - first), mmap.MADV_DONTNEED)
+            _libc().madvise(ctypes.c_void_p(first), ctypes.c_size_t(last - first), mmap.MADV_DONTNEED)
         except (OSError, AttributeError):
             pass
+
+
+@functools.cache
+def _libc():
+    return ctypes.CDLL(None)
 
 
 @njit(cache=True, nogil=True, parallel=True)

@@ -60,23 +60,30 @@ class FusedMap:
         return ReachabilityMap(first.identity, first.grid, first.bins, reached, first.samples)
 
 
+STREAM_ABOVE_BYTES = 256 * 2**20      # two maps' columns above this stream by default (maps fuse)
+
+
 class FusionMaps:
     """Two maps prepared for fusion: their bits transposed once into packed voxel columns per
     orientation bin (:class:`BinColumns`, one bit per cell: no byte per cell is unpacked).
 
     With ``stream``, a pass over every bin (the unconstrained fusion, the listing of map 1's
-    columns) gives back the pages of memory-mapped columns as it goes (one fusion's resident
-    memory stays under the maps' size; the next pass reads them again from the page cache)."""
+    columns) gives back the pages of memory-mapped columns as it goes: one fusion's resident
+    memory stays under the maps' size, and the next pass reads them again from the page cache
+    (about 23 ms for two Baxter maps). ``stream=None`` streams when the two maps' columns
+    exceed STREAM_ABOVE_BYTES."""
 
-    def __init__(self, first: ReachabilityMap, second: ReachabilityMap, stream: bool = False):
+    def __init__(self, first: ReachabilityMap, second: ReachabilityMap, stream: bool | None = False):
         if (first.grid.voxel != second.grid.voxel or first.bins.directions != second.bins.directions
                 or first.bins.rolls != second.bins.rolls):
             raise InvalidInputError("fusion needs two maps of the same voxel size and orientation bins")
         if first.identity.robot != second.identity.robot:
             raise InvalidInputError("fusion needs the two arms of one setup (one world frame)")
-        self.first, self.second, self.stream = first, second, stream
+        self.first, self.second = first, second
         self.bins = first.bins
         self.columns = (BinColumns.of(first), BinColumns.of(second))
+        self.stream = stream if stream is not None else \
+            sum(columns.words.nbytes for columns in self.columns) > STREAM_ABOVE_BYTES
         self._first_columns = None
 
     @property
