@@ -15,7 +15,7 @@
    epsilons in newtons (GWS_F, GWS_U); each as a share of the time and in ms per
    force-closure grasp.
 
-Usage: python scripts/bench_synthesis.py [--grasps 100] [--hypotheses 300]
+Usage: python scripts/bench_synthesis.py [--grasps 100] [--hypotheses 300] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -117,18 +117,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--grasps", type=int, default=100, help="force-closure grasps per build (the issue measured 100)")
     parser.add_argument("--hypotheses", type=int, default=300, help="hypotheses profiled per hand")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="builds per case (the machines here vary by a third from one run to the next)")
     args = parser.parse_args()
     cores = os.cpu_count() or 1
-    print("1. Through build_grasps, a fresh database each")
+    print(f"1. Through build_grasps, a fresh database each; the median of {args.repeats} builds (their range)")
     for hand, object_name, target in CASES:
         for workers in (1, cores):
-            seconds, summary, covered = built(hand, object_name, args.grasps, workers)
-            per_grasp = seconds / max(summary["force_closure"], 1) * 1e3
+            runs = [built(hand, object_name, args.grasps, workers) for _ in range(max(1, args.repeats))]
+            per_grasps = sorted(seconds / max(summary["force_closure"], 1) * 1e3 for seconds, summary, _ in runs)
+            per_grasp = float(np.median(per_grasps))
+            seconds, summary, covered = runs[-1]
             note = f" (target {target:.0f} ms: {per_grasp / target:.1f} x)" if workers == 1 else ""
             print(f"   {hand} on {object_name}, {workers} worker(s): {summary['force_closure']} force-closure grasps "
-                  f"from {summary['hypotheses']} hypotheses (yield {summary['force_closure'] / summary['hypotheses']:.3f}) "
-                  f"in {seconds:.1f} s: {per_grasp:.0f} ms per force-closure grasp{note}; database writes "
-                  f"{summary['write_seconds'] * 1e3:.0f} ms; grasps in {100 * covered:.0f} % of 26 directions")
+                  f"from {summary['hypotheses']} hypotheses (yield {summary['force_closure'] / summary['hypotheses']:.3f}): "
+                  f"{per_grasp:.0f} ms per force-closure grasp ({per_grasps[0]:.0f}-{per_grasps[-1]:.0f}){note}; "
+                  f"database writes {summary['write_seconds'] * 1e3:.0f} ms; grasps in {100 * covered:.0f} % of "
+                  "26 directions")
         imports, setup = start_up(hand, object_name)
         print(f"   a fresh worker's start-up, once per worker and build: {imports:.2f} s of imports, "
               f"{setup:.2f} s of setup (models, mesh, FCL body, hypotheses)")
