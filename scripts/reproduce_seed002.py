@@ -40,7 +40,7 @@ from bimanual.progress import Progress  # noqa: E402
 from bimanual.synthesis.build import build_grasps, resolve_object  # noqa: E402
 from bimanual.transfer.build import transfer_qualities  # noqa: E402
 from bimanual.transfer.clouds import hand_box  # noqa: E402
-from bimanual.transfer.quality import TransferScene, unit_grasp_quality  # noqa: E402
+from bimanual.transfer.quality import CONE_EDGES, TransferScene, unit_contacts, unit_grasp_quality  # noqa: E402
 
 OBJECTS = ("detergent_bottle", "coffee_mug", "cookie_box", "feeding_bottle", "milk_box")
 PAPER_TABLE_2 = {"detergent_bottle": (76.09, 80.00, 81.86, 81.31), "coffee_mug": (85.81, 72.52, 66.98, 64.50),
@@ -95,15 +95,11 @@ def simox_offset(wrenches: np.ndarray) -> float:
 
 
 def grasp_wrenches(target, contacts: list[dict]) -> np.ndarray:
-    """The primitive wrenches (N, 6) of a stored grasp's contacts, on the TQ's scale (unit
-    forces, the object's friction, 8 cone edges, torques over its radius)."""
-    from bimanual.grasp.contacts import ContactSet
+    """The primitive wrenches (N, 6) of a stored grasp's contacts on the TQ's scale (unit
+    forces, the object's friction, the TQ's cone edges, torques over its radius)."""
     from bimanual.grasp.wrench_space import contact_wrench_generators
 
-    contact_set = ContactSet.create([c["position"] for c in contacts], [c["normal"] for c in contacts],
-                                    target.friction, center_of_mass=target.center_of_mass,
-                                    torque_scale=target.radius, limit_kind="magnitude")
-    return contact_wrench_generators(contact_set, 8).reshape(-1, 6)
+    return contact_wrench_generators(unit_contacts(target, contacts), CONE_EDGES).reshape(-1, 6)
 
 
 def auxiliary(left_q: np.ndarray, keep: np.ndarray, q_j: float) -> dict:

@@ -33,13 +33,16 @@ CONE_EDGES = 8
 MEASURES = ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP")
 
 
+def unit_contacts(target, contacts: list[dict]) -> ContactSet:
+    """A stored grasp's contacts ([{position, normal}], object frame) on the OWS's scale: unit
+    force magnitudes, the object's friction, torques about its centre of mass over its radius."""
+    return ContactSet.create([c["position"] for c in contacts], [c["normal"] for c in contacts], target.friction,
+                             center_of_mass=target.center_of_mass, torque_scale=target.radius, limit_kind="magnitude")
+
+
 def unit_grasp_quality(target, contacts: list[dict], edges: int = CONE_EDGES) -> float:
-    """Q (eq. 1) of a stored grasp's contacts ([{position, normal}], object frame) with unit
-    forces in the object's friction cones, torques scaled by its radius: the OWS's scale."""
-    contact_set = ContactSet.create([c["position"] for c in contacts], [c["normal"] for c in contacts],
-                                    target.friction, center_of_mass=target.center_of_mass,
-                                    torque_scale=target.radius, limit_kind="magnitude")
-    return epsilon_incremental(GraspWrenchSpace(contact_set, "S", edges)).value
+    """Q (eq. 1) of a stored grasp's contacts in GWS_S on the OWS's scale (:func:`unit_contacts`)."""
+    return epsilon_incremental(GraspWrenchSpace(unit_contacts(target, contacts), "S", edges)).value
 
 
 @dataclass(frozen=True)
