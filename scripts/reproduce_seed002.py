@@ -20,8 +20,12 @@ facet; the OWS from --simox-points object points (Simox's own default is 300). I
 second Table 1 and 2. It is not eq. 1 (a hull that misses the origin still has an offset), so the
 project's TQ do not use it; it shows how much of the gap to the paper's figures the measure makes.
 
+--compatible reads "compatible" otherwise: the left grasp's contacts outside the right hand's box
+(contacts), the two hands' boxes apart (boxes), or the two hands' bodies apart (hands).
+
 Usage: python scripts/reproduce_seed002.py [--db seed002.db] [--right 30] [--left 500] [--points 5000]
-       [--objects detergent_bottle,...] [--picture seed002.png] [--simox] [--simox-points 300]
+       [--objects detergent_bottle,...] [--picture seed002.png] [--compatible box] [--simox]
+       [--simox-points 300]
 """
 
 from __future__ import annotations
@@ -49,16 +53,45 @@ PAPER_TABLE_2 = {"detergent_bottle": (76.09, 80.00, 81.86, 81.31), "coffee_mug":
 PAIRS = (("TQ_MQ", "TQ*_MQ"), ("TQ_GQ", "TQ*_GQ"), ("TQ_SA", "TQ*_RS"), ("TQ_NP", "TQ*_RS"))
 
 
-def compatible(left_hand, left_grasps: list[dict], box) -> np.ndarray:
-    """Which left grasps keep every collision body of the hand off the box (python-fcl)."""
+COMPATIBLE = {"box": "no collision body of the left hand meets the right hand's box (the paper's words)",
+              "contacts": "no contact of the left grasp lies in the right hand's box",
+              "boxes": "the left hand's box and the right hand's box are apart",
+              "hands": "no collision body of the left hand meets one of the right hand"}
+
+
+def compatibility(reading: str, right_hand, left_hand, left_grasps: list[dict]):
+    """The test of a reading of "compatible" (COMPATIBLE): a function (right grasp, its box)
+    -> (len(left_grasps),) bool, which left grasps are compatible with it (python-fcl)."""
     from bimanual.geometry.collision import Body, box_geometry, collide
 
-    body = Body(box_geometry(box.extents), box.object_T_box)
-    keep = np.zeros(len(left_grasps), dtype=bool)
-    for k, grasp in enumerate(left_grasps):
-        left_hand.place(np.asarray(grasp["object_T_hand"]), left_hand.configuration(grasp["joints"]))
-        keep[k] = not any(collide(g.body, body) for g in left_hand.geometries)
-    return keep
+    def body_of(box) -> Body:
+        return Body(box_geometry(box.extents), box.object_T_box)
+
+    def placed(hand, grasp) -> list:
+        hand.place(np.asarray(grasp["object_T_hand"]), hand.configuration(grasp["joints"]))
+        return [g.body for g in hand.geometries]
+
+    if reading == "contacts":
+        contacts = [np.array([c["position"] for c in g["contacts"]]) for g in left_grasps]
+        return lambda grasp, box: np.array([not box.contains(points).any() for points in contacts])
+    if reading == "boxes":
+        left_boxes = [body_of(hand_box(left_hand, g)) for g in left_grasps]
+
+        def boxes_apart(grasp, box):
+            right_box = body_of(box)
+            return np.array([not collide(right_box, other) for other in left_boxes])
+        return boxes_apart
+    if reading == "hands":
+        def hands_apart(grasp, box):
+            right_bodies = placed(right_hand, grasp)
+            return np.array([not any(collide(a, b) for a in placed(left_hand, g) for b in right_bodies)
+                             for g in left_grasps])
+        return hands_apart
+
+    def off_the_box(grasp, box):
+        right_box = body_of(box)
+        return np.array([not any(collide(a, right_box) for a in placed(left_hand, g)) for g in left_grasps])
+    return off_the_box
 
 
 def pearson(x, y) -> float:
@@ -154,7 +187,8 @@ def study(object_name: str, args) -> dict:
     left_q = np.array([unit_grasp_quality(target, g["contacts"]) for g in left])
     right_grasps = [right[value["id"]] for value in values]
     boxes = [hand_box(right_hand, grasp) for grasp in right_grasps]
-    keeps = [compatible(left_hand, left, box) for box in boxes]
+    test = compatibility(args.compatible, right_hand, left_hand, left)
+    keeps = [test(grasp, box) for grasp, box in zip(right_grasps, boxes)]
     rows = [{**value, **auxiliary(left_q, keep, stored[value["id"]]["Q_i"]), "TQ*_RS": float(keep.mean())}
             for value, keep in zip(values, keeps)]
     result = {"eq. 1": {"rows": rows, "correlations": correlations(rows)}}
@@ -172,6 +206,9 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=5000)
     parser.add_argument("--objects", default=",".join(OBJECTS))
     parser.add_argument("--picture", default="seed002.png")
+    parser.add_argument("--compatible", choices=tuple(COMPATIBLE), default="box",
+                        help="when a left grasp is compatible with a right one: " +
+                             "; ".join(f"{k}: {v}" for k, v in COMPATIBLE.items()))
     parser.add_argument("--simox", action="store_true", help="also every Q as Simox's minOffset (see above)")
     parser.add_argument("--simox-points", type=int, default=300, help="object points of the OWS under --simox")
     args = parser.parse_args()
