@@ -104,12 +104,7 @@ def main() -> None:
     rates = {}
     for threads in (1, os.cpu_count() or 1):
         numba.set_num_threads(threads)
-        best = np.inf
-        for _ in range(5):
-            start = time.perf_counter()
-            left.query(poses)
-            best = min(best, time.perf_counter() - start)
-        rates[threads] = len(poses) / (best * 1e3)
+        rates[threads] = len(poses) / (fastest(lambda: left.query(poses), 5)[0] * 1e3)
     print("\n2. Queries in batches of 100,000: " + ", ".join(f"{rate:,.0f} per ms on {threads} core(s)"
                                                            for threads, rate in rates.items())
           + " (seed: about 3,500; target >= 10,000)")
@@ -128,16 +123,10 @@ def main() -> None:
     for _ in range(20):
         constrained = fusion.constrained(hand_1, hand_2)
     constrained_ms = (time.perf_counter() - start) / 20 * 1e3
-    unconstrained_s = np.inf
-    for _ in range(3):                  # the first call also compiles the binning loop
-        start = time.perf_counter()
-        unconstrained = fusion.unconstrained(hand_1, hand_2)
-        unconstrained_s = min(unconstrained_s, time.perf_counter() - start)
-    streamed, streamed_s = FusionMaps(left, right, stream=True), np.inf
-    for _ in range(3):                  # as `maps fuse` runs it: the columns' pages given back as it passes
-        start = time.perf_counter()
-        streamed.unconstrained(hand_1, hand_2)
-        streamed_s = min(streamed_s, time.perf_counter() - start)
+    # the first call also compiles the binning loop
+    unconstrained_s, unconstrained = fastest(lambda: fusion.unconstrained(hand_1, hand_2), 3)
+    streamed = FusionMaps(left, right, stream=True)     # as `maps fuse` runs it: pages given back as it passes
+    streamed_s, _ = fastest(lambda: streamed.unconstrained(hand_1, hand_2), 3)
     batch = 64
     batch_1, batch_2 = distinct_pairs(hand_1, batch)
     fusion.unconstrained_volumes(batch_1[:2], batch_2[:2])
@@ -160,6 +149,16 @@ def main() -> None:
               f"anonymous, the rest file pages: libraries and the maps' columns mapped from disk), reported {report['seconds'] * 1e3:.2f} ms "
               f"(the first run {report['first_run_seconds']:.2f} s, loading the kernels and the columns); "
               f"before: {before}")
+
+
+def fastest(call, repeats: int):
+    """The shortest wall seconds of ``repeats`` calls, and the last call's result."""
+    best, result = np.inf, None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = call()
+        best = min(best, time.perf_counter() - start)
+    return best, result
 
 
 def fuse_in_fresh_process(paths, hand_1, hand_2, mode: str, folder: Path) -> tuple[float, float, float, dict]:

@@ -127,7 +127,7 @@ def main() -> None:
             runs = [built(hand, object_name, args.grasps, workers) for _ in range(max(1, args.repeats))]
             per_grasps = sorted(seconds / max(summary["force_closure"], 1) * 1e3 for seconds, summary, _ in runs)
             per_grasp = float(np.median(per_grasps))
-            seconds, summary, covered = runs[-1]
+            _, summary, covered = runs[-1]
             note = f" (target {target:.0f} ms: {per_grasp / target:.1f} x)" if workers == 1 else ""
             print(f"   {hand} on {object_name}, {workers} worker(s): {summary['force_closure']} force-closure grasps "
                   f"from {summary['hypotheses']} hypotheses (yield {summary['force_closure'] / summary['hypotheses']:.3f}): "

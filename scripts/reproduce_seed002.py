@@ -101,11 +101,10 @@ def pearson(x, y) -> float:
     return float(np.corrcoef(x, y)[0, 1])
 
 
-def bootstrap_interval(x, y, draws: int = 2000, seed: int = 0) -> tuple[float, float]:
+def bootstrap_interval(x: np.ndarray, y: np.ndarray, draws: int = 2000, seed: int = 0) -> tuple[float, float]:
     """95 % percentile interval of the Pearson correlation over grasps drawn with replacement."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    finite = np.isfinite(x) & np.isfinite(y)
-    x, y = x[finite], y[finite]
+    if len(x) < 2:
+        return np.nan, np.nan
     picks = np.random.default_rng(seed).integers(0, len(x), size=(draws, len(x)))
     values = np.array([pearson(x[k], y[k]) for k in picks])
     values = values[np.isfinite(values)]
@@ -165,9 +164,10 @@ def correlations(rows: list[dict]) -> dict:
     """Pearson correlation and its bootstrap interval per pair of PAIRS."""
     result = {}
     for a, b in PAIRS:
-        x, y = [r[a] if r[a] is not None else np.nan for r in rows], [r[b] for r in rows]
-        finite = np.isfinite(np.asarray(x, float)) & np.isfinite(np.asarray(y, float))
-        result[f"{a}-{b}"] = (pearson(np.asarray(x)[finite], np.asarray(y)[finite]), *bootstrap_interval(x, y))
+        x = np.array([r[a] if r[a] is not None else np.nan for r in rows], dtype=float)
+        y = np.array([r[b] for r in rows], dtype=float)
+        finite = np.isfinite(x) & np.isfinite(y)
+        result[f"{a}-{b}"] = (pearson(x[finite], y[finite]), *bootstrap_interval(x[finite], y[finite]))
     return result
 
 
