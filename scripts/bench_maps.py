@@ -136,7 +136,7 @@ def main() -> None:
     print(f"\n3. Fusion, hands 0.24 m apart facing each other, one core: preparing the two maps "
           f"{prepare_s:.2f} s (before: 32.5 s), peak memory of this process {peak_mb:,.0f} MB (before: 3.6 GB; "
           f"target 500 MB); R_nt {constrained_ms:.3f} ms (seed 10 ms, target <= 1 ms), {constrained.volume:.3f} m^3; "
-          f"R_n {unconstrained_s * 1e3:.1f} ms (seed 7 s, before 480-850 ms, target <= 20 ms), "
+          f"R_n {unconstrained_s * 1e3:.1f} ms (seed 7 s, before 480-850 ms, then 47 ms, target <= 20 ms), "
           f"{unconstrained.volume:.3f} m^3 ({streamed_s * 1e3:.1f} ms streamed, as `maps fuse` runs it: the maps' "
           f"pages given back and read again); R_n in a batch of {batch} distinct pairs (random orientations, "
           f"hands 0.2 m apart) {batch_ms:.1f} ms per pair")

@@ -440,6 +440,44 @@ def test_shifted_and_of_packed_columns_against_numpy():
         np.testing.assert_array_equal(columns.voxels(out), expected.reshape(-1))
 
 
+@pytest.mark.parametrize("first_shape, second_shape", [((4, 70, 150), (6, 68, 130)), ((5, 40, 47), (4, 50, 60))])
+def test_indexed_fusion_of_packed_columns_against_numpy(first_shape, second_shape):
+    """The unconstrained fusion's bin kernel, which reads only the columns both maps fill
+    (ColumnIndex), on columns and rows of several words (ny > 64, nz > 64) and of one word,
+    against boolean arrays shifted by numpy, bin by bin."""
+    from bimanual.reachability.columns import BinColumns, fuse_all_bins
+
+    rng = np.random.default_rng(4)
+    first = (rng.random((5, *first_shape)) < 0.5) & (rng.random((5, *first_shape[:2], 1)) < 0.4)
+    second = (rng.random((3, *second_shape)) < 0.5) & (rng.random((3, *second_shape[:2], 1)) < 0.4)
+    first[1] = False                                                       # an empty bin
+
+    def pack(cells):
+        padded = np.zeros((*cells.shape[:3], -(-cells.shape[3] // 64) * 64), dtype=bool)
+        padded[..., :cells.shape[3]] = cells
+        return np.packbits(padded, axis=3, bitorder="little").view(np.uint64)
+
+    columns = [BinColumns(pack(first), first_shape), BinColumns(pack(second), second_shape)]
+    indexes = [columns[k].index() for k in (0, 1)]
+    second_bins = rng.integers(0, 3, 5)
+    shifts = np.array([[0, 0, 0], [1, -1, 5], [-2, 3, -70], [1, -66, 64], [-1, 2, -20]], dtype=np.int64)
+    occupied = np.zeros(columns[0].words.shape[1:], dtype=np.uint64)
+    kept = np.zeros_like(columns[0].words)
+    fuse_all_bins(columns[0].words, indexes[0].rows, indexes[0].x_ranges, indexes[0].z_levels, columns[1].words,
+                  indexes[1].rows, indexes[1].x_ranges, indexes[1].z_levels, second_bins, shifts, occupied, kept, True)
+    expected = np.zeros(first_shape, dtype=bool)
+    for j in range(5):
+        per_bin = np.zeros(first_shape, dtype=bool)
+        for ix, iy, iz in np.argwhere(first[j]):
+            jx, jy, jz = ix + shifts[j, 0], iy + shifts[j, 1], iz + shifts[j, 2]
+            if 0 <= jx < second_shape[0] and 0 <= jy < second_shape[1] and 0 <= jz < second_shape[2]:
+                per_bin[ix, iy, iz] = second[second_bins[j], jx, jy, jz]
+        np.testing.assert_array_equal(columns[0].voxels(kept[j]), per_bin.reshape(-1))
+        expected |= per_bin
+    assert expected.any()
+    np.testing.assert_array_equal(columns[0].voxels(occupied), expected.reshape(-1))
+
+
 def test_packed_columns_round_trip_and_batch_fusion(both_arms):
     from bimanual.reachability.columns import BinColumns
     from bimanual.reachability.fusion import FusionMaps, fuse_per_voxel

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 from numba import njit, prange
+from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros
 
 from bimanual.reachability.bits import bin_of, empty_bits, set_cell
 
@@ -76,19 +77,19 @@ class BinColumns:
             _write_cache(cache, Path(source), words)
         return cls(words, (nx, ny, nz))
 
-    def sparse(self, stream: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The non-zero columns bin by bin: starts (bins + 1,) into xs, ys (K,) int32, the
-        columns (ix, iy) of bin j being those of starts[j]:starts[j + 1]. With ``stream``, the
-        pages of a memory-mapped map are given back as the scan passes (:func:`release_pages`)."""
-        occupied = np.zeros(self.words.shape[:3], dtype=np.bool_)
-        for start, stop in bin_chunks(self.bins, stream):
-            _occupied_columns(self.words[start:stop], occupied[start:stop])
+    def index(self, stream: bool = False) -> "ColumnIndex":
+        """Where the columns hold reached cells, bin by bin (:class:`ColumnIndex`), found in one
+        pass; with ``stream``, the pages of a memory-mapped map are given back as it passes
+        (:func:`release_pages`)."""
+        bins, nx, ny, width = self.words.shape
+        index = ColumnIndex(np.zeros((bins, nx, (ny + 63) // 64), dtype=np.uint64),
+                            np.zeros((bins, 2), dtype=np.int64), np.zeros((bins, width), dtype=np.uint64))
+        for start, stop in bin_chunks(bins, stream):
+            _index_bins(self.words[start:stop], index.rows[start:stop], index.x_ranges[start:stop],
+                        index.z_levels[start:stop])
             if stream:
                 release_pages(self.words, start, stop)
-        starts = np.concatenate([[0], np.cumsum(occupied.sum(axis=(1, 2)))]).astype(np.int64)
-        ny = self.shape[1]
-        columns = (np.flatnonzero(occupied) % (self.shape[0] * ny)).astype(np.int32)   # bin by bin, in order
-        return starts, columns // ny, columns % ny
+        return index
 
     @property
     def bins(self) -> int:
@@ -142,18 +143,40 @@ def _libc():
     return ctypes.CDLL(None)
 
 
+@dataclass(frozen=True)
+class ColumnIndex:
+    """Where a map's packed columns (:class:`BinColumns`) hold reached cells, per orientation
+    bin, so that a fusion reads only the columns both maps fill (:func:`fuse_all_bins`).
+
+    Attributes:
+        rows: (bins, nx, ceil(ny / 64)) uint64, bit iy & 63 of word iy >> 6 of row ix set when
+            column (ix, iy) holds a reached cell.
+        x_ranges: (bins, 2) int64, the rows [first, last + 1) holding any (empty when
+            first >= last).
+        z_levels: (bins, W) uint64, the OR of the bin's columns: the z levels it reaches.
+    """
+
+    rows: np.ndarray
+    x_ranges: np.ndarray
+    z_levels: np.ndarray
+
+
 @njit(cache=True, nogil=True, parallel=True)
-def _occupied_columns(words: np.ndarray, occupied: np.ndarray) -> None:
-    """occupied (bins, nx, ny): whether voxel column (ix, iy) of a bin holds a reached cell
-    (numpy's any over the words would make a temporary of the whole map)."""
+def _index_bins(words, rows, x_ranges, z_levels):
+    """Fill a ColumnIndex's arrays (zeros on entry) for the bins of ``words``."""
     bins, nx, ny, width = words.shape
     for j in prange(bins):
+        first, last = nx, 0
         for ix in range(nx):
             for iy in range(ny):
+                filled = np.uint64(0)
                 for w in range(width):
-                    if words[j, ix, iy, w] != 0:
-                        occupied[j, ix, iy] = True
-                        break
+                    filled |= words[j, ix, iy, w]
+                    z_levels[j, w] |= words[j, ix, iy, w]
+                if filled:
+                    rows[j, ix, iy >> 6] |= np.uint64(1) << np.uint64(iy & 63)
+                    first, last = min(first, ix), ix + 1
+        x_ranges[j, 0], x_ranges[j, 1] = first, last
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -241,16 +264,52 @@ def _or_and_shifted_sparse(first, xs, ys, start, stop, second, shift, out):
 
 
 @njit(cache=True, nogil=True)
-def fuse_all_bins(first, starts, xs, ys, second, second_bins, shifts, occupied, kept, keep):
+def _fuse_bin(first, rows_1, x_range_1, z_levels_1, second, rows_2, x_range_2, z_levels_2, shift, out):
+    """out (nx1, ny1, W1) |= first (nx1, ny1, W1) AND second (nx2, ny2, W2) shifted (map-1
+    voxel (ix, iy, iz) meets map-2 voxel (ix + sx, iy + sy, iz + sz)), one bin of each map
+    with its ColumnIndex entries: bins that share no z level are skipped, and in each row of
+    voxels only the span between the first and the last column that both maps fill is read."""
+    sx, sy, sz = shift[0], shift[1], shift[2]
+    common = np.uint64(0)
+    for w in range(z_levels_1.shape[0]):
+        common |= z_levels_1[w] & _shifted_word(z_levels_2, w, sz)
+    if common == 0:
+        return
+    x_first, x_last = max(x_range_1[0], x_range_2[0] - sx), min(x_range_1[1], x_range_2[1] - sx)
+    if first.shape[2] == 1 and second.shape[2] == 1 and rows_1.shape[1] == 1 and rows_2.shape[1] == 1:
+        # columns and rows of one word each (nz, ny <= 64): |sz| < 64 as the bins share a level
+        if sy >= 64 or sy <= -64:
+            return
+        right, left = np.uint64(max(sz, 0)), np.uint64(max(-sz, 0))
+        row_right, row_left = np.uint64(max(sy, 0)), np.uint64(max(-sy, 0))
+        for ix in range(x_first, x_last):
+            both = rows_1[ix, 0] & ((rows_2[ix + sx, 0] >> row_right) << row_left)
+            if both:
+                for iy in range(trailing_zeros(both), 64 - leading_zeros(both)):
+                    out[ix, iy, 0] |= first[ix, iy, 0] & ((second[ix + sx, iy + sy, 0] >> right) << left)
+        return
+    for ix in range(x_first, x_last):
+        for word in range(rows_1.shape[1]):
+            both = rows_1[ix, word] & _shifted_word(rows_2[ix + sx], word, sy)
+            if both == 0:
+                continue
+            for iy in range(64 * word + trailing_zeros(both), 64 * word + 64 - leading_zeros(both)):
+                for w in range(first.shape[2]):
+                    out[ix, iy, w] |= first[ix, iy, w] & _shifted_word(second[ix + sx, iy + sy], w, sz)
+
+
+@njit(cache=True, nogil=True)
+def fuse_all_bins(first, rows_1, x_ranges_1, z_levels_1, second, rows_2, x_ranges_2, z_levels_2, second_bins,
+                  shifts, occupied, kept, keep):
     """Unconstrained fusion: occupied (nx1, ny1, W1) = OR over the bins j of map 1 of
-    first[j] AND second[second_bins[j]] shifted by shifts[j] (3,), over map 1's non-zero
-    columns (``starts``, ``xs``, ``ys`` of BinColumns.sparse); with ``keep``, kept[j] is bin j's
-    AND (kept: (bins, nx1, ny1, W1) zeros; else any array)."""
+    first[j] AND second[second_bins[j]] shifted by shifts[j] (3,), each map with its
+    ColumnIndex arrays (rows, x_ranges, z_levels) for the same bins as its words; with
+    ``keep``, kept[j] is bin j's AND (kept: (bins, nx1, ny1, W1) zeros; else any array)."""
     for j in range(first.shape[0]):
-        if starts[j] == starts[j + 1]:
-            continue
+        o = second_bins[j]
         target = kept[j] if keep else occupied
-        _or_and_shifted_sparse(first[j], xs, ys, starts[j], starts[j + 1], second[second_bins[j]], shifts[j], target)
+        _fuse_bin(first[j], rows_1[j], x_ranges_1[j], z_levels_1[j], second[o], rows_2[o], x_ranges_2[o],
+                  z_levels_2[o], shifts[j], target)
         if keep:
             occupied |= kept[j]
 
@@ -279,7 +338,8 @@ def fuse_pairs_of_bins(first, second, first_bins, second_bins, shifts, counts):
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def fuse_many_bins(first, starts, xs, ys, second, second_bins, shifts, counts):
+def fuse_many_bins(first, rows_1, x_ranges_1, z_levels_1, second, rows_2, x_ranges_2, z_levels_2, second_bins,
+                   shifts, counts):
     """Unconstrained fusion of P pairs at once: second_bins (P, bins), shifts (P, bins, 3);
     counts[p] = occupied voxels of pair p. Pairs go in blocks of PAIR_BLOCK, bin by bin, so
     each bin of map 1 is read once per block, not once per pair."""
@@ -289,9 +349,11 @@ def fuse_many_bins(first, starts, xs, ys, second, second_bins, shifts, counts):
         first_pair, last_pair = b * PAIR_BLOCK, min(pairs, (b + 1) * PAIR_BLOCK)
         occupied = np.zeros((last_pair - first_pair,) + first.shape[1:], dtype=np.uint64)
         for j in range(first.shape[0]):
-            if starts[j] < starts[j + 1]:
-                for p in range(first_pair, last_pair):
-                    _or_and_shifted_sparse(first[j], xs, ys, starts[j], starts[j + 1], second[second_bins[p, j]],
-                                           shifts[p, j], occupied[p - first_pair])
+            if x_ranges_1[j, 0] >= x_ranges_1[j, 1]:
+                continue
+            for p in range(first_pair, last_pair):
+                o = second_bins[p, j]
+                _fuse_bin(first[j], rows_1[j], x_ranges_1[j], z_levels_1[j], second[o], rows_2[o], x_ranges_2[o],
+                          z_levels_2[o], shifts[p, j], occupied[p - first_pair])
         for p in range(first_pair, last_pair):
             counts[p] = _count_bits(occupied[p - first_pair])

@@ -67,11 +67,14 @@ class FusionMaps:
     """Two maps prepared for fusion: their bits transposed once into packed voxel columns per
     orientation bin (:class:`BinColumns`, one bit per cell: no byte per cell is unpacked).
 
-    With ``stream``, a pass over every bin (the unconstrained fusion, the listing of map 1's
-    columns) gives back the pages of memory-mapped columns as it goes: one fusion's resident
-    memory stays under the maps' size, and the next pass reads them again from the page cache
-    (about 23 ms for two Baxter maps). ``stream=None`` streams when the two maps' columns
-    exceed STREAM_ABOVE_BYTES."""
+    The unconstrained fusion reads, per bin, only the columns both maps fill: each map's
+    ``bimanual.reachability.columns.ColumnIndex`` (one pass over its columns, on first use) says which.
+
+    With ``stream``, a pass over every bin (the unconstrained fusion, the column indexes) gives
+    back the pages of memory-mapped columns as it goes: one fusion's resident memory stays
+    under the maps' size, and the next pass reads them again from the page cache (about 15 ms
+    for two Baxter maps). ``stream=None`` streams when the two maps' columns exceed
+    STREAM_ABOVE_BYTES."""
 
     def __init__(self, first: ReachabilityMap, second: ReachabilityMap, stream: bool | None = False):
         if (first.grid.voxel != second.grid.voxel or first.bins.directions != second.bins.directions
@@ -84,14 +87,16 @@ class FusionMaps:
         self.columns = (BinColumns.of(first), BinColumns.of(second))
         self.stream = stream if stream is not None else \
             sum(columns.words.nbytes for columns in self.columns) > STREAM_ABOVE_BYTES
-        self._first_columns = None
+        self._indexes = None
 
     @property
-    def first_columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Map 1's non-zero columns per bin (BinColumns.sparse), found on first use."""
-        if self._first_columns is None:
-            self._first_columns = self.columns[0].sparse(self.stream)
-        return self._first_columns
+    def indexes(self) -> tuple:
+        """The two maps' ColumnIndex arrays (rows, x_ranges, z_levels) each, found on first use
+        (a pass over each map's columns)."""
+        if self._indexes is None:
+            self._indexes = tuple((index.rows, index.x_ranges, index.z_levels)
+                                  for index in (columns.index(self.stream) for columns in self.columns))
+        return self._indexes
 
     def _shift(self, offsets: np.ndarray) -> np.ndarray:
         """Whole-voxel shifts (..., 3) int64 of map-2 cells against map-1 cells for hand-2
@@ -132,9 +137,9 @@ class FusionMaps:
         first, second = self.columns
         occupied = np.zeros(first.words.shape[1:], dtype=np.uint64)
         cells = np.zeros_like(first.words) if keep_cells else np.zeros((1, 1, 1, 1), dtype=np.uint64)
-        starts, xs, ys = self.first_columns
+        index_1, index_2 = self.indexes
         for start, stop in bin_chunks(self.bins.count, self.stream):
-            fuse_all_bins(first.words[start:stop], starts[start:stop + 1], xs, ys, second.words,
+            fuse_all_bins(first.words[start:stop], *(part[start:stop] for part in index_1), second.words, *index_2,
                           second_bins[start:stop], shifts[start:stop], occupied,
                           cells[start:stop] if keep_cells else cells, keep_cells)
             if self.stream:
@@ -150,7 +155,8 @@ class FusionMaps:
         shifts = np.array([p[1] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count, 3)
         counts = np.zeros(len(plans), dtype=np.int64)
         first, second = self.columns
-        fuse_many_bins(first.words, *self.first_columns, second.words, second_bins, shifts, counts)
+        index_1, index_2 = self.indexes
+        fuse_many_bins(first.words, *index_1, second.words, *index_2, second_bins, shifts, counts)
         return counts * self.first.grid.voxel**3
 
 
