@@ -7,8 +7,8 @@ every figure next to the seed 003 figure or the issue's target, from one run.
    after its first quarter added under 1 % (target: converged in <= 10 min), and the map's size on disk.
 2. Queries per millisecond in batches of 100,000 poses (seed: about 3,500; target >= 10,000).
 3. R_nt (constrained) and R_n (unconstrained) fusion times for a two-hand grasp, one core,
-   maps loaded (seed: 10 ms and 7 s; targets <= 1 ms and <= 20 ms); R_n also streamed (the
-   maps' pages given back as the fusion passes, as `maps fuse` runs it to bound its memory).
+   maps loaded (seed: 10 ms and 7 s; targets <= 1 ms and <= 20 ms); R_n also in a batch of
+   distinct pairs, as the planner runs it.
 4. `bimanual maps fuse` in a fresh process: wall time, peak memory and the seconds it reports
    (targets: <= 2 s, <= 500 MB; constrained <= 1 ms, unconstrained <= 20 ms reported).
 
@@ -125,8 +125,6 @@ def main() -> None:
     constrained_ms = (time.perf_counter() - start) / 20 * 1e3
     # the first call also compiles the binning loop
     unconstrained_s, unconstrained = fastest(lambda: fusion.unconstrained(hand_1, hand_2), 3)
-    streamed = FusionMaps(left, right, stream=True)     # as `maps fuse` runs it: pages given back as it passes
-    streamed_s, _ = fastest(lambda: streamed.unconstrained(hand_1, hand_2), 3)
     batch = 64
     batch_1, batch_2 = distinct_pairs(hand_1, batch)
     fusion.unconstrained_volumes(batch_1[:2], batch_2[:2])
@@ -134,20 +132,18 @@ def main() -> None:
     fusion.unconstrained_volumes(batch_1, batch_2)
     batch_ms = (time.perf_counter() - start) / batch * 1e3
     print(f"\n3. Fusion, hands 0.24 m apart facing each other, one core: preparing the two maps "
-          f"{prepare_s:.2f} s (before: 32.5 s), peak memory of this process {peak_mb:,.0f} MB (before: 3.6 GB; "
-          f"target 500 MB); R_nt {constrained_ms:.3f} ms (seed 10 ms, target <= 1 ms), {constrained.volume:.3f} m^3; "
+          f"{prepare_s:.2f} s (their compact columns read from beside the files; before: 32.5 s), peak memory of this process {peak_mb:,.0f} MB (it holds both maps' bits for "
+          f"part 2; `maps fuse`'s is in part 4); R_nt {constrained_ms:.3f} ms (seed 10 ms, target <= 1 ms), {constrained.volume:.3f} m^3; "
           f"R_n {unconstrained_s * 1e3:.1f} ms (seed 7 s, before 480-850 ms, then 47 ms, target <= 20 ms), "
-          f"{unconstrained.volume:.3f} m^3 ({streamed_s * 1e3:.1f} ms streamed, as `maps fuse` runs it: the maps' "
-          f"pages given back and read again); R_n in a batch of {batch} distinct pairs (random orientations, "
-          f"hands 0.2 m apart) {batch_ms:.1f} ms per pair")
+          f"{unconstrained.volume:.3f} m^3; R_n in a batch of {batch} distinct pairs (random orientations, "
+          f"hands 0.2 m apart) {batch_ms:.1f} ms per pair (then 41 ms)")
     print("\n4. `bimanual maps fuse` in a fresh process, the same hands (targets: wall <= 2 s, peak <= 500 MB; "
           "reported seconds: constrained <= 1 ms, unconstrained <= 20 ms)")
-    for mode, before in (("constrained", "2.49 s, 453 MB, reported 0.30 s"),
-                         ("unconstrained", "2.88 s, 890 MB, reported 1.44 s")):
-        wall, peak_mb, anonymous_mb, report = fuse_in_fresh_process(paths, hand_1, hand_2, mode, folder)
-        print(f"   {mode}: wall {wall:.2f} s, peak {peak_mb:,.0f} MB (at its end {anonymous_mb:,.0f} MB of it "
-              f"anonymous, the rest file pages: libraries and the maps' columns mapped from disk), reported {report['seconds'] * 1e3:.2f} ms "
-              f"(the first run {report['first_run_seconds']:.2f} s, loading the kernels and the columns); "
+    for mode, before in (("constrained", "2.49 s, 453 MB, reported 0.30 s; then 1.28 s, 215 MB, 0.22 ms"),
+                         ("unconstrained", "2.88 s, 890 MB, reported 1.44 s; then 1.39 s, 309 MB, 70 ms")):
+        wall, peak_mb, report = fuse_in_fresh_process(paths, hand_1, hand_2, mode, folder)
+        print(f"   {mode}: wall {wall:.2f} s, peak {peak_mb:,.0f} MB, reported {report['seconds'] * 1e3:.2f} ms "
+              f"(the first run {report['first_run_seconds']:.2f} s, loading the compiled kernels); "
               f"before: {before}")
 
 
@@ -161,9 +157,8 @@ def fastest(call, repeats: int):
     return best, result
 
 
-def fuse_in_fresh_process(paths, hand_1, hand_2, mode: str, folder: Path) -> tuple[float, float, float, dict]:
-    """Wall seconds, peak resident MB, anonymous resident MB at the end and the JSON report of
-    one `bimanual maps fuse` run."""
+def fuse_in_fresh_process(paths, hand_1, hand_2, mode: str, folder: Path) -> tuple[float, float, dict]:
+    """Wall seconds, peak resident MB and the JSON report of one `bimanual maps fuse` run."""
     import json
     import subprocess
 
@@ -177,7 +172,7 @@ def fuse_in_fresh_process(paths, hand_1, hand_2, mode: str, folder: Path) -> tup
     # program alone; a child's ru_maxrss would count the bench's own memory, copied at fork)
     script = ("import atexit, runpy, sys\n"
               "atexit.register(lambda: print(*(line.split()[1] for line in open('/proc/self/status') "
-              "if line.startswith(('VmHWM', 'RssAnon'))), file=sys.stderr))\n"
+              "if line.startswith('VmHWM')), file=sys.stderr))\n"
               f"sys.argv = ['bimanual'] + {arguments!r}\n"
               "runpy.run_module('bimanual.cli', run_name='__main__')\n")
     start = time.perf_counter()
@@ -186,8 +181,8 @@ def fuse_in_fresh_process(paths, hand_1, hand_2, mode: str, folder: Path) -> tup
     wall = time.perf_counter() - start
     if result.returncode != 0:
         raise SystemExit(f"maps fuse failed: {result.stderr}")
-    peak_kb, anonymous_kb = (float(v) for v in result.stderr.strip().splitlines()[-1].split())
-    return wall, peak_kb / 1024, anonymous_kb / 1024, json.loads(result.stdout)
+    peak_kb = float(result.stderr.strip().splitlines()[-1])
+    return wall, peak_kb / 1024, json.loads(result.stdout)
 
 
 if __name__ == "__main__":

@@ -415,40 +415,16 @@ def test_a_self_collision_filtered_map_holds_only_cells_of_free_samples(tmp_path
     assert_ik_check_is_right(result, filtered, setup, "left", exact=ExactBodies(setup, "left"))
 
 
-def test_shifted_and_of_packed_columns_against_numpy():
-    """Columns of 150 voxels along z (three words) shifted by every kind of offset, against
-    boolean arrays shifted by numpy."""
-    from bimanual.reachability.columns import BinColumns, or_and_shifted
-
-    rng = np.random.default_rng(3)
-    first, second = rng.random((4, 5, 150)) < 0.6, rng.random((6, 3, 150)) < 0.6
-
-    def pack(cells):
-        padded = np.zeros((*cells.shape[:2], 192), dtype=bool)
-        padded[..., :cells.shape[2]] = cells
-        return np.packbits(padded, axis=2, bitorder="little").view(np.uint64)
-
-    columns = BinColumns(pack(first)[None], first.shape)
-    for shift in ([0, 0, 0], [1, -1, 5], [-2, 1, -70], [0, 2, 64], [3, 0, -129], [0, 0, 149], [5, 0, 0]):
-        out = np.zeros((4, 5, 3), dtype=np.uint64)
-        or_and_shifted(pack(first), pack(second), np.array(shift, dtype=np.int64), out)
-        expected = np.zeros_like(first)
-        for ix, iy, iz in np.argwhere(first):
-            jx, jy, jz = ix + shift[0], iy + shift[1], iz + shift[2]
-            if 0 <= jx < 6 and 0 <= jy < 3 and 0 <= jz < 150:
-                expected[ix, iy, iz] = second[jx, jy, jz]
-        np.testing.assert_array_equal(columns.voxels(out), expected.reshape(-1))
-
-
 @pytest.mark.parametrize("first_shape, second_shape", [((4, 70, 150), (6, 68, 130)), ((5, 40, 47), (4, 50, 60))])
-def test_indexed_fusion_of_packed_columns_against_numpy(first_shape, second_shape):
-    """The unconstrained fusion's bin kernel, which reads only the columns both maps fill
-    (ColumnIndex), on columns and rows of several words (ny > 64, nz > 64) and of one word,
-    against boolean arrays shifted by numpy, bin by bin."""
+def test_fusion_of_compact_columns_against_numpy(first_shape, second_shape):
+    """The fusion kernel on compact columns (only the filled ones kept), with columns and rows
+    of several words (nz, ny > 64) and of one word, shifted by every kind of offset, against
+    boolean arrays shifted by numpy, bin by bin; and the compact columns round-trip."""
     from bimanual.reachability.columns import BinColumns, fuse_all_bins
 
     rng = np.random.default_rng(4)
-    first = (rng.random((5, *first_shape)) < 0.5) & (rng.random((5, *first_shape[:2], 1)) < 0.4)
+    bins = 9
+    first = (rng.random((bins, *first_shape)) < 0.5) & (rng.random((bins, *first_shape[:2], 1)) < 0.4)
     second = (rng.random((3, *second_shape)) < 0.5) & (rng.random((3, *second_shape[:2], 1)) < 0.4)
     first[1] = False                                                       # an empty bin
 
@@ -457,16 +433,17 @@ def test_indexed_fusion_of_packed_columns_against_numpy(first_shape, second_shap
         padded[..., :cells.shape[3]] = cells
         return np.packbits(padded, axis=3, bitorder="little").view(np.uint64)
 
-    columns = [BinColumns(pack(first), first_shape), BinColumns(pack(second), second_shape)]
-    indexes = [columns[k].index() for k in (0, 1)]
-    second_bins = rng.integers(0, 3, 5)
-    shifts = np.array([[0, 0, 0], [1, -1, 5], [-2, 3, -70], [1, -66, 64], [-1, 2, -20]], dtype=np.int64)
-    occupied = np.zeros(columns[0].words.shape[1:], dtype=np.uint64)
-    kept = np.zeros_like(columns[0].words)
-    fuse_all_bins(columns[0].words, indexes[0].rows, indexes[0].x_ranges, indexes[0].z_levels, columns[1].words,
-                  indexes[1].rows, indexes[1].x_ranges, indexes[1].z_levels, second_bins, shifts, occupied, kept, True)
+    columns = [BinColumns.from_dense(pack(first), first_shape), BinColumns.from_dense(pack(second), second_shape)]
+    np.testing.assert_array_equal(columns[0].dense(), pack(first))
+    assert len(columns[0].words) == int(first.any(axis=3).sum())         # only the filled columns
+    second_bins = rng.integers(0, 3, bins)
+    shifts = np.array([[0, 0, 0], [1, -1, 5], [-2, 3, -70], [1, -66, 64], [-1, 2, -20], [0, 2, 64], [3, 0, -129],
+                       [0, 0, 149], [5, 0, 0]], dtype=np.int64)
+    occupied = np.zeros(columns[0].column_shape, dtype=np.uint64)
+    kept = np.zeros((bins, *columns[0].column_shape), dtype=np.uint64)
+    fuse_all_bins(columns[0].arrays, columns[1].arrays, second_bins, shifts, occupied, kept, True)
     expected = np.zeros(first_shape, dtype=bool)
-    for j in range(5):
+    for j in range(bins):
         per_bin = np.zeros(first_shape, dtype=bool)
         for ix, iy, iz in np.argwhere(first[j]):
             jx, jy, jz = ix + shifts[j, 0], iy + shifts[j, 1], iz + shifts[j, 2]
@@ -484,7 +461,7 @@ def test_packed_columns_round_trip_and_batch_fusion(both_arms):
 
     left, right = both_arms
     columns = BinColumns.of(left)
-    np.testing.assert_array_equal(columns.to_reached(columns.words), left.reached)
+    np.testing.assert_array_equal(columns.to_reached(), left.reached)
     maps = FusionMaps(left, right)
     rng = np.random.default_rng(0)
     pairs = []
@@ -508,7 +485,7 @@ def test_packed_columns_round_trip_and_batch_fusion(both_arms):
 
 
 def test_a_read_map_keeps_its_columns_beside_it(both_arms, tmp_path):
-    """The columns of a map read from a file are stored beside it once and mapped from disk
+    """The columns of a map read from a file are stored beside it once and read from there
     after, equal to a fresh transposition of its bits; rewriting the file drops the stale ones."""
     from bimanual.reachability.columns import BinColumns
 
@@ -516,54 +493,46 @@ def test_a_read_map_keeps_its_columns_beside_it(both_arms, tmp_path):
     path = tmp_path / "left.h5"
     left.save(path)
     first = BinColumns.of(ReachabilityMap.load(path))
-    cached = list(tmp_path.glob("left.h5.*.columns.npy"))
-    assert len(cached) == 1 and isinstance(first.words, np.ndarray)
+    assert len(list(tmp_path.glob("left.h5.*.columns.npz"))) == 1
     again = BinColumns.of(ReachabilityMap.load(path))
-    assert isinstance(again.words, np.memmap)
     np.testing.assert_array_equal(again.words, BinColumns.of(left).words)
+    np.testing.assert_array_equal(again.words, first.words)
     right.save(path)                                   # another map under the same name
     replaced = BinColumns.of(ReachabilityMap.load(path))
     np.testing.assert_array_equal(replaced.words, BinColumns.of(right).words)
-    assert len(list(tmp_path.glob("left.h5.*.columns.npy"))) == 1
+    assert len(list(tmp_path.glob("left.h5.*.columns.npz"))) == 1
 
 
-def _resident_file_kb() -> int:
-    return next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("RssFile"))
-
-
-def test_a_streamed_fusion_gives_back_the_maps_pages_and_fuses_the_same(both_arms, tmp_path, monkeypatch):
-    """``FusionMaps(stream=True)`` from memory-mapped columns, a few bins at a time, gives the
-    per-voxel fusion's voxels; release_pages takes a map's read pages out of the resident set
-    (the kernel's RssFile count), and leaves an array in memory as it is."""
-    from bimanual.reachability import columns as columns_module
-    from bimanual.reachability import fusion as fusion_module
+def test_the_columns_beside_a_map_file_are_read_back_and_a_damaged_file_is_rebuilt(both_arms, tmp_path):
+    """Compact columns read back from beside a lazily loaded map are the written ones (every
+    array; the map's bits left in its file) and fuse as the per-voxel algorithm; a truncated
+    or mismatched columns file is transposed again and rewritten, not trusted."""
+    from bimanual.reachability.columns import BinColumns
     from bimanual.reachability.fusion import FusionMaps, fuse_per_voxel
 
     left, right = both_arms
-    loaded = []
     for name, reachability in (("left", left), ("right", right)):
         reachability.save(tmp_path / f"{name}.h5")
-        transposed = columns_module.BinColumns.of(ReachabilityMap.load(tmp_path / f"{name}.h5"))
-        assert not isinstance(transposed.words, np.memmap)             # the first use writes the columns
-        loaded.append(ReachabilityMap.load(tmp_path / f"{name}.h5", lazy=True))
-    monkeypatch.setattr(columns_module, "STREAM_BINS", 7)              # several passes over the 320 bins
+    written = BinColumns.of(ReachabilityMap.load(tmp_path / "left.h5"))
+    (cache,) = tmp_path.glob("left.h5.*.columns.npz")
+    lazy = ReachabilityMap.load(tmp_path / "left.h5", lazy=True)
+    read = BinColumns.of(lazy)
+    assert not isinstance(lazy.__dict__["_reached"], np.ndarray)             # the bits stayed in the file
+    for name in ("words", "starts", "rows", "x_ranges", "z_levels"):
+        np.testing.assert_array_equal(getattr(read, name), getattr(written, name))
     hand_1, hand_2 = facing_hands()
-    assert not FusionMaps(*loaded, stream=None).stream                 # small maps keep their pages
-    monkeypatch.setattr(fusion_module, "STREAM_ABOVE_BYTES", 0)
-    assert FusionMaps(*loaded, stream=None).stream
-    maps = FusionMaps(*loaded, stream=True)
-    assert all(isinstance(c.words, np.memmap) for c in maps.columns)
+    maps = FusionMaps(lazy, ReachabilityMap.load(tmp_path / "right.h5", lazy=True))
     np.testing.assert_array_equal(maps.unconstrained(hand_1, hand_2).occupied,
                                   fuse_per_voxel(left, right, hand_1, hand_2, "unconstrained"))
-
-    words = maps.columns[0].words
-    assert int(np.bitwise_or.reduce(words, axis=None)) > 0            # every page of map 1 read
-    touched = _resident_file_kb()
-    columns_module.release_pages(words)
-    assert touched - _resident_file_kb() >= 0.9 * words.nbytes / 1024 - 8
-    in_memory = np.array(words)
-    columns_module.release_pages(in_memory)
-    np.testing.assert_array_equal(in_memory, words)                   # untouched, and the file still reads
+    stored = dict(np.load(cache))
+    for damage in ("truncated", "mismatched"):
+        if damage == "truncated":
+            cache.write_bytes(cache.read_bytes()[: cache.stat().st_size // 2])
+        else:
+            np.savez(cache, **{**stored, "words": stored["words"][:-1]})
+        again = BinColumns.of(ReachabilityMap.load(tmp_path / "left.h5", lazy=True))
+        np.testing.assert_array_equal(again.words, written.words)
+        assert len(np.load(cache)["words"]) == len(written.words)           # rewritten whole
 
 
 def test_a_batch_of_distinct_pairs_fuses_as_each_pair_alone(both_arms):

@@ -69,15 +69,14 @@ def _maps_fuse(args) -> int:
 
     left, right = ReachabilityMap.load(args.left, lazy=True), ReachabilityMap.load(args.right, lazy=True)
     hand_1, hand_2 = (pose_file(Path(path), "world_T_tcp") for path in (args.grasp_left, args.grasp_right))
-    maps = FusionMaps(left, right, stream=None)     # one fusion: large maps' pages go back as it passes
+    maps = FusionMaps(left, right)
 
     def fuse():
         if args.mode == "constrained":
             return maps.constrained(hand_1, hand_2)
         return maps.unconstrained(hand_1, hand_2, keep_cells=args.output is not None)
 
-    # the first run also loads the compiled kernels and reads the maps' columns from disk
-    # (and, unconstrained, lists map 1's non-empty columns, which a planner does once per map)
+    # the first run also loads the compiled kernels (the maps' columns were read above)
     runs = []
     for _ in range(2):
         fused = None                              # the first run's cells go before the second's come
@@ -90,7 +89,7 @@ def _maps_fuse(args) -> int:
                "first_run_seconds": runs[0]}
     emit(summary, args.json, lambda s: f"{s['mode']} fusion: {s['voxels']} voxels, {s['volume_m3']:.4f} m^3, "
                                          f"{s['seconds'] * 1e3:.2f} ms ({s['first_run_seconds'] * 1e3:.0f} ms the "
-                                         "first time, loading the kernels and the maps' columns)")
+                                         "first time, loading the compiled kernels)")
     return 0
 
 

@@ -1,44 +1,52 @@
-"""A map's bits per orientation bin: voxel columns packed 64 voxels to a word along z.
+"""A map's bits per orientation bin, transposed and compact: the voxel columns that hold
+reached cells, packed 64 voxels to a word along z.
 
 A map stores, per voxel, the bits of its orientation bins (``ReachabilityMap.reached``, the
-layout of :mod:`bimanual.reachability.bits`). Fusion (Sundaram et al. Alg. 3, 4) works the other way round: per
-orientation bin, the AND of map 1's voxels with map 2's voxels shifted by a whole number of
-voxels. :class:`BinColumns` holds the same bits transposed, ``words`` (bins, nx, ny, W) uint64
-with voxel iz in bit iz & 63 of word iz >> 6, so that a shift along x or y is an index offset
-and a shift along z a shift of the words' bits: the AND of a whole bin is nx ny W word
-operations, and nothing is unpacked to a byte per cell.
+layout of :mod:`bimanual.reachability.bits`). Fusion (Sundaram et al. Alg. 3, 4) works the
+other way round: per orientation bin, the AND of map 1's voxels with map 2's voxels shifted by
+a whole number of voxels. :class:`BinColumns` holds the same bits per bin as voxel columns
+along z (voxel iz in bit iz & 63 of word iz >> 6) and keeps only the columns that hold a
+reached cell (three in ten of Baxter's): per bin and row ix of voxels, a bitmap of its filled
+columns iy, and their words in order of bin, ix, iy, so that column (j, ix, iy) is word
+``starts[j, ix]`` plus the number of filled columns of row (j, ix) before iy. A shift along x
+or y is then an index offset, a shift along z a shift of the words' bits, and the AND of two
+bins reads only the columns both fill. Nothing is unpacked to a byte per cell.
+
+Fused results are dense: (nx, ny, W) uint64 per bin, the same columns with every (ix, iy).
 """
 
 from __future__ import annotations
 
-import ctypes
-import functools
-import mmap
 import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numba import njit, prange
-from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros
+from numba import njit, prange, types
+from numba.cpython.unsafe.numbers import trailing_zeros
+from numba.extending import intrinsic
 
 from bimanual.reachability.bits import bin_of, empty_bits, set_cell
+
+_CACHE_ARRAYS = ("words", "starts", "rows", "x_ranges", "z_levels")
 
 
 def _cache_path(source: Path) -> Path:
     stat = source.stat()
-    return source.with_name(f"{source.name}.{stat.st_size}-{stat.st_mtime_ns}.columns.npy")
+    return source.with_name(f"{source.name}.{stat.st_size}-{stat.st_mtime_ns}.columns.npz")
 
 
-def _write_cache(cache: Path, source: Path, words: np.ndarray) -> None:
+def _write_cache(cache: Path, source: Path, columns: "BinColumns") -> None:
     """Store the columns (atomically), dropping those of earlier versions of the map file; a
     folder that cannot be written only costs the next use the transposition."""
     partial = cache.with_name(cache.name + f".{os.getpid()}.partial")
     try:
         with open(partial, "wb") as handle:
-            np.save(handle, words)
+            np.savez(handle, **{name: getattr(columns, name) for name in _CACHE_ARRAYS})
         os.replace(partial, cache)
-        for old in cache.parent.glob(f"{source.name}.*.columns.npy"):
+        for old in (*cache.parent.glob(f"{source.name}.*.columns.npz"),
+                    *cache.parent.glob(f"{source.name}.*.columns.npy")):        # the dense layout's
             if old != cache:
                 old.unlink(missing_ok=True)
     except OSError:
@@ -48,135 +56,117 @@ def _write_cache(cache: Path, source: Path, words: np.ndarray) -> None:
 @dataclass(frozen=True)
 class BinColumns:
     """Attributes:
-        words: (bins, nx, ny, W) uint64, W = ceil(nz / 64).
+        words: (K, W) uint64, the filled columns (W = ceil(nz / 64)), bin by bin, row by row.
+        starts: (bins, nx) int64, the index in ``words`` of each row's first filled column.
+        rows: (bins, nx, ceil(ny / 64)) uint64, bit iy & 63 of word iy >> 6 of row (j, ix)
+            set when column (j, ix, iy) is filled.
+        x_ranges: (bins, 2) int64, the rows [first, last + 1) holding any (none when
+            first >= last).
+        z_levels: (bins, W) uint64, the OR of a bin's columns: the z levels it reaches.
         shape: (nx, ny, nz) of the map's grid.
     """
 
     words: np.ndarray
+    starts: np.ndarray
+    rows: np.ndarray
+    x_ranges: np.ndarray
+    z_levels: np.ndarray
     shape: tuple[int, int, int]
 
     @classmethod
     def of(cls, reachability) -> "BinColumns":
         """The columns of a map (ReachabilityMap). A map read from a file (``source``) keeps
-        its columns beside it, ``<file>.<size>-<mtime>.columns.npy``, so that later uses map
-        them from disk (numpy memmap) instead of transposing the bits again."""
+        its columns beside it, ``<file>.<size>-<mtime>.columns.npz``, so that later uses read
+        them instead of transposing the bits again."""
         nx, ny, nz = (int(v) for v in reachability.grid.shape)
-        shape = (reachability.bins.count, nx, ny, (nz + 63) // 64)
+        bins = reachability.bins.count
         source = reachability.source
         cache = _cache_path(Path(source)) if source is not None and Path(source).exists() else None
         if cache is not None and cache.exists():
             try:
-                words = np.load(cache, mmap_mode="r")
-                if words.shape == shape and words.dtype == np.uint64:
-                    return cls(words, (nx, ny, nz))
-            except (OSError, ValueError):
+                with np.load(cache) as stored:
+                    columns = cls(*(stored[name] for name in _CACHE_ARRAYS), (nx, ny, nz))
+                if columns._consistent(bins):
+                    return columns
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
                 pass                                  # unreadable: transpose again and rewrite it
-        words = np.zeros(shape, dtype=np.uint64)
-        _transpose(reachability.reached, nx, ny, nz, words)
+        dense = np.zeros((bins, nx, ny, (nz + 63) // 64), dtype=np.uint64)
+        _transpose(reachability.reached, nx, ny, nz, dense)
+        columns = cls.from_dense(dense, (nx, ny, nz))
         if cache is not None:
-            _write_cache(cache, Path(source), words)
-        return cls(words, (nx, ny, nz))
+            _write_cache(cache, Path(source), columns)
+        return columns
 
-    def index(self, stream: bool = False) -> "ColumnIndex":
-        """Where the columns hold reached cells, bin by bin (:class:`ColumnIndex`), found in one
-        pass; with ``stream``, the pages of a memory-mapped map are given back as it passes
-        (:func:`release_pages`)."""
-        bins, nx, ny, width = self.words.shape
-        index = ColumnIndex(np.zeros((bins, nx, (ny + 63) // 64), dtype=np.uint64),
-                            np.zeros((bins, 2), dtype=np.int64), np.zeros((bins, width), dtype=np.uint64))
-        for start, stop in bin_chunks(bins, stream):
-            _index_bins(self.words[start:stop], index.rows[start:stop], index.x_ranges[start:stop],
-                        index.z_levels[start:stop])
-            if stream:
-                release_pages(self.words, start, stop)
-        return index
+    @classmethod
+    def from_dense(cls, dense: np.ndarray, shape: tuple[int, int, int]) -> "BinColumns":
+        """The compact columns of dense ones, (bins, nx, ny, W) uint64."""
+        bins, nx, ny, width = dense.shape
+        filled = dense.any(axis=3)                                          # (bins, nx, ny)
+        counts = filled.sum(axis=2).ravel()
+        starts = (np.cumsum(counts) - counts).reshape(bins, nx).astype(np.int64)
+        padded = np.zeros((bins, nx, -(-ny // 64) * 64), dtype=bool)
+        padded[..., :ny] = filled
+        rows = np.packbits(padded, axis=2, bitorder="little").view(np.uint64)
+        has_row = filled.any(axis=2)                                        # (bins, nx)
+        x_ranges = np.stack([np.where(has_row.any(axis=1), has_row.argmax(axis=1), nx),
+                             np.where(has_row.any(axis=1), nx - has_row[:, ::-1].argmax(axis=1), 0)], axis=1)
+        z_levels = np.bitwise_or.reduce(dense.reshape(bins, nx * ny, width), axis=1)
+        return cls(np.ascontiguousarray(dense[filled]), starts, np.ascontiguousarray(rows), x_ranges.astype(np.int64),
+                   z_levels, tuple(int(v) for v in shape))
+
+    def _consistent(self, bins: int) -> bool:
+        nx, ny, nz = self.shape
+        width = (nz + 63) // 64
+        return (self.words.dtype == self.rows.dtype == self.z_levels.dtype == np.uint64
+                and self.words.ndim == 2 and self.words.shape[1] == width
+                and self.starts.shape == (bins, nx) and self.rows.shape == (bins, nx, (ny + 63) // 64)
+                and self.x_ranges.shape == (bins, 2) and self.z_levels.shape == (bins, width)
+                and int(np.bitwise_count(self.rows).sum()) == len(self.words))
+
+    @property
+    def arrays(self) -> tuple:
+        """(words, starts, rows, x_ranges, z_levels): the form the fusion kernels take."""
+        return self.words, self.starts, self.rows, self.x_ranges, self.z_levels
 
     @property
     def bins(self) -> int:
-        return len(self.words)
+        return len(self.starts)
+
+    @property
+    def nbytes(self) -> int:
+        return sum(array.nbytes for array in self.arrays)
+
+    @property
+    def column_shape(self) -> tuple[int, int, int]:
+        """(nx, ny, W): the shape of one bin's dense columns (a fused result)."""
+        return self.shape[0], self.shape[1], self.words.shape[1]
+
+    def dense(self) -> np.ndarray:
+        """(bins, nx, ny, W) uint64, every column of every bin."""
+        dense = np.zeros((self.bins, *self.column_shape), dtype=np.uint64)
+        nx, ny, _ = self.shape
+        filled = np.unpackbits(self.rows.view(np.uint8), axis=2, count=ny, bitorder="little").astype(bool)
+        dense[filled] = self.words
+        return dense
 
     def voxels(self, columns: np.ndarray) -> np.ndarray:
-        """(nx ny nz,) bool in the map's voxel order, of columns (nx, ny, W) uint64."""
+        """(nx ny nz,) bool in the map's voxel order, of dense columns (nx, ny, W) uint64."""
         nx, ny, nz = self.shape
         bits = np.unpackbits(np.ascontiguousarray(columns).view(np.uint8).reshape(nx, ny, -1), axis=2,
                              bitorder="little")
         return bits[:, :, :nz].astype(bool).reshape(-1)
 
-    def to_reached(self, words: np.ndarray) -> np.ndarray:
-        """The map layout (voxels, ceil(bins / 8)) uint8 of per-bin columns (bins, nx, ny, W)."""
-        nx, ny, nz = self.shape
-        reached = empty_bits(nx * ny * nz, len(words))
-        _untranspose(words, nx, ny, nz, reached)
-        return reached
+    def to_reached(self) -> np.ndarray:
+        """The map layout (voxels, ceil(bins / 8)) uint8 of these columns."""
+        return reached_of_dense(self.dense(), self.shape)
 
 
-STREAM_BINS = 1024     # bins of a map a streamed pass over its columns keeps resident
-
-
-def bin_chunks(bins: int, stream: bool) -> list[tuple[int, int]]:
-    """The ranges of bins a pass goes through: all at once, or STREAM_BINS at a time."""
-    step = STREAM_BINS if stream else max(bins, 1)
-    return [(start, min(start + step, bins)) for start in range(0, bins, step)]
-
-
-def release_pages(words: np.ndarray, start: int = 0, stop: int | None = None) -> None:
-    """Give back the resident pages of bins [start, stop) of columns memory-mapped read-only
-    from their file (madvise MADV_DONTNEED; the pages wholly inside the range). They are clean
-    file pages: a later read maps them again from the page cache, so a pass over a map keeps a
-    few bins resident instead of the whole file. Nothing happens to an array in memory (where
-    MADV_DONTNEED would drop data) or where madvise is not available."""
-    if not (isinstance(words, np.memmap) and words.mode == "r" and hasattr(mmap, "MADV_DONTNEED")):
-        return
-    stop = len(words) if stop is None else stop
-    bin_bytes = words[0].nbytes if len(words) else 0
-    first = -(-(words.ctypes.data + start * bin_bytes) // mmap.PAGESIZE) * mmap.PAGESIZE
-    last = (words.ctypes.data + stop * bin_bytes) // mmap.PAGESIZE * mmap.PAGESIZE
-    if last > first:
-        try:
-            _libc().madvise(ctypes.c_void_p(first), ctypes.c_size_t(last - first), mmap.MADV_DONTNEED)
-        except (OSError, AttributeError):
-            pass
-
-
-@functools.cache
-def _libc():
-    return ctypes.CDLL(None)
-
-
-@dataclass(frozen=True)
-class ColumnIndex:
-    """Where a map's packed columns (:class:`BinColumns`) hold reached cells, per orientation
-    bin, so that a fusion reads only the columns both maps fill (:func:`fuse_all_bins`).
-
-    Attributes:
-        rows: (bins, nx, ceil(ny / 64)) uint64, bit iy & 63 of word iy >> 6 of row ix set when
-            column (ix, iy) holds a reached cell.
-        x_ranges: (bins, 2) int64, the rows [first, last + 1) holding any (empty when
-            first >= last).
-        z_levels: (bins, W) uint64, the OR of the bin's columns: the z levels it reaches.
-    """
-
-    rows: np.ndarray
-    x_ranges: np.ndarray
-    z_levels: np.ndarray
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def _index_bins(words, rows, x_ranges, z_levels):
-    """Fill a ColumnIndex's arrays (zeros on entry) for the bins of ``words``."""
-    bins, nx, ny, width = words.shape
-    for j in prange(bins):
-        first, last = nx, 0
-        for ix in range(nx):
-            for iy in range(ny):
-                filled = np.uint64(0)
-                for w in range(width):
-                    filled |= words[j, ix, iy, w]
-                    z_levels[j, w] |= words[j, ix, iy, w]
-                if filled:
-                    rows[j, ix, iy >> 6] |= np.uint64(1) << np.uint64(iy & 63)
-                    first, last = min(first, ix), ix + 1
-        x_ranges[j, 0], x_ranges[j, 1] = first, last
+def reached_of_dense(dense: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+    """The map layout (voxels, ceil(bins / 8)) uint8 of dense columns (bins, nx, ny, W)."""
+    nx, ny, nz = shape
+    reached = empty_bits(nx * ny * nz, len(dense))
+    _untranspose(dense, nx, ny, nz, reached)
+    return reached
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -210,6 +200,14 @@ def _untranspose(words, nx, ny, nz, reached):
                         set_cell(reached, voxel, b)
 
 
+@intrinsic
+def _popcount(typingctx, value):
+    """The set bits of a uint64 (llvm.ctpop: one instruction)."""
+    def codegen(context, builder, signature, arguments):
+        return builder.ctpop(arguments[0])
+    return types.int64(types.uint64), codegen
+
+
 PAIR_BLOCK = 16      # pairs fused together bin by bin (their occupied columns stay in cache)
 
 
@@ -227,89 +225,82 @@ def _shifted_word(column, w, sz):
     return (low >> np.uint64(offset)) | (high << np.uint64(64 - offset))
 
 
-def or_and_shifted(first, second, shift, out) -> None:
-    """out (nx1, ny1, W1) |= first (nx1, ny1, W1) AND second (nx2, ny2, W2) shifted: map-1
-    voxel (ix, iy, iz) meets map-2 voxel (ix + sx, iy + sy, iz + sz); over first's non-zero
-    columns only."""
-    xs, ys = (axis.astype(np.int32) for axis in np.nonzero(np.asarray(first).any(axis=2)))
-    _or_and_shifted_sparse(first, xs, ys, 0, len(xs), second, np.asarray(shift, dtype=np.int64), out)
+@njit(cache=True, nogil=True, inline="always")
+def _below(bit):
+    """The bits below ``bit`` (0..63) set."""
+    return (np.uint64(1) << np.uint64(bit)) - np.uint64(1)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _position(start, row, iy):
+    """The index in ``words`` of filled column iy of a row (its first filled column's index
+    ``start`` and its bitmap ``row``, (Y,) uint64)."""
+    position = start
+    for k in range(iy >> 6):
+        position += _popcount(row[k])
+    return position + _popcount(row[iy >> 6] & _below(iy & 63))
 
 
 @njit(cache=True, nogil=True)
-def _or_and_shifted_sparse(first, xs, ys, start, stop, second, shift, out):
-    """:func:`or_and_shifted` over the columns (xs, ys)[start:stop] of first (its non-zero ones)."""
-    w1 = first.shape[2]
-    nx2, ny2, w2 = second.shape
-    sx, sy, sz = shift[0], shift[1], shift[2]
-    if w1 == 1 and w2 == 1:                  # a column in one word: a plain bit shift
-        if sz >= 64 or sz <= -64:
-            return
-        right, left = np.uint64(max(sz, 0)), np.uint64(max(-sz, 0))
-        for e in range(start, stop):
-            ix, iy = xs[e], ys[e]
-            jx, jy = ix + sx, iy + sy
-            if 0 <= jx < nx2 and 0 <= jy < ny2:
-                missing = first[ix, iy, 0] & ~out[ix, iy, 0]      # only bits not set yet need map 2
-                if missing:
-                    out[ix, iy, 0] |= missing & ((second[jx, jy, 0] >> right) << left)
-        return
-    for e in range(start, stop):
-        ix, iy = xs[e], ys[e]
-        jx, jy = ix + sx, iy + sy
-        if 0 <= jx < nx2 and 0 <= jy < ny2:
-            for w in range(w1):
-                missing = first[ix, iy, w] & ~out[ix, iy, w]
-                if missing:
-                    out[ix, iy, w] |= missing & _shifted_word(second[jx, jy], w, sz)
-
-
-@njit(cache=True, nogil=True)
-def _fuse_bin(first, rows_1, x_range_1, z_levels_1, second, rows_2, x_range_2, z_levels_2, shift, out):
-    """out (nx1, ny1, W1) |= first (nx1, ny1, W1) AND second (nx2, ny2, W2) shifted (map-1
-    voxel (ix, iy, iz) meets map-2 voxel (ix + sx, iy + sy, iz + sz)), one bin of each map
-    with its ColumnIndex entries: bins that share no z level are skipped, and in each row of
-    voxels only the span between the first and the last column that both maps fill is read."""
+def _fuse_bin(first, j, second, o, shift, out):
+    """out (nx1, ny1, W1) |= bin j of map 1 AND bin o of map 2 shifted by shift (3,): map-1
+    voxel (ix, iy, iz) meets map-2 voxel (ix + sx, iy + sy, iz + sz). Maps as
+    BinColumns.arrays; bins that share no z level are skipped, and per row of voxels only
+    the columns both maps fill are read."""
+    words_1, starts_1, rows_1, x_ranges_1, z_levels_1 = first
+    words_2, starts_2, rows_2, x_ranges_2, z_levels_2 = second
     sx, sy, sz = shift[0], shift[1], shift[2]
     common = np.uint64(0)
-    for w in range(z_levels_1.shape[0]):
-        common |= z_levels_1[w] & _shifted_word(z_levels_2, w, sz)
+    for w in range(z_levels_1.shape[1]):
+        common |= z_levels_1[j, w] & _shifted_word(z_levels_2[o], w, sz)
     if common == 0:
         return
-    x_first, x_last = max(x_range_1[0], x_range_2[0] - sx), min(x_range_1[1], x_range_2[1] - sx)
-    if first.shape[2] == 1 and second.shape[2] == 1 and rows_1.shape[1] == 1 and rows_2.shape[1] == 1:
+    x_first = max(x_ranges_1[j, 0], x_ranges_2[o, 0] - sx)
+    x_last = min(x_ranges_1[j, 1], x_ranges_2[o, 1] - sx)
+    if words_1.shape[1] == 1 and words_2.shape[1] == 1 and rows_1.shape[2] == 1 and rows_2.shape[2] == 1:
         # columns and rows of one word each (nz, ny <= 64): |sz| < 64 as the bins share a level
         if sy >= 64 or sy <= -64:
             return
         right, left = np.uint64(max(sz, 0)), np.uint64(max(-sz, 0))
         row_right, row_left = np.uint64(max(sy, 0)), np.uint64(max(-sy, 0))
         for ix in range(x_first, x_last):
-            both = rows_1[ix, 0] & ((rows_2[ix + sx, 0] >> row_right) << row_left)
-            if both:
-                for iy in range(trailing_zeros(both), 64 - leading_zeros(both)):
-                    out[ix, iy, 0] |= first[ix, iy, 0] & ((second[ix + sx, iy + sy, 0] >> right) << left)
+            row_1, row_2 = rows_1[j, ix, 0], rows_2[o, ix + sx, 0]
+            both = row_1 & ((row_2 >> row_right) << row_left)
+            start_1, start_2 = starts_1[j, ix], starts_2[o, ix + sx]
+            while both:
+                iy = np.int64(trailing_zeros(both))
+                word_1 = words_1[start_1 + _popcount(row_1 & _below(iy)), 0]
+                word_2 = words_2[start_2 + _popcount(row_2 & _below(iy + sy)), 0]
+                out[ix, iy, 0] |= word_1 & ((word_2 >> right) << left)
+                both &= both - np.uint64(1)
         return
     for ix in range(x_first, x_last):
-        for word in range(rows_1.shape[1]):
-            both = rows_1[ix, word] & _shifted_word(rows_2[ix + sx], word, sy)
-            if both == 0:
-                continue
-            for iy in range(64 * word + trailing_zeros(both), 64 * word + 64 - leading_zeros(both)):
-                for w in range(first.shape[2]):
-                    out[ix, iy, w] |= first[ix, iy, w] & _shifted_word(second[ix + sx, iy + sy], w, sz)
+        for word in range(rows_1.shape[2]):
+            both = rows_1[j, ix, word] & _shifted_word(rows_2[o, ix + sx], word, sy)
+            while both:
+                iy = 64 * word + np.int64(trailing_zeros(both))
+                column_1 = words_1[_position(starts_1[j, ix], rows_1[j, ix], iy)]
+                column_2 = words_2[_position(starts_2[o, ix + sx], rows_2[o, ix + sx], iy + sy)]
+                for w in range(words_1.shape[1]):
+                    out[ix, iy, w] |= column_1[w] & _shifted_word(column_2, w, sz)
+                both &= both - np.uint64(1)
 
 
 @njit(cache=True, nogil=True)
-def fuse_all_bins(first, rows_1, x_ranges_1, z_levels_1, second, rows_2, x_ranges_2, z_levels_2, second_bins,
-                  shifts, occupied, kept, keep):
-    """Unconstrained fusion: occupied (nx1, ny1, W1) = OR over the bins j of map 1 of
-    first[j] AND second[second_bins[j]] shifted by shifts[j] (3,), each map with its
-    ColumnIndex arrays (rows, x_ranges, z_levels) for the same bins as its words; with
-    ``keep``, kept[j] is bin j's AND (kept: (bins, nx1, ny1, W1) zeros; else any array)."""
-    for j in range(first.shape[0]):
-        o = second_bins[j]
+def fuse_one_bin(first, j, second, o, shift, out):
+    """Constrained fusion: out (nx1, ny1, W1) |= bin j of map 1 AND bin o of map 2 shifted by
+    shift (3,) (maps as BinColumns.arrays)."""
+    _fuse_bin(first, j, second, o, shift, out)
+
+
+@njit(cache=True, nogil=True)
+def fuse_all_bins(first, second, second_bins, shifts, occupied, kept, keep):
+    """Unconstrained fusion: occupied (nx1, ny1, W1) = OR over the bins j of map 1 of bin j
+    AND bin second_bins[j] of map 2 shifted by shifts[j] (3,) (maps as BinColumns.arrays);
+    with ``keep``, kept[j] is bin j's AND (kept: (bins, nx1, ny1, W1) zeros; else any array)."""
+    for j in range(first[1].shape[0]):
         target = kept[j] if keep else occupied
-        _fuse_bin(first[j], rows_1[j], x_ranges_1[j], z_levels_1[j], second[o], rows_2[o], x_ranges_2[o],
-                  z_levels_2[o], shifts[j], target)
+        _fuse_bin(first, j, second, second_bins[j], shifts[j], target)
         if keep:
             occupied |= kept[j]
 
@@ -318,42 +309,36 @@ def fuse_all_bins(first, rows_1, x_ranges_1, z_levels_1, second, rows_2, x_range
 def _count_bits(words):
     total = 0
     for value in words.ravel():
-        while value:
-            value &= value - np.uint64(1)
-            total += 1
+        total += _popcount(value)
     return total
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def fuse_pairs_of_bins(first, second, first_bins, second_bins, shifts, counts):
-    """Constrained fusion of P pairs at once: counts[p] = voxels of first[first_bins[p]] AND
-    second[second_bins[p]] shifted by shifts[p] (3,)."""
-    all_columns = np.arange(first.shape[1] * first.shape[2])
-    xs = (all_columns // first.shape[2]).astype(np.int32)
-    ys = (all_columns % first.shape[2]).astype(np.int32)
+def fuse_pairs_of_bins(first, second, first_bins, second_bins, shifts, column_shape, counts):
+    """Constrained fusion of P pairs at once: counts[p] = voxels of bin first_bins[p] of map 1
+    AND bin second_bins[p] of map 2 shifted by shifts[p] (3,); column_shape (nx1, ny1, W1)."""
     for p in prange(first_bins.shape[0]):
-        occupied = np.zeros(first.shape[1:], dtype=np.uint64)
-        _or_and_shifted_sparse(first[first_bins[p]], xs, ys, 0, len(xs), second[second_bins[p]], shifts[p], occupied)
+        occupied = np.zeros(column_shape, dtype=np.uint64)
+        _fuse_bin(first, first_bins[p], second, second_bins[p], shifts[p], occupied)
         counts[p] = _count_bits(occupied)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def fuse_many_bins(first, rows_1, x_ranges_1, z_levels_1, second, rows_2, x_ranges_2, z_levels_2, second_bins,
-                   shifts, counts):
+def fuse_many_bins(first, second, second_bins, shifts, column_shape, counts):
     """Unconstrained fusion of P pairs at once: second_bins (P, bins), shifts (P, bins, 3);
-    counts[p] = occupied voxels of pair p. Pairs go in blocks of PAIR_BLOCK, bin by bin, so
-    each bin of map 1 is read once per block, not once per pair."""
+    counts[p] = occupied voxels of pair p; column_shape (nx1, ny1, W1). Pairs go in blocks of
+    PAIR_BLOCK, bin by bin, so each bin of map 1 is read once per block, not once per pair."""
     pairs = second_bins.shape[0]
+    x_ranges_1 = first[3]
     blocks = (pairs + PAIR_BLOCK - 1) // PAIR_BLOCK
     for b in prange(blocks):
         first_pair, last_pair = b * PAIR_BLOCK, min(pairs, (b + 1) * PAIR_BLOCK)
-        occupied = np.zeros((last_pair - first_pair,) + first.shape[1:], dtype=np.uint64)
-        for j in range(first.shape[0]):
+        occupied = np.zeros((last_pair - first_pair, column_shape[0], column_shape[1], column_shape[2]),
+                            dtype=np.uint64)
+        for j in range(x_ranges_1.shape[0]):
             if x_ranges_1[j, 0] >= x_ranges_1[j, 1]:
                 continue
             for p in range(first_pair, last_pair):
-                o = second_bins[p, j]
-                _fuse_bin(first[j], rows_1[j], x_ranges_1[j], z_levels_1[j], second[o], rows_2[o], x_ranges_2[o],
-                          z_levels_2[o], shifts[p, j], occupied[p - first_pair])
+                _fuse_bin(first, j, second, second_bins[p, j], shifts[p, j], occupied[p - first_pair])
         for p in range(first_pair, last_pair):
             counts[p] = _count_bits(occupied[p - first_pair])

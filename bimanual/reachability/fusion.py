@@ -17,14 +17,15 @@ number of voxels (offset / voxel, rounded), not a query per voxel; on the packed
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.bits import empty_bits, set_bin
-from bimanual.reachability.columns import (BinColumns, bin_chunks, fuse_all_bins, fuse_many_bins,
-                                           fuse_pairs_of_bins, or_and_shifted, release_pages)
+from bimanual.reachability.columns import (BinColumns, fuse_all_bins, fuse_many_bins, fuse_one_bin,
+                                           fuse_pairs_of_bins, reached_of_dense)
 from bimanual.reachability.maps import ReachabilityMap
 
 
@@ -32,8 +33,8 @@ from bimanual.reachability.maps import ReachabilityMap
 class FusedMap:
     """The fused cells: ``occupied`` (voxels,) bool, the voxels of hand 1 from which both arms
     reach their grasps; with ``columns`` (bins, nx, ny, W) uint64, per orientation bin of hand 1
-    the voxels reached by both arms (packed as :class:`BinColumns`; None when only the
-    constrained bin ``orientation`` was fused)."""
+    the voxels reached by both arms (dense packed columns, see :mod:`bimanual.reachability.columns`;
+    None when only the constrained bin ``orientation`` was fused)."""
 
     grid: object
     occupied: np.ndarray
@@ -55,28 +56,17 @@ class FusedMap:
             reached = empty_bits(first.grid.count, first.bins.count)
             set_bin(reached, self.occupied, self.orientation)
         else:
-            nx, ny, nz = (int(v) for v in first.grid.shape)
-            reached = BinColumns(self.columns, (nx, ny, nz)).to_reached(self.columns)
+            reached = reached_of_dense(self.columns, tuple(int(v) for v in first.grid.shape))
         return ReachabilityMap(first.identity, first.grid, first.bins, reached, first.samples)
 
 
-STREAM_ABOVE_BYTES = 256 * 2**20      # two maps' columns above this stream by default (maps fuse)
-
-
 class FusionMaps:
-    """Two maps prepared for fusion: their bits transposed once into packed voxel columns per
-    orientation bin (:class:`BinColumns`, one bit per cell: no byte per cell is unpacked).
+    """Two maps prepared for fusion: their bits transposed once into compact packed voxel
+    columns per orientation bin (:class:`BinColumns`, one bit per cell: no byte per cell is
+    unpacked), read from beside the map files after the first use. A fusion reads, per bin,
+    only the columns that both maps fill."""
 
-    The unconstrained fusion reads, per bin, only the columns both maps fill: each map's
-    ``bimanual.reachability.columns.ColumnIndex`` (one pass over its columns, on first use) says which.
-
-    With ``stream``, a pass over every bin (the unconstrained fusion, the column indexes) gives
-    back the pages of memory-mapped columns as it goes: one fusion's resident memory stays
-    under the maps' size, and the next pass reads them again from the page cache (about 15 ms
-    for two Baxter maps). ``stream=None`` streams when the two maps' columns exceed
-    STREAM_ABOVE_BYTES."""
-
-    def __init__(self, first: ReachabilityMap, second: ReachabilityMap, stream: bool | None = False):
+    def __init__(self, first: ReachabilityMap, second: ReachabilityMap):
         if (first.grid.voxel != second.grid.voxel or first.bins.directions != second.bins.directions
                 or first.bins.rolls != second.bins.rolls):
             raise InvalidInputError("fusion needs two maps of the same voxel size and orientation bins")
@@ -85,18 +75,6 @@ class FusionMaps:
         self.first, self.second = first, second
         self.bins = first.bins
         self.columns = (BinColumns.of(first), BinColumns.of(second))
-        self.stream = stream if stream is not None else \
-            sum(columns.words.nbytes for columns in self.columns) > STREAM_ABOVE_BYTES
-        self._indexes = None
-
-    @property
-    def indexes(self) -> tuple:
-        """The two maps' ColumnIndex arrays (rows, x_ranges, z_levels) each, found on first use
-        (a pass over each map's columns)."""
-        if self._indexes is None:
-            self._indexes = tuple((index.rows, index.x_ranges, index.z_levels)
-                                  for index in (columns.index(self.stream) for columns in self.columns))
-        return self._indexes
 
     def _shift(self, offsets: np.ndarray) -> np.ndarray:
         """Whole-voxel shifts (..., 3) int64 of map-2 cells against map-1 cells for hand-2
@@ -110,8 +88,8 @@ class FusionMaps:
         o1, o2 = self.bins.bin_of(np.stack([world_T_hand1[:3, :3], world_T_hand2[:3, :3]]))
         shift = self._shift(world_T_hand2[:3, 3] - world_T_hand1[:3, 3])
         first, second = self.columns
-        out = np.zeros(first.words.shape[1:], dtype=np.uint64)
-        or_and_shifted(first.words[o1], second.words[o2], shift, out)
+        out = np.zeros(first.column_shape, dtype=np.uint64)
+        fuse_one_bin(first.arrays, int(o1), second.arrays, int(o2), shift, out)
         return FusedMap(self.first.grid, first.voxels(out), int(o1))
 
     def constrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray) -> np.ndarray:
@@ -122,29 +100,28 @@ class FusionMaps:
         shifts = self._shift(world_T_hand2[:, :3, 3] - world_T_hand1[:, :3, 3])
         counts = np.zeros(len(world_T_hand1), dtype=np.int64)
         first, second = self.columns
-        fuse_pairs_of_bins(first.words, second.words, first_bins, second_bins, shifts, counts)
+        fuse_pairs_of_bins(first.arrays, second.arrays, first_bins, second_bins, shifts, first.column_shape, counts)
         return counts * self.first.grid.voxel**3
 
     def _unconstrained_plan(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray):
         """Per bin j of hand 1 (rotation R_j): hand 2's bin and whole-voxel shift, (bins,), (bins, 3)."""
         relative = np.linalg.inv(world_T_hand1) @ world_T_hand2
-        rotations = self.bins.rotation_of(np.arange(self.bins.count))           # R_j
+        rotations = self.bin_rotations
         return self.bins.bin_of(rotations @ relative[:3, :3]).astype(np.int64), self._shift(rotations @ relative[:3, 3])
+
+    @functools.cached_property
+    def bin_rotations(self) -> np.ndarray:
+        """(bins, 3, 3) the representative rotation R_j of each orientation bin."""
+        return self.bins.rotation_of(np.arange(self.bins.count))
 
     def unconstrained(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray, keep_cells: bool = False) -> FusedMap:
         """R_n (Alg. 4): every orientation of the object."""
         second_bins, shifts = self._unconstrained_plan(world_T_hand1, world_T_hand2)
         first, second = self.columns
-        occupied = np.zeros(first.words.shape[1:], dtype=np.uint64)
-        cells = np.zeros_like(first.words) if keep_cells else np.zeros((1, 1, 1, 1), dtype=np.uint64)
-        index_1, index_2 = self.indexes
-        for start, stop in bin_chunks(self.bins.count, self.stream):
-            fuse_all_bins(first.words[start:stop], *(part[start:stop] for part in index_1), second.words, *index_2,
-                          second_bins[start:stop], shifts[start:stop], occupied,
-                          cells[start:stop] if keep_cells else cells, keep_cells)
-            if self.stream:
-                release_pages(first.words, start, stop)
-                release_pages(second.words)
+        occupied = np.zeros(first.column_shape, dtype=np.uint64)
+        cells = np.zeros((first.bins, *first.column_shape), dtype=np.uint64) if keep_cells else \
+            np.zeros((1, 1, 1, 1), dtype=np.uint64)
+        fuse_all_bins(first.arrays, second.arrays, second_bins, shifts, occupied, cells, keep_cells)
         return FusedMap(self.first.grid, first.voxels(occupied), None, cells if keep_cells else None)
 
     def unconstrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray) -> np.ndarray:
@@ -155,8 +132,7 @@ class FusionMaps:
         shifts = np.array([p[1] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count, 3)
         counts = np.zeros(len(plans), dtype=np.int64)
         first, second = self.columns
-        index_1, index_2 = self.indexes
-        fuse_many_bins(first.words, *index_1, second.words, *index_2, second_bins, shifts, counts)
+        fuse_many_bins(first.arrays, second.arrays, second_bins, shifts, first.column_shape, counts)
         return counts * self.first.grid.voxel**3
 
 

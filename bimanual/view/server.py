@@ -90,12 +90,24 @@ class Viewer:
                 client = self._new_client(before, timeout)
                 client.camera.position = self.server.initial_camera.position
                 client.camera.look_at = self.server.initial_camera.look_at
-                time.sleep(1.0)                          # the scene's messages reach the page
-                image = client.get_render(height=height, width=width)
+                image = self._settled_render(client, width, height)
             finally:
                 _end(process)
         iio.imwrite(str(path), image)
         return image
+
+    @staticmethod
+    def _settled_render(client, width: int, height: int, settle: float = 15.0) -> np.ndarray:
+        """A render once the scene's messages have reached the page: the first render that is
+        not a near-blank background, rendering again every half second (a loaded machine takes
+        longer than the usual second), or the last one after ``settle`` seconds."""
+        deadline = time.monotonic() + settle
+        time.sleep(1.0)
+        while True:
+            image = client.get_render(height=height, width=width)
+            if image.std() > 10 or time.monotonic() > deadline:
+                return image
+            time.sleep(0.5)
 
     def _new_client(self, before: set, timeout: float):
         deadline = time.monotonic() + timeout
