@@ -79,6 +79,10 @@ class GraspDatabase:
                                     f"reads version {SCHEMA_VERSION} (its grasps are computed differently); "
                                     "rebuild it with `bimanual grasps build` into a new file")
             self.connection.execute("PRAGMA journal_mode=WAL")
+            # a commit reaches the write-ahead log without waiting for the disk: it survives a
+            # killed process (the log is replayed on the next open), only a power cut may undo
+            # the last commits, never leaving the file inconsistent
+            self.connection.execute("PRAGMA synchronous=NORMAL")
             self.connection.execute("PRAGMA foreign_keys=ON")
             with self.connection:
                 self.connection.executescript(SCHEMA)

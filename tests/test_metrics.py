@@ -53,6 +53,25 @@ def test_group_b_analytic_polygons():
     assert polygon_area(grasp_polygon(tilted)) == pytest.approx(polygon_area(np.array([[0, 0], [1, 0], [3, 3], [0, 1.0]])))
 
 
+def test_the_volume_leaves_out_inner_pad_contacts_and_keeps_qhulls_value():
+    """Two parallel pads with a 3 x 3 grid of contacts each (a parallel jaw on a box) and one
+    tilted contact: the grid's inner and edge-midpoint contacts are convex combinations of its
+    corners with the same cone, so they are left out, and the volume still equals qhull's on
+    every generator; a contact with its own normal is never left out."""
+    from bimanual.grasp.metrics import gws_volume, inner_contacts
+
+    grid = np.array([(y, z) for y in (-0.01, 0.0, 0.01) for z in (-0.01, 0.0, 0.01)])
+    positions = np.vstack([np.column_stack([np.full(9, -0.03), grid]), np.column_stack([np.full(9, 0.03), grid]),
+                           [[0.0, 0.02, 0.03]]])
+    normals = np.vstack([np.tile([1.0, 0, 0], (9, 1)), np.tile([-1.0, 0, 0], (9, 1)), [[0, -0.6, -0.8]]])
+    contacts = ContactSet.create(positions, normals, 0.5, torque_scale=0.05)
+    inner = inner_contacts(contacts)
+    corners = [0, 2, 6, 8]
+    assert inner.sum() == 10 and not inner[corners].any() and not inner[[9 + c for c in corners]].any() and not inner[18]
+    explicit = GraspWrenchSpace(contacts.with_force_limits(np.ones(19), limit_kind="magnitude"), "S", 8).explicit_points()
+    assert gws_volume(contacts) == pytest.approx(ConvexHull(explicit).volume, rel=1e-9)
+
+
 def test_group_c_against_qhull_and_an_analytic_lift():
     contacts = force_closure_contacts(np.random.default_rng(5), 4, force_limits=7.0)
     unit_magnitudes = contacts.with_force_limits(np.ones(4), limit_kind="magnitude")
@@ -92,3 +111,33 @@ def test_contact_set_metrics_lists_the_table_1_measures(rng):
     assert "Q_B3" not in contact_set_metrics(contacts, fingers=2)
     assert all(np.isfinite(v) for v in metrics.values())
     assert 0 < metrics["Q_A3"] <= 1 and 0 < metrics["Q_C1"] <= 1
+
+
+def test_the_compiled_simplex_agrees_with_highs_on_random_programs():
+    """Q_C3's linear program solver against scipy's HiGHS on 600 random programs of its shape
+    (six equality rows, 6-170 unknowns): feasible ones with an optimum at a sparse point,
+    integer (degenerate) columns, a redundant row, and infeasible right-hand sides."""
+    from scipy.optimize import linprog
+
+    from bimanual.grasp.simplex import OPTIMAL, solve
+
+    rng = np.random.default_rng(0)
+    outcomes = set()
+    for k in range(600):
+        unknowns = int(rng.integers(6, 170))
+        matrix = rng.normal(size=(6, unknowns))
+        if k % 3 == 0:
+            matrix[:, : unknowns // 2] = np.round(matrix[:, : unknowns // 2])
+        cost = rng.uniform(0.1, 2, unknowns) if k % 5 else np.round(rng.uniform(0, 2, unknowns))
+        rhs = matrix @ (rng.uniform(0, 1, unknowns) * (rng.random(unknowns) < 0.1)) if k % 4 else rng.normal(size=6)
+        if k % 7 == 0:
+            matrix[5], rhs[5] = matrix[4] + matrix[3], rhs[4] + rhs[3]
+        reference = linprog(cost, A_eq=matrix, b_eq=rhs, bounds=(0, None), method="highs")
+        status, value, x = solve(cost, matrix, rhs)
+        outcomes.add(reference.status)
+        if reference.status == 0:
+            assert status == OPTIMAL and value == pytest.approx(reference.fun, rel=1e-7, abs=1e-9)
+            assert np.allclose(matrix @ x, rhs, atol=1e-8) and x.min() >= -1e-12
+        else:
+            assert status != OPTIMAL
+    assert {0, 2} <= outcomes                 # both optimal and infeasible programs were met

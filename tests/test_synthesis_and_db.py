@@ -63,6 +63,38 @@ def test_allegro_closure_on_a_cylinder_touches_without_sinking():
     assert np.abs(trimesh.proximity.signed_distance(target.mesh, positions)).max() <= 1e-6
 
 
+@pytest.mark.parametrize("hand_name, object_name", [("panda_gripper", "cookie_box"), ("allegro_right", "coffee_mug")])
+def test_a_contact_patch_holds_every_sample_inside_the_grown_body(hand_name, object_name):
+    """patch_samples looks only at the samples near a body (a k-d tree query): for hand bodies
+    placed across the object's surface, its patch equals the samples of all the object's
+    that lie inside the grown box or cylinder, tested point by point here."""
+    from scipy.spatial.transform import Rotation
+
+    from bimanual.synthesis.build import resolve_object
+    from bimanual.synthesis.closure import patch_samples
+
+    hand, target = hand_model(hand_name), resolve_object(object_name)
+    samples, _ = target.contact_samples()
+    rng = np.random.default_rng(2)
+    tolerance, patches = 1e-3, 0
+    for geometry in [g for g in hand.geometries if g.box_half is not None or g.cylinder is not None]:
+        for point in samples[rng.choice(len(samples), 6, replace=False)]:
+            pose = np.eye(4)
+            pose[:3, :3] = Rotation.random(random_state=int(rng.integers(1 << 30))).as_matrix()
+            pose[:3, 3] = point - pose[:3, :3] @ geometry.bound_centre
+            local = (samples - pose[:3, 3]) @ pose[:3, :3]
+            if geometry.box_half is not None:
+                inside = np.all(np.abs(local) <= geometry.box_half + tolerance, axis=1)
+            else:
+                radius, half_length = geometry.cylinder
+                inside = (np.linalg.norm(local[:, :2], axis=1) <= radius + tolerance) \
+                    & (np.abs(local[:, 2]) <= half_length + tolerance)
+            found = patch_samples(geometry, pose, target, tolerance)
+            np.testing.assert_array_equal(np.sort(found), np.flatnonzero(inside))
+            patches += len(found) > 0
+    assert patches > 10
+
+
 def test_parallel_gripper_squeeze_gives_force_closure_with_the_hand_force():
     _, _, object_T_hand, grasp = panda_side_squeeze()
     assert grasp is not None and grasp.force_closure

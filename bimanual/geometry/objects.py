@@ -82,6 +82,14 @@ class ObjectModel:
             self._contact_samples = self.surface_samples(count, seed=1)
         return self._contact_samples
 
+    def contact_sample_tree(self):
+        """A k-d tree (scipy cKDTree) of :meth:`contact_samples`' points, cached."""
+        if getattr(self, "_contact_sample_tree", None) is None:
+            from scipy.spatial import cKDTree
+
+            self._contact_sample_tree = cKDTree(self.contact_samples()[0])
+        return self._contact_sample_tree
+
     def collision_body(self):
         from bimanual.geometry.collision import Body, mesh_geometry
 

@@ -230,19 +230,25 @@ def epsilon_qhull(points: np.ndarray) -> float:
 def hull_volume(points: np.ndarray) -> float:
     """Volume of conv(points) in its ambient dimension; 0 for a flat or too small set.
 
-    qhull triangulates the boundary of the joggled input ("QJ": each coordinate moved by
-    about 1e-11 of the largest) instead of merging the facets that degenerate input makes
-    coplanar (a GWS's cone edges lie in 2-flats, so merging is most of an exact hull's time
-    in 6D). The volume is then summed over the simplices joining the *given* points of each
-    boundary simplex to the centroid: a point the joggle made a vertex lies on the exact
-    boundary, so the sum is the exact hull's volume, in half the time."""
+    qhull triangulates the boundary of the input moved by a fixed random joggle of 1e-9 of the
+    largest coordinate ("Qt"; its own joggle, "QJ", when that fails) instead of merging the
+    facets that degenerate input makes coplanar (a GWS's cone edges lie in 2-flats, so merging
+    is most of an exact hull's time in 6D). The volume is then summed over the simplices
+    joining the *given* points of each boundary simplex to the centroid: a point the joggle
+    made a vertex lies on the exact boundary, so the sum is the exact hull's volume (to about
+    the joggle), in half the time."""
     points = np.asarray(points, dtype=float)
     scale = float(np.max(np.abs(points))) if points.size else 0.0
     if scale == 0.0 or len(points) <= points.shape[1] or not _full_dimensional(points, scale):
         return 0.0
+    from bimanual.grasp.hull_kernels import simplex_volume_sum    # numba: loaded by the first volume
+
+    joggle = np.random.default_rng(0).uniform(-1e-9 * scale, 1e-9 * scale, points.shape)
     try:
-        simplices = ConvexHull(points, qhull_options="QJ").simplices
+        simplices = ConvexHull(points + joggle, qhull_options="Qt").simplices
     except QhullError:
-        return 0.0
-    corners = points[simplices] - points.mean(axis=0)
-    return float(np.abs(np.linalg.det(corners)).sum()) / factorial(points.shape[1])
+        try:
+            simplices = ConvexHull(points, qhull_options="QJ").simplices
+        except QhullError:
+            return 0.0
+    return simplex_volume_sum(points, simplices.astype(np.int64), points.mean(axis=0)) / factorial(points.shape[1])

@@ -21,13 +21,15 @@ the outcome is INSERTED."""
 
 
 @njit(cache=True, nogil=True)
-def _orthogonal(a: np.ndarray, out: np.ndarray) -> None:
+def _orthogonal(a: np.ndarray, out: np.ndarray, order: np.ndarray, x: np.ndarray) -> None:
     """out (d,): a vector orthogonal to the d - 1 rows of ``a`` (overwritten), scaled as the
     generalised cross product (norm: the rows' parallelotope volume; zero when they are
-    dependent): Gaussian elimination with full pivoting, then back substitution."""
+    dependent): Gaussian elimination with full pivoting, then back substitution. ``order``
+    (d,) int64 and ``x`` (d,) are work space (a caller's loop allocates them once)."""
     rows, columns = a.shape
     out[:] = 0.0
-    order = np.arange(columns)
+    for j in range(columns):
+        order[j] = j
     volume = 1.0
     for k in range(rows):
         best, pivot_row, pivot_column = 0.0, k, k
@@ -48,7 +50,7 @@ def _orthogonal(a: np.ndarray, out: np.ndarray) -> None:
             for j in range(k, columns):
                 a[i, j] -= factor * a[k, j]
     # the free unknown is the last column: U x = -u, then n = (x, 1) in the pivoted order
-    x = np.zeros(columns)
+    x[:] = 0.0
     x[columns - 1] = 1.0
     for k in range(rows - 1, -1, -1):
         total = a[k, columns - 1]
@@ -180,6 +182,7 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
     offsets = np.empty(new_count)
     flat = np.zeros(new_count, dtype=np.bool_)
     edges = np.empty((dimension - 1, dimension))
+    order, work = np.empty(dimension, dtype=np.int64), np.empty(dimension)
     for h in range(new_count):
         base = points[horizon[h, 0]]                      # the simplex's first corner
         size = 1.0
@@ -190,7 +193,7 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
                 edges[k, j] = corner[j] - base[j]
                 length += edges[k, j] ** 2
             size *= np.sqrt(length)
-        _orthogonal(edges, normals[h])
+        _orthogonal(edges, normals[h], order, work)
         norm = np.sqrt(np.sum(normals[h] ** 2))
         if norm <= 1e-10 * size:
             flat[h] = True
@@ -231,3 +234,35 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
         equations[visible[h], :dimension] = 0.0
         equations[visible[h], dimension] = -np.inf
     return INSERTED, facet_count + max(0, new_count - visible_count), new_count - visible_count
+
+
+@njit(cache=True, nogil=True)
+def simplex_volume_sum(points: np.ndarray, simplices: np.ndarray, apex: np.ndarray) -> float:
+    """Sum over the rows of ``simplices`` (k, d) of |det(points[row] - apex)|: d! times the
+    volume of the simplices joining each to ``apex`` (Gaussian elimination, partial pivoting)."""
+    dimension = points.shape[1]
+    a = np.empty((dimension, dimension))
+    total = 0.0
+    for s in range(simplices.shape[0]):
+        for i in range(dimension):
+            for j in range(dimension):
+                a[i, j] = points[simplices[s, i], j] - apex[j]
+        determinant = 1.0
+        for k in range(dimension):
+            pivot = k
+            for i in range(k + 1, dimension):
+                if abs(a[i, k]) > abs(a[pivot, k]):
+                    pivot = i
+            if a[pivot, k] == 0.0:
+                determinant = 0.0
+                break
+            if pivot != k:
+                for j in range(dimension):
+                    a[k, j], a[pivot, j] = a[pivot, j], a[k, j]
+            determinant *= a[k, k]
+            for i in range(k + 1, dimension):
+                factor = a[i, k] / a[k, k]
+                for j in range(k + 1, dimension):
+                    a[i, j] -= factor * a[k, j]
+        total += abs(determinant)
+    return total

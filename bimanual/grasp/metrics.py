@@ -177,9 +177,35 @@ def q_c1(contacts: ContactSet, edges: int = 8) -> float:
 
 
 def gws_volume(contacts: ContactSet, edges: int = 8) -> float:
-    """Volume of GWS_S (unit forces, linearised cones) in the 6D wrench space."""
-    generators = contact_wrench_generators(unit_force_contacts(contacts), edges).reshape(-1, 6)
+    """Volume of GWS_S (unit forces, linearised cones) in the 6D wrench space.
+
+    The contacts whose generators lie in the hull of the others' (:func:`inner_contacts`) are
+    left out of qhull's input: the hull is the same, and a parallel jaw's inner pad contacts
+    are about a quarter of its points and of qhull's time."""
+    unit = unit_force_contacts(contacts)
+    generators = contact_wrench_generators(unit.subset(~inner_contacts(unit)), edges).reshape(-1, 6)
     return hull_volume(np.vstack([generators, np.zeros((1, 6))]))
+
+
+def inner_contacts(contacts: ContactSet) -> np.ndarray:
+    """(n,) bool: the contacts whose position is a convex combination of other contacts with
+    the same cone (normal, friction, torsional friction and force limit), found one by one
+    among those not yet marked. For a fixed cone edge e_k a generator (e_k, r x e_k / rho) is
+    affine in the position, so such a contact's generators are the same combination of the
+    others': inside the hull of theirs, whatever else the hull holds."""
+    from scipy.optimize import nnls
+
+    keys = np.column_stack([contacts.normals, contacts.friction, contacts.torsional_friction, contacts.force_limits])
+    _, groups = np.unique(keys, axis=0, return_inverse=True)
+    inner = np.zeros(contacts.count, dtype=bool)
+    tolerance = 1e-12 * (1.0 + float(np.max(np.abs(contacts.positions))))
+    for group in np.flatnonzero(np.bincount(groups.ravel()) >= 3):
+        members = np.flatnonzero(groups.ravel() == group)
+        for i in members:
+            others = [m for m in members if m != i and not inner[m]]
+            weights = np.vstack([contacts.positions[others].T, np.ones(len(others))])    # sum of weights 1
+            inner[i] = nnls(weights, np.append(contacts.positions[i], 1.0))[1] <= tolerance
+    return inner
 
 
 def q_c2(contacts: ContactSet, edges: int = 8, volume_max: float = VOLUME_MAX_SEED_000) -> float:
@@ -193,9 +219,9 @@ def least_normal_force(contacts: ContactSet, external_wrench, edges: int = 8) ->
     LP over the linearised cones' edge magnitudes a >= 0: the contact forces are
     f_i = sum_k a_ik e_ik, their wrench G f must cancel w_o (force N, torque N m about c),
     and sum_i f_i . n_i is minimised. Force limits are not applied (seed 000, eq. 9).
-    Returns inf when no contact forces can balance w_o.
+    Returns inf when no contact forces can balance w_o. Solved by :mod:`bimanual.grasp.simplex`.
     """
-    from scipy.optimize import linprog
+    from bimanual.grasp.simplex import OPTIMAL, solve
 
     wrench = np.asarray(external_wrench, dtype=float)
     if wrench.shape != (6,) or not np.all(np.isfinite(wrench)):
@@ -204,8 +230,8 @@ def least_normal_force(contacts: ContactSet, external_wrench, edges: int = 8) ->
     moments = np.cross(contacts.lever_arms[:, None, :], cone)
     columns = np.concatenate([cone, moments], axis=2).reshape(-1, 6).T                # (6, n m)
     normal_parts = np.einsum("nkj,nj->nk", cone, contacts.normals).reshape(-1)
-    result = linprog(normal_parts, A_eq=columns, b_eq=-wrench, bounds=(0, None), method="highs")
-    return float(result.fun) if result.status == 0 else float("inf")
+    status, total, _ = solve(normal_parts, np.ascontiguousarray(columns), -wrench)
+    return total if status == OPTIMAL else float("inf")
 
 
 def q_c3(contacts: ContactSet, external_wrench, edges: int = 8) -> float:

@@ -125,21 +125,24 @@ class HypothesisSet:
             raise InvalidInputError("no approach ray hits the object: is the grid spacing larger than the object?")
         self.hand_spec = hand_spec
         ray_directions = np.array([ray.direction for ray in self.rays])
-        tilts = [tilted_directions(ray_directions, alpha, parameters.azimuths) for alpha in parameters.alphas]
-        self.entries = [(ray_index, alpha, direction, standoff, roll, preshape)
-                        for ray_index in range(len(self.rays))
-                        for alpha, directions in zip(parameters.alphas, tilts)
-                        for direction in directions[ray_index]
+        self.tilts = [tilted_directions(ray_directions, alpha, parameters.azimuths) for alpha in parameters.alphas]
+        # the hypotheses of one ray, in order; hypothesis e is entry e % len of ray e // len
+        self.alphas = tuple(parameters.alphas)
+        self.per_ray = [(a, d, standoff, roll, preshape)
+                        for a, directions in enumerate(self.tilts)
+                        for d in range(directions.shape[1])
                         for standoff in parameters.standoffs
                         for roll in parameters.rolls
                         for preshape in preshapes]
-        self.order = np.random.default_rng(seed).permutation(len(self.entries))
+        self.order = np.random.default_rng(seed).permutation(len(self.rays) * len(self.per_ray))
 
     def __len__(self) -> int:
-        return len(self.entries)
+        return len(self.order)
 
     def __getitem__(self, index: int) -> Hypothesis:
-        ray_index, alpha, direction, standoff, roll, preshape = self.entries[self.order[index]]
+        ray_index, entry = divmod(int(self.order[index]), len(self.per_ray))
+        a, d, standoff, roll, preshape = self.per_ray[entry]
+        alpha, direction = self.alphas[a], self.tilts[a][ray_index, d]
         object_T_hand = hand_pose(self.rays[ray_index].point, direction, roll, standoff,
                                   self.hand_spec.approach_axis, self.hand_spec.palm_point)
         return Hypothesis(index, object_T_hand, preshape, ray_index, float(alpha), float(standoff), float(roll))

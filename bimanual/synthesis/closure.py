@@ -168,36 +168,47 @@ about the samples' spacing, since a curved pad touches a faceted surface at few 
 
 
 def _contacts(hand, target, target_body, tolerance: float) -> list[HandContact]:
-    """Contacts of the placed hand. A body touches over a patch: for a box or a cylinder (a
-    finger pad, a phalanx) the object's surface samples inside the body grown by the
-    tolerance, for a mesh the samples within MESH_PATCH_TOLERANCE of its surface. The patch is
+    """Contacts of the placed hand. A body touches over a patch (:func:`patch_samples`),
     represented by its nearest point and its extremes along its two principal axes, so that a
     flat jaw resists torsion as a real one does."""
     found = []
-    samples, sample_normals = target.contact_samples()
+    samples, _ = target.contact_samples()
     for geometry, pose in zip(hand.geometries, hand.placed_poses):
         gap, _, on_object = distance(geometry.body, target_body)
         if gap > tolerance:
             continue
         points = [on_object]
-        local = (samples - pose[:3, 3]) @ pose[:3, :3]
-        if geometry.box_half is not None:
-            inside = np.all(np.abs(local) <= geometry.box_half + tolerance, axis=1)
-        elif geometry.cylinder is not None:
-            radius, half_length = geometry.cylinder
-            inside = (np.hypot(local[:, 0], local[:, 1]) <= radius + tolerance) \
-                & (np.abs(local[:, 2]) <= half_length + tolerance)
-        elif geometry.mesh is not None:
-            inside = _near_mesh(geometry, local, MESH_PATCH_TOLERANCE)
-        else:
-            inside = np.zeros(len(samples), dtype=bool)
-        points.extend(_patch_extremes(samples[inside]))
+        points.extend(_patch_extremes(samples[patch_samples(geometry, pose, target, tolerance)]))
         found.extend((geometry, point) for point in points)
     if not found:
         return []
     positions, normals = _surface_normals(target.mesh, np.array([p for _, p in found]))
     return [HandContact(point, normal, geometry.link, geometry.finger, geometry.joint_id)
             for (geometry, _), point, normal in zip(found, positions, normals)]
+
+
+def patch_samples(geometry, pose: np.ndarray, target, tolerance: float) -> np.ndarray:
+    """Indices of the object's surface samples (``target.contact_samples``) in a hand body's
+    contact patch, the body at ``pose`` (object frame): for a box or a cylinder (a finger pad,
+    a phalanx) the samples inside the body grown by the tolerance, for a mesh those within
+    MESH_PATCH_TOLERANCE of its surface. Only the samples within the body's bounding sphere,
+    grown by twice that reach, are looked at (a k-d tree of the samples finds them)."""
+    samples, _ = target.contact_samples()
+    reach = MESH_PATCH_TOLERANCE if geometry.mesh is not None else tolerance
+    centre = pose[:3, :3] @ geometry.bound_centre + pose[:3, 3]
+    nearby = np.asarray(target.contact_sample_tree().query_ball_point(centre, geometry.bound_radius + 2 * reach),
+                        dtype=np.int64)
+    local = (samples[nearby] - pose[:3, 3]) @ pose[:3, :3]
+    if geometry.box_half is not None:
+        inside = np.all(np.abs(local) <= geometry.box_half + tolerance, axis=1)
+    elif geometry.cylinder is not None:
+        radius, half_length = geometry.cylinder
+        inside = (np.hypot(local[:, 0], local[:, 1]) <= radius + tolerance) & (np.abs(local[:, 2]) <= half_length + tolerance)
+    elif geometry.mesh is not None:
+        inside = _near_mesh(geometry, local, MESH_PATCH_TOLERANCE)
+    else:
+        inside = np.zeros(len(local), dtype=bool)
+    return nearby[inside]
 
 
 def _near_mesh(geometry, local: np.ndarray, reach: float) -> np.ndarray:

@@ -1,0 +1,97 @@
+"""A dense two-phase simplex for the small linear programs of grasp quality (Q_C3: six
+equality rows, a few hundred non-negative unknowns), compiled: scipy's linprog spends about
+2 ms a call preparing such a program for HiGHS, the pivots here take microseconds.
+
+    minimise c . x  subject to  A x = b,  x >= 0
+
+Bland's rule (the lowest index enters, ties leave by the lowest index) makes every pivot
+sequence finite, degenerate or not.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+OPTIMAL, INFEASIBLE, UNBOUNDED = 0, 1, 2
+
+
+@njit(cache=True, nogil=True)
+def _pivot(tableau, basis, row, column):
+    tableau[row] /= tableau[row, column]
+    for r in range(tableau.shape[0]):
+        if r != row and tableau[r, column] != 0.0:
+            tableau[r] -= tableau[r, column] * tableau[row]
+    basis[row] = column
+
+
+@njit(cache=True, nogil=True)
+def _optimise(tableau, basis, columns, cost_tolerance, tolerance):
+    """Pivot until no reduced cost (the last row) among the first ``columns`` is below
+    -cost_tolerance (pivots need an entry above ``tolerance``); False when a column can grow
+    without bound."""
+    rows = tableau.shape[0] - 1
+    while True:
+        entering = -1
+        for j in range(columns):
+            if tableau[rows, j] < -cost_tolerance:
+                entering = j
+                break
+        if entering < 0:
+            return True
+        leaving, best = -1, np.inf
+        for r in range(rows):
+            if tableau[r, entering] > tolerance:
+                ratio = tableau[r, -1] / tableau[r, entering]
+                if ratio < best - tolerance or (ratio <= best + tolerance and leaving >= 0
+                                                 and basis[r] < basis[leaving]):
+                    leaving, best = r, ratio
+        if leaving < 0:
+            return False
+        _pivot(tableau, basis, leaving, entering)
+
+
+@njit(cache=True, nogil=True)
+def solve(cost, matrix, rhs, tolerance=1e-10):
+    """(status, c . x, x) of the program above; status OPTIMAL, INFEASIBLE or UNBOUNDED (then
+    the value is +inf). ``tolerance`` is relative: to the largest |A|, |b| entry for pivots
+    and feasibility, to the largest |c| for reduced costs."""
+    rows, columns = matrix.shape
+    cost_tolerance = tolerance * max(np.max(np.abs(cost)), 1e-300)
+    tolerance = tolerance * max(np.max(np.abs(matrix)), np.max(np.abs(rhs)), 1e-300)
+    # phase 1: an artificial unknown per row (b >= 0 after flipping rows), their sum minimised
+    tableau = np.zeros((rows + 1, columns + rows + 1))
+    basis = np.empty(rows, dtype=np.int64)
+    for r in range(rows):
+        sign = -1.0 if rhs[r] < 0 else 1.0
+        tableau[r, :columns] = sign * matrix[r]
+        tableau[r, columns + r] = 1.0
+        tableau[r, -1] = sign * rhs[r]
+        basis[r] = columns + r
+        tableau[rows, :columns] -= tableau[r, :columns]
+        tableau[rows, -1] -= tableau[r, -1]
+    _optimise(tableau, basis, columns, tolerance, tolerance)
+    if -tableau[rows, -1] > tolerance * max(1.0, rows):
+        return INFEASIBLE, np.inf, np.zeros(columns)
+    for r in range(rows):                     # artificials left at zero: pivot them out where a row allows
+        if basis[r] >= columns:
+            for j in range(columns):
+                if abs(tableau[r, j]) > tolerance:
+                    _pivot(tableau, basis, r, j)
+                    break
+    # phase 2: the reduced costs of c over the basis found (rows still artificial are redundant)
+    tableau[rows] = 0.0
+    tableau[rows, :columns] = cost
+    for r in range(rows):
+        if basis[r] < columns and cost[basis[r]] != 0.0:
+            tableau[rows] -= cost[basis[r]] * tableau[r]
+    for r in range(rows):
+        if basis[r] >= columns:
+            tableau[r, :columns] = 0.0        # a redundant row: keep it out of the ratio tests
+    if not _optimise(tableau, basis, columns, cost_tolerance, tolerance):
+        return UNBOUNDED, np.inf, np.zeros(columns)
+    solution = np.zeros(columns)
+    for r in range(rows):
+        if basis[r] < columns:
+            solution[basis[r]] = tableau[r, -1]
+    return OPTIMAL, float(np.dot(cost, solution)), solution
