@@ -7,12 +7,13 @@
    the Allegro hand on the coffee mug (targets of the grasp-database issue: <= 50 ms and
    <= 150 ms per force-closure grasp on one core).
    Also the database's write time, the spread of the grasps over the object (the share of 26
-   directions from its centre of mass holding a grasp), and a worker's start-up.
+   directions from its centre of mass holding a grasp), the same with the enumeration's
+   other order (--order tilts_in_turn, one build on one core), and a worker's start-up.
 2. Where the time goes, on one core over the first --hypotheses of the enumeration (profiled
-   with cProfile, so the split is of the real functions): the enumeration, the prefilter (the
-   preshaped hand's collision test, which ends most hypotheses), closure (FCL), the
-   force-closure test (epsilon of GWS_S), the other metrics, and the two wrench-space
-   epsilons in newtons (GWS_F, GWS_U); each as a share of the time and in ms per
+   with cProfile, so the split is of the real functions): the enumeration, the prefilters (the
+   preshaped hand's collision test, which ends most hypotheses, and the closing volume),
+   closure (FCL), the force-closure test (epsilon of GWS_S), the other metrics, and the two
+   wrench-space epsilons in newtons (GWS_F, GWS_U); each as a share of the time and in ms per
    force-closure grasp.
 
 Usage: python scripts/bench_synthesis.py [--grasps 100] [--hypotheses 300] [--repeats 3]
@@ -44,17 +45,19 @@ CASES = (("panda_gripper", "cookie_box", 50.0), ("allegro_right", "coffee_mug", 
 # (label, function, the caller it is counted under or None for all): cumulative seconds
 PARTS = (("enumeration (hypothesis poses)", "__getitem__", "split"),
          ("prefilter: the preshaped hand's collision test", "_preshape_collides", None),
+         ("prefilter: the closing volume", "misses", None),
          ("closure", "close_hand", None), ("force-closure test", "unit_epsilon_s", None),
          ("metrics", "contact_set_metrics", None), ("Q_C3", "q_c3", None), ("Q_D2", "q_d2", None),
          ("realizable forces", "contact_force_limits", None),
          ("epsilon_F_N, epsilon_U_N", "epsilon_incremental", "evaluate_grasp"))
 
 
-def built(hand: str, object_name: str, count: int, workers: int) -> tuple[float, dict, float]:
+def built(hand: str, object_name: str, count: int, workers: int, order: str = "shuffled") -> tuple[float, dict, float]:
     """Wall seconds, the build's summary and the spread of its grasps over the object."""
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
-        summary = build_grasps(hand, object_name, str(Path(folder) / "g.db"), count, workers=workers)
+        summary = build_grasps(hand, object_name, str(Path(folder) / "g.db"), count, workers=workers,
+                               parameters=ApproachParameters(order=order))
         seconds = time.perf_counter() - start
         with GraspDatabase(str(Path(folder) / "g.db"), create=False) as database:
             grasps = database.grasps(hand, resolve_object(object_name).name)
@@ -134,6 +137,11 @@ def main() -> None:
                   f"{per_grasp:.0f} ms per force-closure grasp ({per_grasps[0]:.0f}-{per_grasps[-1]:.0f}){note}; "
                   f"database writes {summary['write_seconds'] * 1e3:.0f} ms; grasps in {100 * covered:.0f} % of "
                   "26 directions")
+        seconds, summary, covered = built(hand, object_name, args.grasps, 1, "tilts_in_turn")
+        print(f"   with --order tilts_in_turn, 1 worker: {summary['force_closure']} force-closure grasps from "
+              f"{summary['hypotheses']} hypotheses (yield {summary['force_closure'] / summary['hypotheses']:.3f}): "
+              f"{seconds / max(summary['force_closure'], 1) * 1e3:.0f} ms per force-closure grasp (one build); "
+              f"grasps in {100 * covered:.0f} % of 26 directions")
         imports, setup = start_up(hand, object_name)
         print(f"   a fresh worker's start-up, once per worker and build: {imports:.2f} s of imports, "
               f"{setup:.2f} s of setup (models, mesh, FCL body, hypotheses)")

@@ -95,6 +95,79 @@ def test_a_contact_patch_holds_every_sample_inside_the_grown_body(hand_name, obj
     assert patches > 10
 
 
+@pytest.mark.parametrize("hand_name", ["panda_gripper", "allegro_right"])
+def test_the_closing_volume_holds_the_hand_in_every_closing_posture(hand_name):
+    """Postures with each closing joint anywhere between its preshape value and its limit in
+    the closing direction (every posture a closure can pass through): every vertex of every
+    moving body lies inside one of the closing volume's boxes."""
+    from bimanual.synthesis.closing_volume import closing_volume
+
+    hand = hand_model(hand_name)
+    rng = np.random.default_rng(1)
+    moving = hand.bodies_moved_by(list(hand.spec.closing_joints))
+    for name in hand.spec.preshapes:
+        preshape = hand.preshape(name)
+        volume = closing_volume(hand, preshape, 0.0)
+        for _ in range(30):
+            q = hand.configuration(preshape)
+            for joint in hand.spec.closing_joints:
+                limit = hand.upper[joint] if hand.spec.closing_direction[joint] > 0 else hand.lower[joint]
+                q[hand.q_index[joint]] = rng.uniform(*sorted((q[hand.q_index[joint]], limit)))
+            for index, pose in zip(moving, hand.geometry_poses(q, moving)):
+                vertices = hand.geometries[index].surface.vertices @ pose[:3, :3].T + pose[:3, 3]
+                assert any(np.all(np.abs(vertices - box[:3, 3]) <= size / 2 + 1e-9)
+                           for box, size in zip(volume.poses, volume.sizes)), hand.geometries[index].name
+
+
+def test_the_closing_volume_prefilter_loses_no_grasp():
+    """The first hypotheses of the enumeration, and the same hands pulled 0.15 m back from the
+    object, closed with and without the closing-volume prefilter: the same grasps (or none)
+    each time; the pulled-back hands are dropped before closing, and closing them anyway
+    touches the object with no finger."""
+    from dataclasses import replace
+
+    from bimanual.synthesis.build import resolve_object
+    from bimanual.synthesis.grasps import evaluate_grasp
+
+    hand, target = hand_model("panda_gripper"), resolve_object("cookie_box")
+    body = target.collision_body()
+    hypotheses = HypothesisSet(target.mesh, hand.spec, ApproachParameters(), seed=0)
+    dropped = grasps = 0
+    for index in range(120):
+        hypothesis = hypotheses[index]
+        back = hypothesis.object_T_hand.copy()
+        back[:3, 3] -= 0.15 * back[:3, :3] @ hand.spec.approach_axis
+        for candidate in (hypothesis, replace(hypothesis, object_T_hand=back)):
+            preshape = hand.preshape(candidate.preshape)
+            filtered = close_hand(hand, target, body, candidate.object_T_hand, preshape)
+            plain = close_hand(hand, target, body, candidate.object_T_hand, preshape, prefilter=False)
+            first, second = (evaluate_grasp(hand, target, candidate, c) for c in (filtered, plain))
+            assert (first is None) == (second is None)
+            if first is not None:
+                grasps += 1
+                assert first.force_closure == second.force_closure and first.joints == second.joints
+                np.testing.assert_array_equal([c.position for c in first.contacts], [c.position for c in second.contacts])
+            if filtered.closing_volume_empty:
+                dropped += 1
+                assert not plain.initial_collision and all(c.finger is None for c in plain.contacts)
+    assert grasps > 3 and dropped > 20
+
+
+def test_with_the_tilts_in_turn_the_enumeration_holds_the_same_hypotheses_in_the_seeds_order():
+    hand, target = hand_model("panda_gripper"), catalogue_object("cookie_box")
+    shuffled = HypothesisSet(target.mesh, hand.spec, ApproachParameters(), seed=4)
+    in_turn = HypothesisSet(target.mesh, hand.spec, ApproachParameters(order="tilts_in_turn"), seed=4)
+    np.testing.assert_array_equal(np.sort(shuffled.order), np.sort(in_turn.order))
+    alphas = ApproachParameters().alphas
+    assert [in_turn[k].alpha for k in range(30)] == [alpha for _ in range(10) for alpha in alphas]
+    tilt_of = np.array([entry[0] for entry in shuffled.per_ray])
+    for tilt in range(len(alphas)):                     # each tilt's hypotheses in the seed's order
+        np.testing.assert_array_equal(in_turn.order[tilt_of[in_turn.order % len(tilt_of)] == tilt],
+                                      shuffled.order[tilt_of[shuffled.order % len(tilt_of)] == tilt])
+    with pytest.raises(Exception, match="unknown enumeration order"):
+        ApproachParameters(order="best first")
+
+
 def test_parallel_gripper_squeeze_gives_force_closure_with_the_hand_force():
     _, _, object_T_hand, grasp = panda_side_squeeze()
     assert grasp is not None and grasp.force_closure

@@ -21,7 +21,7 @@ def _grasps_build(args) -> int:
         azimuths=args.azimuths,
         standoffs=number_list(args.standoffs, "--standoffs") if args.standoffs else defaults.standoffs,
         rolls=number_list(args.rolls, "--rolls") if args.rolls else defaults.rolls,
-        preshapes=tuple(args.preshapes.split(",")) if args.preshapes else None)
+        preshapes=tuple(args.preshapes.split(",")) if args.preshapes else None, order=args.order)
     label = obj if isinstance(obj, str) else obj.get("name", obj.get("catalogue"))
     with ray_cluster(args) as cluster, Progress(args.grasps, f"{args.hand} on {label}") as bar:
         summary = ray_summary(build_grasps(args.hand, obj, args.db, args.grasps, seed=args.seed, parameters=parameters,
@@ -102,6 +102,10 @@ def add_commands(commands) -> None:
     build.add_argument("--standoffs", default=None, help="standoffs theta, m (default 0.01,0.02)")
     build.add_argument("--rolls", default=None, help="rolls about the approach, rad (default 0,pi/2,pi,3pi/2)")
     build.add_argument("--preshapes", default=None, help="preshape names, comma-separated (default: all)")
+    build.add_argument("--order", choices=("shuffled", "tilts_in_turn"), default="shuffled",
+                       help="the enumeration's order: one list shuffled by the seed (default: the grasps spread "
+                            "most over the object), or the tilts taking turns in it (force-closure grasps come "
+                            "earlier, about 30 %% fewer hypotheses, but spread less)")
     build.add_argument("--db", required=True, help="SQLite file (created if missing)")
     build.add_argument("--grasps", type=int, required=True, help="target number of force-closure grasps")
     build.add_argument("--seed", type=int, default=0, help="order of the hypotheses (default 0)")

@@ -18,10 +18,14 @@ from bimanual.errors import InvalidInputError
 from bimanual.spatial import cross, rotation_about, rotation_between, turned
 
 
+ORDERS = ("shuffled", "tilts_in_turn")
+
+
 @dataclass(frozen=True)
 class ApproachParameters:
     """Seed 001 Table 6 by default: delta 0.01 m, alpha in [0, pi/3], theta 0.01 and 0.02 m,
-    rolls 0, pi/2, pi, 3pi/2 (the table's 2 pi repeats 0 and is left out)."""
+    rolls 0, pi/2, pi, 3pi/2 (the table's 2 pi repeats 0 and is left out). ``order``: the
+    enumeration's order (see HypothesisSet), "shuffled" or "tilts_in_turn"."""
 
     delta: float = 0.01
     alphas: tuple[float, ...] = (0.0, np.pi / 6, np.pi / 3)
@@ -29,8 +33,11 @@ class ApproachParameters:
     standoffs: tuple[float, ...] = (0.01, 0.02)
     rolls: tuple[float, ...] = (0.0, np.pi / 2, np.pi, 3 * np.pi / 2)
     preshapes: tuple[str, ...] | None = None   # None: every preshape of the hand
+    order: str = "shuffled"
 
     def __post_init__(self):
+        if self.order not in ORDERS:
+            raise InvalidInputError(f"unknown enumeration order {self.order!r}; known: {', '.join(ORDERS)}")
         if not (self.delta > 0 and self.azimuths >= 1 and all(0 <= a <= np.pi / 2 for a in self.alphas)):
             raise InvalidInputError("the approach grid spacing delta must be > 0 m, azimuths >= 1, and the "
                                     "tilts alpha within [0, pi/2] rad")
@@ -112,8 +119,15 @@ class Hypothesis:
 
 
 class HypothesisSet:
-    """Every hypothesis of the parameters, in an order shuffled by ``seed`` (so that the first N
-    spread over the whole object); hypothesis i is built on demand and is the same each time."""
+    """Every hypothesis of the parameters; hypothesis i is built on demand and is the same each
+    time. The order is shuffled by ``seed``, so that the first N spread over the whole object.
+    With ``order`` "tilts_in_turn" the tilts alpha then take turns: the first hypothesis of each
+    tilt's shuffled list, then the second of each, and so on. The approach along the surface
+    normal has the fewest hypotheses (one direction, against ``azimuths`` for each tilt) and
+    closes in force closure most often (Panda gripper on the cookie box: 12 % against 4 % and
+    0.3 %), so force-closure grasps come earlier (100 from 2,446 hypotheses against 3,399), but
+    they spread less over the object (65 % of 26 directions from its centre against 81 %): the
+    default stays one shuffled list."""
 
     def __init__(self, mesh, hand_spec, parameters: ApproachParameters, seed: int = 0):
         preshapes = parameters.preshapes or tuple(hand_spec.preshapes)
@@ -134,7 +148,15 @@ class HypothesisSet:
                         for standoff in parameters.standoffs
                         for roll in parameters.rolls
                         for preshape in preshapes]
-        self.order = np.random.default_rng(seed).permutation(len(self.rays) * len(self.per_ray))
+        order = np.random.default_rng(seed).permutation(len(self.rays) * len(self.per_ray))
+        if parameters.order == "tilts_in_turn":
+            tilts = np.array([entry[0] for entry in self.per_ray])[order % len(self.per_ray)]
+            turn = np.zeros(len(order), dtype=np.int64)
+            for tilt in range(len(self.tilts)):
+                mine = np.flatnonzero(tilts == tilt)
+                turn[mine] = np.arange(len(mine))
+            order = order[np.lexsort((tilts, turn))]
+        self.order = order
 
     def __len__(self) -> int:
         return len(self.order)

@@ -88,7 +88,11 @@ def _run_batch(span: tuple[int, int]) -> tuple[int, int, list, float]:
 
 
 def _parameters_dict(parameters: ApproachParameters) -> dict:
+    """The parameters as recorded with a build (JSON values). The default order is left out,
+    as before the order could be chosen, so that the builds of earlier databases resume."""
     values = asdict(parameters)
+    if values["order"] == ApproachParameters.order:
+        del values["order"]
     return {key: (list(value) if isinstance(value, tuple) else value) for key, value in values.items()}
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bimanual.geometry.collision import collide, distance
+from bimanual.synthesis.closing_volume import closing_volume
 
 
 @dataclass(frozen=True)
@@ -34,12 +35,14 @@ class HandContact:
 @dataclass
 class ClosureResult:
     """joints: final joint values {name: rad or m}; contacts; steps taken; initial_collision is
-    True when the preshaped hand already overlapped the object (the hypothesis is void)."""
+    True when the preshaped hand already overlapped the object (the hypothesis is void);
+    closing_volume_empty when no finger could reach the object (not closed, no contacts)."""
 
     joints: dict[str, float]
     contacts: list[HandContact] = field(default_factory=list)
     steps: int = 0
     initial_collision: bool = False
+    closing_volume_empty: bool = False
 
 
 def _surface_normals(mesh, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -50,7 +53,7 @@ def _surface_normals(mesh, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def close_hand(hand, target, target_body, object_T_hand: np.ndarray, preshape: dict[str, float],
                step: float = 0.03, bisections: int = 6, contact_tolerance: float = 1e-3,
-               max_steps: int = 400) -> ClosureResult:
+               max_steps: int = 400, prefilter: bool = True) -> ClosureResult:
     """Close ``hand`` (a HandModel) on ``target`` (an ObjectModel, whose FCL body is
     ``target_body`` at the identity) with the hand at object_T_hand, from ``preshape``.
 
@@ -59,11 +62,15 @@ def close_hand(hand, target, target_body, object_T_hand: np.ndarray, preshape: d
             a 0.03 step moves a jaw 3 mm).
         bisections: halvings of a colliding step (the final gap is below step / 2^bisections).
         contact_tolerance: bodies nearer than this to the surface make contacts, m.
+        prefilter: drop the hypothesis before any closure step when the hand's closing
+            volume (bimanual.synthesis.closing_volume) holds no part of the object.
     """
     spec = hand.spec
     q = hand.configuration(preshape)
     if _preshape_collides(hand, target_body, object_T_hand, q):
         return ClosureResult(hand.joint_values(q), initial_collision=True)
+    if prefilter and closing_volume(hand, preshape, contact_tolerance).misses(target_body, object_T_hand):
+        return ClosureResult(hand.joint_values(q), closing_volume_empty=True)
 
     coupling = {}
     for _, joints in spec.actuators:
