@@ -55,20 +55,22 @@ def test_group_b_analytic_polygons():
 
 def test_the_volume_leaves_out_inner_pad_contacts_and_keeps_qhulls_value():
     """Two parallel pads with a 3 x 3 grid of contacts each (a parallel jaw on a box) and one
-    tilted contact: the grid's inner and edge-midpoint contacts are convex combinations of its
-    corners with the same cone, so they are left out, and the volume still equals qhull's on
-    every generator; a contact with its own normal is never left out."""
+    tilted contact, and a corner twice: the grid's inner and edge-midpoint contacts (and one of
+    the coincident two) are convex combinations of its corners with the same cone, so they are
+    left out, and the volume still equals qhull's on every generator; a contact with its own
+    normal is never left out."""
     from bimanual.grasp.metrics import gws_volume, inner_contacts
 
     grid = np.array([(y, z) for y in (-0.01, 0.0, 0.01) for z in (-0.01, 0.0, 0.01)])
     positions = np.vstack([np.column_stack([np.full(9, -0.03), grid]), np.column_stack([np.full(9, 0.03), grid]),
-                           [[0.0, 0.02, 0.03]]])
-    normals = np.vstack([np.tile([1.0, 0, 0], (9, 1)), np.tile([-1.0, 0, 0], (9, 1)), [[0, -0.6, -0.8]]])
+                           [[0.0, 0.02, 0.03], [-0.03, -0.01, -0.01]]])                  # the last: corner 0 again
+    normals = np.vstack([np.tile([1.0, 0, 0], (9, 1)), np.tile([-1.0, 0, 0], (9, 1)), [[0, -0.6, -0.8], [1.0, 0, 0]]])
     contacts = ContactSet.create(positions, normals, 0.5, torque_scale=0.05)
     inner = inner_contacts(contacts)
     corners = [0, 2, 6, 8]
-    assert inner.sum() == 10 and not inner[corners].any() and not inner[[9 + c for c in corners]].any() and not inner[18]
-    explicit = GraspWrenchSpace(contacts.with_force_limits(np.ones(19), limit_kind="magnitude"), "S", 8).explicit_points()
+    assert inner.sum() == 11 and inner[[0, 19]].sum() == 1 and not inner[[2, 6, 8]].any()
+    assert not inner[[9 + c for c in corners]].any() and not inner[18]
+    explicit = GraspWrenchSpace(contacts.with_force_limits(np.ones(20), limit_kind="magnitude"), "S", 8).explicit_points()
     assert gws_volume(contacts) == pytest.approx(ConvexHull(explicit).volume, rel=1e-9)
 
 

@@ -203,6 +203,8 @@ def inner_contacts(contacts: ContactSet) -> np.ndarray:
         members = np.flatnonzero(groups.ravel() == group)
         for i in members:
             others = [m for m in members if m != i and not inner[m]]
+            if not others:
+                continue                                  # the last of coincident contacts stays
             weights = np.vstack([contacts.positions[others].T, np.ones(len(others))])    # sum of weights 1
             inner[i] = nnls(weights, np.append(contacts.positions[i], 1.0))[1] <= tolerance
     return inner

@@ -121,7 +121,7 @@ class BinColumns:
                 and self.words.ndim == 2 and self.words.shape[1] == width
                 and self.starts.shape == (bins, nx) and self.rows.shape == (bins, nx, (ny + 63) // 64)
                 and self.x_ranges.shape == (bins, 2) and self.z_levels.shape == (bins, width)
-                and int(np.bitwise_count(self.rows).sum()) == len(self.words))
+                and _count_bits(self.rows) == len(self.words))
 
     @property
     def arrays(self) -> tuple:
