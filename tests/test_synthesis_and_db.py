@@ -315,3 +315,20 @@ def test_a_database_of_the_old_schema_is_refused_and_left_intact(tmp_path):
     assert hashlib.sha256(old.read_bytes()).hexdigest() == before
     with sqlite3.connect(old) as connection:
         assert {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")} == {"meta", "grasps"}
+
+
+def test_a_build_in_the_other_order_is_its_own_build_and_an_unknown_order_is_refused(tmp_path):
+    """`grasps build --order tilts_in_turn` into a database that holds a build in the default
+    order: a second build (the default one recorded its parameters without an order, as
+    before the option), both kept; an unknown order: one line, exit 2, the database intact."""
+    db = tmp_path / "g.db"
+    subprocess.run(build_command(db, 3, "--workers", "1"), check=True, capture_output=True)
+    subprocess.run(build_command(db, 3, "--workers", "1", "--order", "tilts_in_turn"), check=True,
+                   capture_output=True)
+    with sqlite3.connect(db) as connection:
+        builds = [json.loads(row[0]) for row in connection.execute("SELECT parameters FROM builds ORDER BY id")]
+        counts = [row[0] for row in connection.execute("SELECT force_closure FROM builds ORDER BY id")]
+    assert "order" not in builds[0] and builds[1]["order"] == "tilts_in_turn" and counts == [3, 3]
+    before = db.read_bytes()
+    refused = subprocess.run(build_command(db, 3, "--order", "best_first"), capture_output=True, text=True)
+    assert refused.returncode == 2 and "--order" in refused.stderr and db.read_bytes() == before
