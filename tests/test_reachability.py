@@ -462,6 +462,14 @@ def test_packed_columns_round_trip_and_batch_fusion(both_arms):
     left, right = both_arms
     columns = BinColumns.of(left)
     np.testing.assert_array_equal(columns.to_reached(), left.reached)
+    # the two-pass transposition against the bits unpacked by numpy, voxel by voxel
+    nx, ny, nz = (int(v) for v in left.grid.shape)
+    cells = np.unpackbits(left.reached, axis=1, count=left.bins.count, bitorder="little").astype(bool)
+    along_z = np.zeros((left.bins.count, nx, ny, -(-nz // 64) * 64), dtype=bool)
+    along_z[..., :nz] = cells.reshape(nx, ny, nz, -1).transpose(3, 0, 1, 2)
+    reference = BinColumns.from_dense(np.packbits(along_z, axis=3, bitorder="little").view(np.uint64), (nx, ny, nz))
+    for name in ("words", "starts", "rows", "x_ranges", "z_levels"):
+        np.testing.assert_array_equal(getattr(columns, name), getattr(reference, name))
     maps = FusionMaps(left, right)
     rng = np.random.default_rng(0)
     pairs = []
@@ -530,8 +538,10 @@ def test_the_columns_beside_a_map_file_are_read_back_and_a_damaged_file_is_rebui
             cache.write_bytes(cache.read_bytes()[: cache.stat().st_size // 2])
         else:
             np.savez(cache, **{**stored, "words": stored["words"][:-1]})
-        again = BinColumns.of(ReachabilityMap.load(tmp_path / "left.h5", lazy=True))
+        reloaded = ReachabilityMap.load(tmp_path / "left.h5", lazy=True)
+        again = BinColumns.of(reloaded)
         np.testing.assert_array_equal(again.words, written.words)
+        assert not isinstance(reloaded.__dict__["_reached"], np.ndarray)     # read for the transposition, not kept
         assert len(np.load(cache)["words"]) == len(written.words)           # rewritten whole
 
 

@@ -90,12 +90,27 @@ class BinColumns:
                     return columns
             except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
                 pass                                  # unreadable: transpose again and rewrite it
-        dense = np.zeros((bins, nx, ny, (nz + 63) // 64), dtype=np.uint64)
-        _transpose(reachability.reached, nx, ny, nz, dense)
-        columns = cls.from_dense(dense, (nx, ny, nz))
+        columns = cls.transposed(reachability.read_bits(), (nx, ny, nz), bins)
         if cache is not None:
             _write_cache(cache, Path(source), columns)
         return columns
+
+    @classmethod
+    def transposed(cls, reached: np.ndarray, shape: tuple[int, int, int], bins: int) -> "BinColumns":
+        """The compact columns of a map's bits (``reached``, the layout of
+        :mod:`bimanual.reachability.bits`), in two passes over them: which columns are filled,
+        then their words (no dense copy of every column)."""
+        nx, ny, nz = (int(v) for v in shape)
+        width = (nz + 63) // 64
+        rows = np.zeros((bins, nx, (ny + 63) // 64), dtype=np.uint64)
+        _filled_rows(reached, nx, ny, nz, rows)
+        counts = _row_counts(rows).ravel()
+        starts = (np.cumsum(counts) - counts).reshape(bins, nx)
+        words = np.zeros((int(counts.sum()), width), dtype=np.uint64)
+        _fill_words(reached, nx, ny, nz, rows, starts, words)
+        has_row = counts.reshape(bins, nx) > 0
+        return cls(words, starts, rows, _x_ranges(has_row), _z_levels(words, starts, len(words)),
+                   (nx, ny, nz))
 
     @classmethod
     def from_dense(cls, dense: np.ndarray, shape: tuple[int, int, int]) -> "BinColumns":
@@ -107,11 +122,8 @@ class BinColumns:
         padded = np.zeros((bins, nx, -(-ny // 64) * 64), dtype=bool)
         padded[..., :ny] = filled
         rows = np.packbits(padded, axis=2, bitorder="little").view(np.uint64)
-        has_row = filled.any(axis=2)                                        # (bins, nx)
-        x_ranges = np.stack([np.where(has_row.any(axis=1), has_row.argmax(axis=1), nx),
-                             np.where(has_row.any(axis=1), nx - has_row[:, ::-1].argmax(axis=1), 0)], axis=1)
         z_levels = np.bitwise_or.reduce(dense.reshape(bins, nx * ny, width), axis=1)
-        return cls(np.ascontiguousarray(dense[filled]), starts, np.ascontiguousarray(rows), x_ranges.astype(np.int64),
+        return cls(np.ascontiguousarray(dense[filled]), starts, np.ascontiguousarray(rows), _x_ranges(filled.any(axis=2)),
                    z_levels, tuple(int(v) for v in shape))
 
     def _consistent(self, bins: int) -> bool:
@@ -169,23 +181,75 @@ def reached_of_dense(dense: np.ndarray, shape: tuple[int, int, int]) -> np.ndarr
     return reached
 
 
+def _x_ranges(has_row: np.ndarray) -> np.ndarray:
+    """(bins, 2) int64 [first, last + 1) of the rows holding any column ((bins, nx) bool)."""
+    bins, nx = has_row.shape
+    some = has_row.any(axis=1)
+    return np.stack([np.where(some, has_row.argmax(axis=1), nx),
+                     np.where(some, nx - has_row[:, ::-1].argmax(axis=1), 0)], axis=1).astype(np.int64)
+
+
 @njit(cache=True, nogil=True, parallel=True)
-def _transpose(reached, nx, ny, nz, words):
-    """words[b, ix, iy, iz >> 6] bit iz & 63 = bit b of voxel (ix, iy, iz)."""
+def _filled_rows(reached, nx, ny, nz, rows):
+    """rows[b, ix] bit iy: voxel column (ix, iy) holds a cell of bin b (rows zero on entry;
+    each ix is one thread's, so no two write the same word)."""
     nbytes = reached.shape[1]
     for ix in prange(nx):
         for iy in range(ny):
+            flag = np.uint64(1) << np.uint64(iy & 63)
             for iz in range(nz):
                 voxel = (ix * ny + iy) * nz + iz
-                flag = np.uint64(1) << np.uint64(iz & 63)
-                word = iz >> 6
                 for byte in range(nbytes):
                     value = reached[voxel, byte]
                     if value == 0:
                         continue
                     for bit in range(8):
                         if (value >> bit) & 1:
-                            words[bin_of(byte, bit), ix, iy, word] |= flag
+                            rows[bin_of(byte, bit), ix, iy >> 6] |= flag
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _row_counts(rows):
+    """(bins, nx) int64: the filled columns of each row."""
+    bins, nx, width = rows.shape
+    counts = np.zeros((bins, nx), dtype=np.int64)
+    for b in prange(bins):
+        for ix in range(nx):
+            for w in range(width):
+                counts[b, ix] += _popcount(rows[b, ix, w])
+    return counts
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _fill_words(reached, nx, ny, nz, rows, starts, words):
+    """words[column of (b, ix, iy), iz >> 6] bit iz & 63 = bit b of voxel (ix, iy, iz)."""
+    nbytes = reached.shape[1]
+    for ix in prange(nx):
+        for iy in range(ny):
+            for iz in range(nz):
+                voxel = (ix * ny + iy) * nz + iz
+                flag = np.uint64(1) << np.uint64(iz & 63)
+                for byte in range(nbytes):
+                    value = reached[voxel, byte]
+                    if value == 0:
+                        continue
+                    for bit in range(8):
+                        if (value >> bit) & 1:
+                            b = bin_of(byte, bit)
+                            words[_position(starts[b, ix], rows[b, ix], iy), iz >> 6] |= flag
+
+
+@njit(cache=True, nogil=True)
+def _z_levels(words, starts, count):
+    """(bins, W) the OR of each bin's words (bin b's are starts[b, 0] up to the next bin's)."""
+    bins = starts.shape[0]
+    levels = np.zeros((bins, words.shape[1]), dtype=np.uint64)
+    for b in range(bins):
+        last = starts[b + 1, 0] if b + 1 < bins else count
+        for k in range(starts[b, 0], last):
+            for w in range(words.shape[1]):
+                levels[b, w] |= words[k, w]
+    return levels
 
 
 @njit(cache=True, nogil=True, parallel=True)

@@ -85,6 +85,12 @@ class ReachabilityMap:
         self._index = None
         self.source = None
 
+    def read_bits(self) -> np.ndarray:
+        """The bits; when they are still in the file (a lazy load), read for this caller alone
+        and not kept (a transposition into columns needs them once)."""
+        bits = self.__dict__["_reached"]
+        return bits.read() if isinstance(bits, _BitsInFile) else bits
+
     def query(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Reachable (N,) bool and the voxel's reachability index (N,) for TCP poses (N, 4, 4)."""
         from bimanual.reachability.kernels import query
