@@ -221,9 +221,10 @@ def least_normal_force(contacts: ContactSet, external_wrench, edges: int = 8) ->
     LP over the linearised cones' edge magnitudes a >= 0: the contact forces are
     f_i = sum_k a_ik e_ik, their wrench G f must cancel w_o (force N, torque N m about c),
     and sum_i f_i . n_i is minimised. Force limits are not applied (seed 000, eq. 9).
-    Returns inf when no contact forces can balance w_o. Solved by :mod:`bimanual.grasp.simplex`.
+    Returns inf when no contact forces can balance w_o. Solved by :mod:`bimanual.grasp.simplex`
+    (scipy's HiGHS when its pivots do not settle).
     """
-    from bimanual.grasp.simplex import OPTIMAL, solve
+    from bimanual.grasp.simplex import OPTIMAL, PIVOT_LIMIT, solve
 
     wrench = np.asarray(external_wrench, dtype=float)
     if wrench.shape != (6,) or not np.all(np.isfinite(wrench)):
@@ -233,6 +234,11 @@ def least_normal_force(contacts: ContactSet, external_wrench, edges: int = 8) ->
     columns = np.concatenate([cone, moments], axis=2).reshape(-1, 6).T                # (6, n m)
     normal_parts = np.einsum("nkj,nj->nk", cone, contacts.normals).reshape(-1)
     status, total, _ = solve(normal_parts, np.ascontiguousarray(columns), -wrench)
+    if status == PIVOT_LIMIT:                     # rounding the simplex could not settle: HiGHS decides
+        from scipy.optimize import linprog
+
+        result = linprog(normal_parts, A_eq=columns, b_eq=-wrench, bounds=(0, None), method="highs")
+        return float(result.fun) if result.status == 0 else float("inf")
     return total if status == OPTIMAL else float("inf")
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-OPTIMAL, INFEASIBLE, UNBOUNDED = 0, 1, 2
+OPTIMAL, INFEASIBLE, UNBOUNDED, PIVOT_LIMIT = 0, 1, 2, 3
 
 
 @njit(cache=True, nogil=True)
@@ -28,17 +28,18 @@ def _pivot(tableau, basis, row, column):
 @njit(cache=True, nogil=True)
 def _optimise(tableau, basis, columns, cost_tolerance, tolerance):
     """Pivot until no reduced cost (the last row) among the first ``columns`` is below
-    -cost_tolerance (pivots need an entry above ``tolerance``); False when a column can grow
-    without bound."""
+    -cost_tolerance (pivots need an entry above ``tolerance``): OPTIMAL, UNBOUNDED when a
+    column can grow without bound, PIVOT_LIMIT after 50 pivots per row and column (rounding
+    that Bland's rule cannot settle)."""
     rows = tableau.shape[0] - 1
-    while True:
+    for _ in range(50 * (rows + columns)):
         entering = -1
         for j in range(columns):
             if tableau[rows, j] < -cost_tolerance:
                 entering = j
                 break
         if entering < 0:
-            return True
+            return OPTIMAL
         leaving, best = -1, np.inf
         for r in range(rows):
             if tableau[r, entering] > tolerance:
@@ -47,15 +48,16 @@ def _optimise(tableau, basis, columns, cost_tolerance, tolerance):
                                                  and basis[r] < basis[leaving]):
                     leaving, best = r, ratio
         if leaving < 0:
-            return False
+            return UNBOUNDED
         _pivot(tableau, basis, leaving, entering)
+    return PIVOT_LIMIT
 
 
 @njit(cache=True, nogil=True)
 def solve(cost, matrix, rhs, tolerance=1e-10):
-    """(status, c . x, x) of the program above; status OPTIMAL, INFEASIBLE or UNBOUNDED (then
-    the value is +inf). ``tolerance`` is relative: to the largest |A|, |b| entry for pivots
-    and feasibility, to the largest |c| for reduced costs."""
+    """(status, c . x, x) of the program above; status OPTIMAL, INFEASIBLE, UNBOUNDED or
+    PIVOT_LIMIT (then the value is +inf). ``tolerance`` is relative: to the largest |A|, |b|
+    entry for pivots and feasibility, to the largest |c| for reduced costs."""
     rows, columns = matrix.shape
     cost_tolerance = tolerance * max(np.max(np.abs(cost)), 1e-300)
     tolerance = tolerance * max(np.max(np.abs(matrix)), np.max(np.abs(rhs)), 1e-300)
@@ -70,7 +72,8 @@ def solve(cost, matrix, rhs, tolerance=1e-10):
         basis[r] = columns + r
         tableau[rows, :columns] -= tableau[r, :columns]
         tableau[rows, -1] -= tableau[r, -1]
-    _optimise(tableau, basis, columns, tolerance, tolerance)
+    if _optimise(tableau, basis, columns, tolerance, tolerance) == PIVOT_LIMIT:
+        return PIVOT_LIMIT, np.inf, np.zeros(columns)
     if -tableau[rows, -1] > tolerance * max(1.0, rows):
         return INFEASIBLE, np.inf, np.zeros(columns)
     for r in range(rows):                     # artificials left at zero: pivot them out where a row allows
@@ -88,8 +91,9 @@ def solve(cost, matrix, rhs, tolerance=1e-10):
     for r in range(rows):
         if basis[r] >= columns:
             tableau[r, :columns] = 0.0        # a redundant row: keep it out of the ratio tests
-    if not _optimise(tableau, basis, columns, cost_tolerance, tolerance):
-        return UNBOUNDED, np.inf, np.zeros(columns)
+    outcome = _optimise(tableau, basis, columns, cost_tolerance, tolerance)
+    if outcome != OPTIMAL:
+        return outcome, np.inf, np.zeros(columns)
     solution = np.zeros(columns)
     for r in range(rows):
         if basis[r] < columns:
