@@ -146,7 +146,8 @@ def test_the_closing_volume_prefilter_loses_no_grasp():
             if first is not None:
                 grasps += 1
                 assert first.force_closure == second.force_closure and first.joints == second.joints
-                np.testing.assert_array_equal([c.position for c in first.contacts], [c.position for c in second.contacts])
+                np.testing.assert_array_equal([c.position for c in first.contacts],
+                                              [c.position for c in second.contacts])
             if filtered.closing_volume_empty:
                 dropped += 1
                 assert not plain.initial_collision and all(c.finger is None for c in plain.contacts)

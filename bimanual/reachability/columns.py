@@ -123,8 +123,8 @@ class BinColumns:
         padded[..., :ny] = filled
         rows = np.packbits(padded, axis=2, bitorder="little").view(np.uint64)
         z_levels = np.bitwise_or.reduce(dense.reshape(bins, nx * ny, width), axis=1)
-        return cls(np.ascontiguousarray(dense[filled]), starts, np.ascontiguousarray(rows), _x_ranges(filled.any(axis=2)),
-                   z_levels, tuple(int(v) for v in shape))
+        return cls(np.ascontiguousarray(dense[filled]), starts, np.ascontiguousarray(rows),
+                   _x_ranges(filled.any(axis=2)), z_levels, tuple(int(v) for v in shape))
 
     def _consistent(self, bins: int) -> bool:
         nx, ny, nz = self.shape

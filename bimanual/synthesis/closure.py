@@ -210,7 +210,8 @@ def patch_samples(geometry, pose: np.ndarray, target, tolerance: float) -> np.nd
         inside = np.all(np.abs(local) <= geometry.box_half + tolerance, axis=1)
     elif geometry.cylinder is not None:
         radius, half_length = geometry.cylinder
-        inside = (np.hypot(local[:, 0], local[:, 1]) <= radius + tolerance) & (np.abs(local[:, 2]) <= half_length + tolerance)
+        inside = (np.hypot(local[:, 0], local[:, 1]) <= radius + tolerance) \
+            & (np.abs(local[:, 2]) <= half_length + tolerance)
     elif geometry.mesh is not None:
         inside = _near_mesh(geometry, local, MESH_PATCH_TOLERANCE)
     else:
