@@ -101,16 +101,15 @@ class BinColumns:
         :mod:`bimanual.reachability.bits`), in two passes over them: which columns are filled,
         then their words (no dense copy of every column)."""
         nx, ny, nz = (int(v) for v in shape)
-        width = (nz + 63) // 64
         rows = np.zeros((bins, nx, (ny + 63) // 64), dtype=np.uint64)
-        _filled_rows(reached, nx, ny, nz, rows)
+        words = np.zeros((0, (nz + 63) // 64), dtype=np.uint64)
+        starts = np.zeros((bins, nx), dtype=np.int64)
+        _transpose_pass(reached, nx, ny, nz, rows, starts, words, False)
         counts = _row_counts(rows).ravel()
         starts = (np.cumsum(counts) - counts).reshape(bins, nx)
-        words = np.zeros((int(counts.sum()), width), dtype=np.uint64)
-        _fill_words(reached, nx, ny, nz, rows, starts, words)
-        has_row = counts.reshape(bins, nx) > 0
-        return cls(words, starts, rows, _x_ranges(has_row), _z_levels(words, starts, len(words)),
-                   (nx, ny, nz))
+        words = np.zeros((int(counts.sum()), words.shape[1]), dtype=np.uint64)
+        _transpose_pass(reached, nx, ny, nz, rows, starts, words, True)
+        return cls._with_ranges(words, starts, rows, (nx, ny, nz))
 
     @classmethod
     def from_dense(cls, dense: np.ndarray, shape: tuple[int, int, int]) -> "BinColumns":
@@ -122,9 +121,18 @@ class BinColumns:
         padded = np.zeros((bins, nx, -(-ny // 64) * 64), dtype=bool)
         padded[..., :ny] = filled
         rows = np.packbits(padded, axis=2, bitorder="little").view(np.uint64)
-        z_levels = np.bitwise_or.reduce(dense.reshape(bins, nx * ny, width), axis=1)
-        return cls(np.ascontiguousarray(dense[filled]), starts, np.ascontiguousarray(rows),
-                   _x_ranges(filled.any(axis=2)), z_levels, tuple(int(v) for v in shape))
+        return cls._with_ranges(np.ascontiguousarray(dense[filled]), starts, np.ascontiguousarray(rows),
+                                tuple(int(v) for v in shape))
+
+    @classmethod
+    def _with_ranges(cls, words, starts, rows, shape) -> "BinColumns":
+        """The columns of their words, starts and rows, with each bin's x range and z levels."""
+        has_row = (rows != 0).any(axis=2)                                   # (bins, nx)
+        some = has_row.any(axis=1)
+        nx = has_row.shape[1]
+        x_ranges = np.stack([np.where(some, has_row.argmax(axis=1), nx),
+                             np.where(some, nx - has_row[:, ::-1].argmax(axis=1), 0)], axis=1).astype(np.int64)
+        return cls(words, starts, rows, x_ranges, _z_levels(words, starts, len(words)), shape)
 
     def _consistent(self, bins: int) -> bool:
         nx, ny, nz = self.shape
@@ -143,10 +151,6 @@ class BinColumns:
     @property
     def bins(self) -> int:
         return len(self.starts)
-
-    @property
-    def nbytes(self) -> int:
-        return sum(array.nbytes for array in self.arrays)
 
     @property
     def column_shape(self) -> tuple[int, int, int]:
@@ -181,31 +185,30 @@ def reached_of_dense(dense: np.ndarray, shape: tuple[int, int, int]) -> np.ndarr
     return reached
 
 
-def _x_ranges(has_row: np.ndarray) -> np.ndarray:
-    """(bins, 2) int64 [first, last + 1) of the rows holding any column ((bins, nx) bool)."""
-    bins, nx = has_row.shape
-    some = has_row.any(axis=1)
-    return np.stack([np.where(some, has_row.argmax(axis=1), nx),
-                     np.where(some, nx - has_row[:, ::-1].argmax(axis=1), 0)], axis=1).astype(np.int64)
-
-
 @njit(cache=True, nogil=True, parallel=True)
-def _filled_rows(reached, nx, ny, nz, rows):
-    """rows[b, ix] bit iy: voxel column (ix, iy) holds a cell of bin b (rows zero on entry;
-    each ix is one thread's, so no two write the same word)."""
+def _transpose_pass(reached, nx, ny, nz, rows, starts, words, fill):
+    """A pass over every cell (bin b of voxel (ix, iy, iz)): without ``fill``, set bit iy of
+    rows[b, ix] (column (ix, iy) is filled; rows zero on entry); with it, set bit iz & 63 of
+    word iz >> 6 of the column's words (rows and starts complete). Each ix is one thread's, so
+    no two write the same word."""
     nbytes = reached.shape[1]
     for ix in prange(nx):
         for iy in range(ny):
-            flag = np.uint64(1) << np.uint64(iy & 63)
+            row_flag = np.uint64(1) << np.uint64(iy & 63)
             for iz in range(nz):
                 voxel = (ix * ny + iy) * nz + iz
+                flag = np.uint64(1) << np.uint64(iz & 63)
                 for byte in range(nbytes):
                     value = reached[voxel, byte]
                     if value == 0:
                         continue
                     for bit in range(8):
                         if (value >> bit) & 1:
-                            rows[bin_of(byte, bit), ix, iy >> 6] |= flag
+                            b = bin_of(byte, bit)
+                            if fill:
+                                words[_position(starts[b, ix], rows[b, ix], iy), iz >> 6] |= flag
+                            else:
+                                rows[b, ix, iy >> 6] |= row_flag
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -218,25 +221,6 @@ def _row_counts(rows):
             for w in range(width):
                 counts[b, ix] += _popcount(rows[b, ix, w])
     return counts
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def _fill_words(reached, nx, ny, nz, rows, starts, words):
-    """words[column of (b, ix, iy), iz >> 6] bit iz & 63 = bit b of voxel (ix, iy, iz)."""
-    nbytes = reached.shape[1]
-    for ix in prange(nx):
-        for iy in range(ny):
-            for iz in range(nz):
-                voxel = (ix * ny + iy) * nz + iz
-                flag = np.uint64(1) << np.uint64(iz & 63)
-                for byte in range(nbytes):
-                    value = reached[voxel, byte]
-                    if value == 0:
-                        continue
-                    for bit in range(8):
-                        if (value >> bit) & 1:
-                            b = bin_of(byte, bit)
-                            words[_position(starts[b, ix], rows[b, ix], iy), iz >> 6] |= flag
 
 
 @njit(cache=True, nogil=True)
