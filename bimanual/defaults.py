@@ -12,6 +12,9 @@ MAP_BATCH_SIZE = 1_000_000
 """Configurations per batch of a map build."""
 MAP_PLAIN_BATCHES = 200
 """Batches of plain samples before the orbits of the first joint start."""
+MAP_SKIP_AFTER = 8
+"""A self-collision filtered build stops testing a voxel and approach direction with no cell
+reached after this many samples there collided (0: never)."""
 GRASP_BATCH = 16
 """Hypotheses per batch of a grasp build (one database transaction each)."""
 SPECIFIC_TENSION = 35.0e4

@@ -2,9 +2,11 @@
 """Reachability map benchmark at the seed's resolution (5 cm voxels, 200 directions, 50 rolls),
 every figure next to the seed 003 figure or the issue's target, from one run.
 
-1. Build time and coverage curve of Baxter's arms (cells reached against samples). Converged
-   means a run four times longer adds under 1 % of the cells: the build stops once the samples
-   after its first quarter added under 1 % (target: converged in <= 10 min), and the map's size on disk.
+1. Build time and coverage curve of Baxter's arms (cells reached against samples), both arms
+   self-collision filtered (as `bimanual maps build` does by default) and the left one
+   unfiltered. Converged means a run four times longer adds under 1 % of the cells: the build
+   stops once the samples after its first quarter added under 1 % (target: converged in <= 10
+   min), and the map's size on disk.
 2. Queries per millisecond in batches of 100,000 poses (seed: about 3,500; target >= 10,000).
 3. R_nt (constrained) and R_n (unconstrained) fusion times for a two-hand grasp, one core,
    maps loaded (seed: 10 ms and 7 s; targets <= 1 ms and <= 20 ms); R_n also in a batch of
@@ -12,11 +14,11 @@ every figure next to the seed 003 figure or the issue's target, from one run.
 4. `bimanual maps fuse` in a fresh process: wall time, peak memory and the seconds it reports
    (targets: <= 2 s, <= 500 MB; constrained <= 1 ms, unconstrained <= 20 ms reported).
 
-The maps are built with self-collision filtering, as `bimanual maps build` does by default
-(--no-self-collision: without, several times faster).
+Parts 2-4 use the filtered maps (or the ones given with --maps). The IK check of a map is
+`bimanual maps check MAP.h5 --poses 2000`.
 
-Usage: python scripts/bench_maps.py [--samples 2000000000] [--folder bench_maps] [--no-self-collision]
-                                   [--maps LEFT.h5 RIGHT.h5]
+Usage: python scripts/bench_maps.py [--samples 2000000000] [--folder bench_maps] [--skip-after 8]
+                                   [--filtered-only] [--maps LEFT.h5 RIGHT.h5]
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.progress import Progress  # noqa: E402
-from bimanual.defaults import MAP_BATCH_SIZE, MAP_SAMPLES  # noqa: E402
+from bimanual.defaults import MAP_BATCH_SIZE, MAP_SAMPLES, MAP_SKIP_AFTER  # noqa: E402
 from bimanual.reachability.build import build_map  # noqa: E402
 from bimanual.reachability.fusion import FusionMaps  # noqa: E402
 from bimanual.reachability.maps import ReachabilityMap  # noqa: E402
@@ -62,39 +64,24 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=MAP_SAMPLES,
                         help="at most this many configurations per arm (the build stops when converged)")
     parser.add_argument("--folder", default="bench_maps", help="where the maps are written (kept)")
-    parser.add_argument("--no-self-collision", action="store_true")
+    parser.add_argument("--skip-after", type=int, default=MAP_SKIP_AFTER,
+                        help=f"the filtered builds' skip (default {MAP_SKIP_AFTER}; 0: test every sample, as before)")
+    parser.add_argument("--filtered-only", action="store_true", help="leave out the unfiltered build of the left arm")
     parser.add_argument("--maps", nargs=2, metavar=("LEFT.h5", "RIGHT.h5"), default=None,
                         help="time queries and fusion on these Baxter maps (e.g. the default ones in the cache "
                              "folder) instead of building new ones")
     args = parser.parse_args()
     folder = Path(args.folder)
     folder.mkdir(exist_ok=True)
-    maps = {}
     if args.maps:
         print(f"1. Build: skipped, maps given ({args.maps[0]}, {args.maps[1]})")
     else:
-        print("1. Build, Baxter, 5 cm / 200 directions / 50 rolls, all cores, self-colliding samples "
-              + ("kept" if args.no_self_collision else "dropped"))
-    for arm in ("left", "right") if not args.maps else ():
-        path = folder / f"baxter_{arm}.h5"
-        path.unlink(missing_ok=True)
-        start = time.perf_counter()
-        with Progress(-(-args.samples // MAP_BATCH_SIZE), f"baxter {arm}") as bar:
-            maps[arm] = build_map("baxter", arm, path, samples=args.samples, self_collision=not args.no_self_collision,
-                                  progress=bar)
-        seconds = time.perf_counter() - start
-        coverage = maps[arm].coverage
-        total_samples, total_cells = coverage[-1]
-        quarter = [cells for samples, cells in coverage if samples <= total_samples / 4][-1]
-        added = (total_cells - quarter) / total_cells
-        print(f"   {arm}: {total_samples:,} samples in {seconds:.0f} s ({total_samples / seconds:,.0f} per s); "
-              f"{total_cells:,} cells; the last 3/4 of the samples added {100 * added:.2f} % "
-              f"({'converged' if added < 0.01 else 'not converged'}; target < 1 % within 600 s); "
-              f"{path.stat().st_size / 1e6:.1f} MB on disk")
-        if arm == "left":
-            print("   coverage curve (samples: cells):", ", ".join(f"{s // 1_000_000}M: {c:,}"
-                                                             for s, c in coverage[:: max(1, len(coverage) // 8)]))
-    paths = args.maps or (folder / "baxter_left.h5", folder / "baxter_right.h5")
+        print("1. Build, Baxter, 5 cm / 200 directions / 50 rolls, all cores; self-collision filtered (the default, "
+              f"keys skipped after {args.skip_after} colliding samples) and, for the left arm, unfiltered")
+        builds = [("left", True), ("right", True)] + ([] if args.filtered_only else [("left", False)])
+        for arm, filtered in builds:
+            timed_build(arm, filtered, args, folder)
+    paths = args.maps or (folder / "baxter_left.h5", folder / "baxter_right.h5")     # the filtered maps
     left, right = (ReachabilityMap.load(path) for path in paths)
     rng = np.random.default_rng(0)
     poses = np.repeat(np.eye(4)[None], 100_000, axis=0)
@@ -145,6 +132,29 @@ def main() -> None:
         print(f"   {mode}: wall {wall:.2f} s, peak {peak_mb:,.0f} MB, reported {report['seconds'] * 1e3:.2f} ms "
               f"(the first run {report['first_run_seconds']:.2f} s, loading the compiled kernels); "
               f"before: {before}")
+
+
+def timed_build(arm: str, filtered: bool, args, folder: Path) -> None:
+    """Build one of Baxter's maps (from nothing) and print its time, its convergence and its
+    coverage curve, next to the issue's target and the figures before."""
+    path = folder / (f"baxter_{arm}.h5" if filtered else f"baxter_{arm}_unfiltered.h5")
+    path.unlink(missing_ok=True)
+    start = time.perf_counter()
+    with Progress(-(-args.samples // MAP_BATCH_SIZE), f"baxter {arm}{'' if filtered else ' unfiltered'}") as bar:
+        built = build_map("baxter", arm, path, samples=args.samples, self_collision=filtered,
+                          skip_after=args.skip_after, progress=bar)
+    seconds = time.perf_counter() - start
+    total_samples, total_cells = built.coverage[-1]
+    quarter = [cells for samples, cells in built.coverage if samples <= total_samples / 4][-1]
+    added = (total_cells - quarter) / total_cells
+    before = ("before: not converged in 10 min (300 M samples, 137.9 M cells in 15.5 min, 3.6 % after the first "
+              "quarter)") if filtered else "before: 457-500 s"
+    print(f"   {arm}, {'filtered' if filtered else 'unfiltered'}: {total_samples:,} samples in {seconds:.0f} s "
+          f"({total_samples / seconds:,.0f} per s); {total_cells:,} cells; the last 3/4 of the samples added "
+          f"{100 * added:.2f} % ({'converged' if added < 0.01 else 'not converged'}; target < 1 % within 600 s; "
+          f"{before}); {path.stat().st_size / 1e6:.1f} MB on disk")
+    print("   coverage curve (samples: cells):", ", ".join(f"{s // 1_000_000}M: {c:,}"
+                                                     for s, c in built.coverage[:: max(1, len(built.coverage) // 8)]))
 
 
 def fastest(call, repeats: int):

@@ -115,6 +115,8 @@ def test_a_map_built_on_ray_is_bit_for_bit_the_local_map(head, tmp_path):
     assert on_ray.samples == local.samples and local.reached_cells() > 0
     np.testing.assert_array_equal(on_ray.reached, local.reached)
     np.testing.assert_array_equal(on_ray.frontier, local.frontier)
+    assert local.skip_after > 0 and local.collided.max() == local.skip_after      # keys were skipped
+    np.testing.assert_array_equal(on_ray.collided, local.collided)
     assert on_ray.coverage == local.coverage
 
 

@@ -415,6 +415,30 @@ def test_a_self_collision_filtered_map_holds_only_cells_of_free_samples(tmp_path
     assert_ik_check_is_right(result, filtered, setup, "left", exact=ExactBodies(setup, "left"))
 
 
+def test_a_build_that_skips_colliding_keys_loses_only_the_cells_of_keys_it_counted(tmp_path):
+    """With uniform samples only (no exploration) two builds sample the same configurations
+    whatever their maps hold, so skipping can only drop cells, and only those of the keys (voxel
+    and approach direction) it counted skip_after self-colliding samples in."""
+    from bimanual.reachability.build import MapPlanError
+
+    plan = dict(voxel=0.1, directions=40, rolls=8, samples=200_000, batch_size=50_000, workers=1, explore=0.0,
+                plain_batches=2)
+    skipping = build_map("baxter", "left", tmp_path / "skip.h5", skip_after=2, **plan)
+    testing = build_map("baxter", "left", tmp_path / "all.h5", skip_after=0, **plan)
+    held, everything = cell_set(skipping), cell_set(testing)
+    rolls = skipping.bins.rolls
+    counted = set(np.flatnonzero(skipping.collided >= 2).tolist())
+    assert counted and skipping.collided.max() == 2 and testing.collided is None
+    assert held <= everything
+    assert {cell // rolls for cell in everything - held} <= counted       # a cell's key: voxel * directions + direction
+    assert not {cell // rolls for cell in held} & counted                 # a counted key was never reached
+    reread = ReachabilityMap.load(tmp_path / "skip.h5")
+    assert reread.skip_after == 2
+    np.testing.assert_array_equal(reread.collided, skipping.collided)
+    with pytest.raises(MapPlanError, match="skip-after"):
+        build_map("baxter", "left", tmp_path / "skip.h5", skip_after=3, **{**plan, "samples": 300_000})
+
+
 @pytest.mark.parametrize("first_shape, second_shape", [((4, 70, 150), (6, 68, 130)), ((5, 40, 47), (4, 50, 60))])
 def test_fusion_of_compact_columns_against_numpy(first_shape, second_shape):
     """The fusion kernel on compact columns (only the filled ones kept), with columns and rows

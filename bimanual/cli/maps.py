@@ -16,7 +16,8 @@ def _maps_build(args) -> int:
         reachability = build_map(args.robot, args.arm, args.output, voxel=args.voxel, directions=args.directions,
                                  rolls=args.rolls, samples=args.samples, batch_size=args.batch, seed=args.seed,
                                  workers=args.workers, self_collision=not args.no_self_collision,
-                                 plain_batches=args.plain_batches, progress=bar, cluster=cluster)
+                                 plain_batches=args.plain_batches, skip_after=args.skip_after, progress=bar,
+                                 cluster=cluster)
     summary = ray_summary(reachability.summary(args.output), cluster)
     summary["converged"] = converged(reachability.coverage)
     emit(summary, args.json, lambda s: f"{s['output']}: {s['samples']} samples, {s['reachable_voxels']} reachable "
@@ -160,6 +161,9 @@ def add_commands(commands) -> None:
     build_map.add_argument("--workers", type=int, default=None, help="threads (default: all local cores)")
     build_map.add_argument("--no-self-collision", action="store_true",
                            help="keep self-colliding samples (default: drop them, by a conservative sphere cover)")
+    build_map.add_argument("--skip-after", type=int, default=defaults.MAP_SKIP_AFTER,
+                           help="stop testing a voxel and approach direction with no cell reached once this many "
+                                f"samples there self-collided (default {defaults.MAP_SKIP_AFTER}; 0: never)")
     build_map.add_argument("--output", required=True, help="the map file (HDF5)")
     build_map.add_argument("--json", action="store_true")
     add_ray_option(build_map)

@@ -4,12 +4,15 @@ Each batch of configurations comes from its own seeded generator: a share ``1 - 
 uniformly within the joint limits, the rest by exploration, Gaussian steps (a spread of scales
 up to ``step`` rad) from the configurations that reached new cells in the last batch that found
 any (the frontier), so the samples gather where cells are still being found. The first
-``plain_batches`` batches and one in four after them take the configurations as they are; the
-others turn each about the first joint's axis (its orbit of poses, each counted as a sample),
-which finds about 2.5 times more cells per second once the bulk is found (measured on Baxter
-from a 300 M-sample map). The compiled loop of :mod:`bimanual.reachability.sampling` bins the
+``plain_batches`` batches and one in sixteen after them take the configurations as they are; the
+others turn each about the first joint's axis (its orbit of poses, each counted as a sample):
+once the bulk is found they find about as many cells per sample as plain configurations, at a
+third of the time (measured on Baxter's filtered map at 800 M samples). The compiled loop of :mod:`bimanual.reachability.sampling` bins the
 poses (with the roll sweep of the last joint where it applies) and tests self-collision only
-for cells not reached yet; it runs on all numba threads.
+for cells not reached yet; it runs on all numba threads. A voxel and approach direction with no
+cell reached whose samples self-collided ``skip_after`` times is not tested again (its count is
+part of the build's state): at the tail of a filtered build nearly every test is of such keys,
+against the body, and this makes the tail about as fast as an unfiltered build's.
 Every ``checkpoint`` batches the map and the frontier are written to the output file; an
 interrupted build started again with the same command resumes after the last checkpoint and
 ends with the same map. The build ends at the batch that reaches ``samples``, or earlier once
@@ -25,13 +28,13 @@ from pathlib import Path
 import numpy as np
 
 from bimanual.defaults import (MAP_BATCH_SIZE, MAP_DIRECTIONS, MAP_PLAIN_BATCHES, MAP_ROLLS, MAP_SAMPLES,
-                               MAP_VOXEL)
+                               MAP_SKIP_AFTER, MAP_VOXEL)
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.chain import ArmChain
 from bimanual.reachability.grid import OrientationBins, VoxelGrid
 from bimanual.reachability.maps import MapFileError, MapIdentity, ReachabilityMap
 
-PLAIN_EVERY = 4      # after the first batches, one batch in four samples plain configurations
+PLAIN_EVERY = 16     # after the first batches, one batch in sixteen samples plain configurations
 
 
 def arm_identity(setup, arm_name: str) -> MapIdentity:
@@ -63,12 +66,15 @@ class MapPlanError(MapFileError):
 def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL, directions: int = MAP_DIRECTIONS,
               rolls: int = MAP_ROLLS, samples: int = MAP_SAMPLES, batch_size: int = MAP_BATCH_SIZE, seed: int = 0,
               workers: int | None = None, checkpoint: int = 50, self_collision: bool = True, explore: float = 0.9,
-              step: float = 0.3, frontier_size: int = 200_000, plain_batches: int = MAP_PLAIN_BATCHES, progress=None,
-              on_batch=None, restart_other_plan: bool = False, cluster=None) -> ReachabilityMap:
+              step: float = 0.3, frontier_size: int = 200_000, plain_batches: int = MAP_PLAIN_BATCHES,
+              skip_after: int = MAP_SKIP_AFTER, progress=None, on_batch=None, restart_other_plan: bool = False,
+              cluster=None) -> ReachabilityMap:
     """Build (or resume) the map of one arm into ``output`` (HDF5); returns the map.
 
     With ``self_collision`` the configurations in which the robot hits itself are dropped
-    (a conservative sphere cover, see bimanual.reachability.self_collision). ``workers``: numba
+    (a conservative sphere cover, see bimanual.reachability.self_collision), and a voxel and
+    approach direction with no cell reached is no longer tested after ``skip_after`` samples
+    there collided (0: never; see CellSampler). ``workers``: numba
     threads (default all cores). ``on_batch(q)``, if given, sees each batch's configurations
     (every pose of the orbits, see bimanual.reachability.sampling.CellSampler). A batch holds
     ``batch_size`` samples, rounded down to whole orbits in the batches of orbits. An
@@ -96,6 +102,7 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
     def fresh() -> ReachabilityMap:
         started = ReachabilityMap.empty(identity, workspace_grid(chain, voxel, seed), OrientationBins(directions, rolls))
         started.self_collision = self_collision
+        started.skip_after = skip_after if self_collision else 0
         started.frontier = np.zeros((0, chain.dof))
         return started
 
@@ -110,8 +117,11 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
     if reachability.self_collision != self_collision:
         reachability = other_plan(f"was built {'with' if reachability.self_collision else 'without'} "
                                   "self-collision filtering; resume it the same way or give another --output")
+    if self_collision and reachability.skip_after != skip_after:
+        reachability = other_plan(f"was built skipping after {reachability.skip_after} colliding samples; resume it "
+                                  "with the same --skip-after or give another --output")
     cover = sphere_cover(setup, arm, seed=seed) if self_collision else None
-    orbit = CellSampler(chain, reachability, cover)
+    orbit = CellSampler(chain, reachability, cover, reachability.skip_after)
     plain = orbit.plain()
 
     def batch_plan(batch: int):
@@ -127,7 +137,7 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
 
     if reachability.samples != planned_samples(len(reachability.coverage)):
         reachability = other_plan("was built with another --batch or --plain-batches; resume it with the same ones")
-        orbit = CellSampler(chain, reachability, cover)
+        orbit = CellSampler(chain, reachability, cover, reachability.skip_after)
         plain = orbit.plain()
     done = len(reachability.coverage)
     bar_total = -(-samples // batch_size)
@@ -151,9 +161,10 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
             q = configurations(chain, seed, batch, size, frontier, explore, step)
             if on_batch is not None:
                 on_batch(sampler.expand(q))
-            keys, masks = sampler.new_cells(q) if on_cluster is None else \
+            keys, masks, blocked = sampler.new_cells(q) if on_cluster is None else \
                 on_cluster.new_cells(sampler, sampler is plain, q)
             reached += sampler.mark(keys, masks)
+            sampler.count_collided(blocked)
             found = q[(keys >= 0).any(axis=1)]
             frontier = found if len(found) else frontier
             if len(frontier) > frontier_size:

@@ -59,6 +59,8 @@ class ReachabilityMap:
     coverage: list[tuple[int, int]] = field(default_factory=list)   # (samples, cells reached)
     self_collision: bool = False                                    # self-colliding samples dropped
     frontier: np.ndarray | None = None    # (M, n) configurations that last reached new cells (a build's state)
+    skip_after: int = 0                   # keys skipped after this many self-colliding samples (0: never)
+    collided: np.ndarray | None = None    # (voxels * directions,) uint8 such samples per key (a build's state)
     source: Path | None = field(default=None, repr=False)   # the file whose bits these are (None once changed)
 
     @classmethod
@@ -141,6 +143,9 @@ class ReachabilityMap:
             f["coverage"] = np.array(self.coverage, dtype=np.int64).reshape(-1, 2)
             if self.frontier is not None:
                 f["frontier"] = np.asarray(self.frontier, dtype=np.float64)
+            f.attrs["skip_after"] = int(self.skip_after)
+            if self.collided is not None:
+                f.create_dataset("collided", data=self.collided, compression="gzip", compression_opts=4)
         partial.replace(path)
 
     @classmethod
@@ -178,6 +183,8 @@ class ReachabilityMap:
                 samples = int(f.attrs["samples"])
                 self_collision = bool(f.attrs.get("self_collision", False))
                 frontier = f["frontier"][...] if "frontier" in f else np.zeros((0, len(identity.joints)))
+                skip_after = int(f.attrs.get("skip_after", 0))
+                collided = f["collided"][...] if "collided" in f and not lazy else None
         except MapFileError:
             raise
         except (OSError, KeyError, ValueError) as error:
@@ -186,7 +193,10 @@ class ReachabilityMap:
             raise MapFileError(f"{path}: the reached bits do not match the grid and bins; the file is corrupt")
         if expected is not None:
             expected.check(identity, path)
-        return cls(identity, grid, bins, reached, samples, coverage, self_collision, frontier, source=path)
+        if collided is not None and collided.shape != (grid.count * bins.directions,):
+            raise MapFileError(f"{path}: the collided counts do not match the grid and bins; the file is corrupt")
+        return cls(identity, grid, bins, reached, samples, coverage, self_collision, frontier, skip_after, collided,
+                   source=path)
 
 
 class _BitsInFile:

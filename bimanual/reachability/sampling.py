@@ -4,7 +4,8 @@ For each configuration one loop computes the forward kinematics of the arm's cha
 (:class:`bimanual.reachability.chain.ArmChain`), the TCP pose's cell (the binning of
 :mod:`bimanual.reachability.kernels`) and, only for cells not reached yet, the self-collision
 test of the sphere cover (:mod:`bimanual.reachability.self_collision`, its compiled tests in
-:mod:`bimanual.reachability.sphere_tests`).
+:mod:`bimanual.reachability.sphere_tests`), except where that test has failed often enough
+with no cell reached (skipping, see :class:`CellSampler`).
 
 Orbits. The first joint turns everything after it rigidly about a fixed world axis. A
 configuration can stand for its orbit: the poses with the first joint at both limits and at
@@ -36,14 +37,14 @@ import numpy as np
 from numba import njit, prange
 
 from bimanual.errors import InvalidInputError
-from bimanual.reachability.bits import has_cell, set_cell
+from bimanual.reachability.bits import set_cell
 from bimanual.reachability.fk import axis_rotation, forward_frames, rotate_into, turn_about
-from bimanual.reachability.kernels import binning_of, cell_of, roll_of
+from bimanual.reachability.kernels import binning_of, cell_of, roll_of, voxel_and_direction
 from bimanual.reachability.self_collision import SphereCover
 from bimanual.reachability.sphere_tests import PairBuffers, cover_arrays, pair_buffers, pair_hits
 
 MAX_ROLLS = 64
-_BLOCK = 2048
+_BLOCK = 2048        # poses per block of configurations (whole orbits), each block on one thread
 
 
 def sweeps_roll(chain) -> int:
@@ -114,13 +115,33 @@ def orbit_angles(lower: float, upper: float, steps: int, first: np.ndarray) -> n
 
 @njit(cache=True, nogil=True, inline="always")
 def _reached_rolls(reached, voxel, direction, rolls):
-    """The reached roll bins of (voxel, direction) as a bit mask."""
-    mask = np.uint64(0)
+    """The reached roll bins of (voxel, direction) as a bit mask: the row's bits from bin
+    direction * rolls on, read a byte at a time (at most 9 bytes for 64 rolls)."""
     first = direction * rolls
-    for r in range(rolls):
-        bit = first + r
-        if has_cell(reached, voxel, bit):
-            mask |= np.uint64(1) << np.uint64(r)
+    byte, shift = first >> 3, first & 7
+    count = ((first + rolls - 1) >> 3) - byte + 1
+    mask = np.uint64(reached[voxel, byte]) >> np.uint64(shift)
+    for i in range(1, count):
+        mask |= np.uint64(reached[voxel, byte + i]) << np.uint64(8 * i - shift)
+    return mask & _ones(rolls)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _ones(count):
+    """The lowest ``count`` bits set (0 <= count <= 64)."""
+    return ~np.uint64(0) if count >= 64 else (np.uint64(1) << np.uint64(count)) - np.uint64(1)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _arc(first, last, rolls):
+    """The roll bins first..last (floor of the arc's ends, last >= first) modulo rolls, as a bit mask."""
+    count = last - first + 1
+    if count >= rolls:
+        return _ones(rolls)
+    start = first % rolls
+    mask = (_ones(count) << np.uint64(start)) & _ones(rolls)
+    if start + count > rolls:                      # the arc wraps past the last bin
+        mask |= _ones(start + count - rolls)
     return mask
 
 
@@ -137,11 +158,15 @@ ChainArrays = namedtuple("ChainArrays", [
 ])
 
 @njit(cache=True, nogil=True, parallel=True)
-def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, swept, hand, keys, masks):
+def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, swept, hand, collided, skip_after,
+               keys, masks, blocked):
     """The cells not reached yet of configurations q (N, n) rad and their orbits, free of
     self-collision when ``check`` (covers: CoverArrays, the whole one and, for a roll sweep,
-    its proximal, swept and hand parts); keys (N, steps) int and masks (N, steps) uint64 out,
-    see :meth:`CellSampler.new_cells`. ``reached``: the map's bits (see bimanual.reachability.bits)."""
+    its proximal, swept and hand parts); keys (N, steps) int, masks (N, steps) uint64 and
+    blocked (N, steps) int out, see :meth:`CellSampler.new_cells`. ``reached``: the map's bits
+    (see bimanual.reachability.bits); ``collided`` (voxels * directions,) uint8: per key, the
+    self-colliding samples counted so far (see :func:`_count_collided`); with ``skip_after``
+    > 0 a key counted that often is not tested again."""
     constants, axes, steps = chain.constants, chain.axes, chain.steps
     lower_first, upper_first, axis_first, origin_first = chain.lower_first, chain.upper_first, chain.axis_first, \
         chain.origin_first
@@ -155,7 +180,8 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
     step = (upper_first - lower_first) / max(steps - 2, 1)    # between the orbit's inner angles
     bodies = whole.joint.shape[0]
     last_angle = lower if sweep_sign != 0 else np.nan
-    for block in prange((samples + _BLOCK - 1) // _BLOCK):
+    per_block = max(1, _BLOCK // steps)      # configurations: a batch of orbits still makes many blocks
+    for block in prange((samples + per_block - 1) // per_block):
         frames = np.zeros((dof, 4, 4))
         pose = np.zeros((4, 4))
         base = np.zeros((4, 4))
@@ -172,9 +198,9 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
         every = np.arange(max(whole.pairs.shape[0], 1))
         flagged = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
         scratch = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
-        for n in range(block * _BLOCK, min(samples, (block + 1) * _BLOCK)):
+        for n in range(block * per_block, min(samples, (block + 1) * per_block)):
             for k in range(slots):
-                keys[n, k], masks[n, k] = -1, np.uint64(0)
+                keys[n, k], masks[n, k], blocked[n, k] = -1, np.uint64(0), -1
             share = min(max((q[n, 0] - lower_first) / (upper_first - lower_first), 0.0), 1.0 - 2.0 ** -53)
             angle = q[n, 0] if steps == 1 else lower_first     # one step: no orbit, the sampled angle
             forward_frames(q, n, angle, last_angle, constants, axes, frames, pose, before_last, turn)
@@ -182,6 +208,7 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
                 for j in range(4):
                     base[i, j] = pose[i, j]
             filled = 0
+            jammed = 0
             for orbit in range(steps):
                 # the orbit: the first joint turns the whole arm about its world axis
                 if orbit == 0:
@@ -200,10 +227,14 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
                 elif orbit > 1:
                     turn_about(pose, inner_turn, origin_first)
                     angle = lower_first + (orbit - 1 + share) * step
-                voxel, orientation = cell_of(pose, binning)
+                if sweep_sign == 0:
+                    voxel, orientation = cell_of(pose, binning)
+                    direction = orientation // rolls
+                else:
+                    voxel, direction = voxel_and_direction(pose, binning)
+                    orientation = -1
                 if voxel < 0:
                     continue
-                direction = orientation // rolls
                 known = _reached_rolls(reached, voxel, direction, rolls)
                 if sweep_sign == 0:
                     mask = (np.uint64(1) << np.uint64(orientation % rolls)) & ~known
@@ -211,13 +242,13 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
                     # the continuous roll (in bins) at the lower limit, then the arc the joint sweeps
                     start = (roll_of(pose, direction, reference_x, reference_y) + np.pi) * roll_scale
                     low, high = (start, start + span) if sweep_sign > 0 else (start - span, start)
-                    mask = np.uint64(0)
-                    for m in range(int(np.floor(low)), int(np.floor(high)) + 1):
-                        mask |= np.uint64(1) << np.uint64(m % rolls)
-                    mask &= ~known
+                    mask = _arc(int(np.floor(low)), int(np.floor(high)), rolls) & ~known
                 if filled > 0 and keys[n, filled - 1] == voxel * directions + direction:
                     mask &= ~masks[n, filled - 1]          # the orbit's step before gave these
                 if not mask:
+                    continue
+                key = voxel * directions + direction
+                if check and skip_after > 0 and collided[key] >= skip_after:
                     continue
                 if check:
                     if orbit > 0:     # the joint frames of this angle, for the collision test
@@ -242,8 +273,11 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
                                 if pair_hits(frames, hand, flagged, touching, True, dof - 1, buffers, scratch):
                                     mask &= ~bit
                 if mask and filled < slots:
-                    keys[n, filled], masks[n, filled] = voxel * directions + direction, mask
+                    keys[n, filled], masks[n, filled] = key, mask
                     filled += 1
+                elif check and not mask and known == 0 and jammed < slots:
+                    blocked[n, jammed] = key         # a key with no cell reached, every new cell colliding
+                    jammed += 1
 
 
 @njit(cache=True, nogil=True)
@@ -262,15 +296,28 @@ def _mark(reached, keys, masks, directions, rolls):
 
 
 @njit(cache=True, nogil=True)
-def _drop_known(reached, keys, masks, directions, rolls):
-    """Clear the roll bits already reached from the masks; a key whose mask empties becomes -1."""
+def _drop_known(reached, collided, skip_after, keys, masks, directions, rolls):
+    """Clear the roll bits already reached from the masks, and drop the keys counted
+    ``skip_after`` times (when > 0); a key whose mask empties becomes -1."""
     for n in range(keys.shape[0]):
         if keys[n] < 0:
             continue
         mask = masks[n] & ~_reached_rolls(reached, keys[n] // directions, keys[n] % directions, rolls)
+        if skip_after > 0 and collided[keys[n]] >= skip_after:
+            mask = np.uint64(0)
         masks[n] = mask
         if not mask:
             keys[n] = -1
+
+
+@njit(cache=True, nogil=True)
+def _count_collided(collided, cap, blocked, reached, directions, rolls):
+    """Count each blocked key whose voxel and direction still have no roll bin reached, up to cap."""
+    for n in range(blocked.shape[0]):
+        key = blocked[n]
+        if key >= 0 and collided[key] < cap and _reached_rolls(reached, key // directions, key % directions,
+                                                               rolls) == 0:
+            collided[key] += np.uint8(1)
 
 
 def orbit_steps(chain, voxel: float, probes: int = 100_000) -> int:
@@ -290,12 +337,23 @@ class CellSampler:
     Orbits: the first joint turns the whole arm rigidly about a fixed world axis, so each
     configuration stands for its orbit of ``steps`` poses (``orbit_angles``: both limits and
     evenly spaced angles between), each a rotation of the first pose, far cheaper than its
-    forward kinematics. Every pose of an orbit is a configuration of its own: ``expand(q)``."""
+    forward kinematics. Every pose of an orbit is a configuration of its own: ``expand(q)``.
 
-    def __init__(self, chain, reachability, cover: SphereCover | None = None):
+    Skipping. With a cover and ``skip_after`` > 0, a voxel and approach direction (a key) none
+    of whose cells is reached yet is no longer tested once ``skip_after`` samples landing there
+    self-collided (counted between batches in the map's ``collided``, see ``count_collided``):
+    such keys are mostly inside or against the robot's body, where every sample collides."""
+
+    def __init__(self, chain, reachability, cover: SphereCover | None = None, skip_after: int = 0):
         if reachability.bins.rolls > MAX_ROLLS:
             raise InvalidInputError(f"at most {MAX_ROLLS} roll bins are supported")
+        if not 0 <= skip_after <= 255:
+            raise InvalidInputError("--skip-after must be in 0..255")
         self.chain, self.reachability = chain, reachability
+        self.skip_after = skip_after if cover is not None else 0
+        keys = reachability.grid.count * reachability.bins.directions
+        if self.skip_after and (reachability.collided is None or reachability.collided.shape != (keys,)):
+            reachability.collided = np.zeros(keys, dtype=np.uint8)
         self.sweep_sign = sweeps_roll(chain)
         self.steps = orbit_steps(chain, reachability.grid.voxel)
         self.check = cover is not None
@@ -318,27 +376,46 @@ class CellSampler:
         expanded[:, 0] = angles.reshape(-1)
         return expanded
 
-    def new_cells(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    @property
+    def _collided(self) -> np.ndarray:
+        return self.reachability.collided if self.skip_after else np.zeros(1, dtype=np.uint8)
+
+    def new_cells(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per configuration (N, n) rad, for the poses of its orbit: keys (N, steps) voxel *
         directions + direction (-1: nothing new) and masks (uint64) of the roll bins not reached
-        yet and reached free of self-collision."""
+        yet and reached free of self-collision; and blocked (N, steps), the keys with no cell
+        reached yet where the pose's new cells all self-collide (-1: none)."""
         chain, grid, bins = self.chain, self.reachability.grid, self.reachability.bins
         keys = np.empty((len(q), self.steps), dtype=np.int64)
         masks = np.empty((len(q), self.steps), dtype=np.uint64)
+        blocked = np.empty((len(q), self.steps), dtype=np.int64)
         first = chain.constants[0]
         orbit = ChainArrays(chain.constants, chain.axes, float(chain.lower[0]), float(chain.upper[0]), self.steps,
                             first[:3, :3] @ chain.axes[0], first[:3, 3].copy(), float(chain.lower[-1]),
                             float(chain.upper[-1]))
         _new_cells(np.ascontiguousarray(q, dtype=np.float64), orbit, binning_of(grid, bins), self.reachability.reached,
-                   self.sweep_sign, self.check, *self._covers, keys, masks)
-        return keys, masks
+                   self.sweep_sign, self.check, *self._covers, self._collided, self.skip_after, keys, masks, blocked)
+        return keys, masks, blocked
 
     def drop_known(self, keys: np.ndarray, masks: np.ndarray) -> None:
-        """Turn answers of new_cells computed against an older copy of the map's bits into the
-        answers against the map as it is (in place): what new_cells would have said, since a
-        cell's reach and its self-collision do not depend on the map."""
+        """Turn answers of new_cells computed against an older copy of the map's bits and
+        counts into the answers against the map as it is (in place): what new_cells would have
+        said, since a cell's reach and its self-collision do not depend on the map, and a copy
+        with fewer counts only skips fewer keys."""
         bins = self.reachability.bins
-        _drop_known(self.reachability.reached, keys.reshape(-1), masks.reshape(-1), bins.directions, bins.rolls)
+        _drop_known(self.reachability.reached, self._collided, self.skip_after, keys.reshape(-1), masks.reshape(-1),
+                    bins.directions, bins.rolls)
+
+    def count_collided(self, blocked: np.ndarray) -> None:
+        """Count a batch's blocked keys (of new_cells) in the map, after its cells are marked:
+        only keys that still have no cell reached, up to skip_after. Answers computed against
+        an older copy give the same counts: a key they add has no cell reached now, so none
+        then, and the keys they add beyond those of the map as it is are counted skip_after
+        times already."""
+        if self.skip_after:
+            bins = self.reachability.bins
+            _count_collided(self.reachability.collided, np.uint8(self.skip_after), blocked.reshape(-1),
+                            self.reachability.reached, bins.directions, bins.rolls)
 
     def mark(self, keys: np.ndarray, masks: np.ndarray) -> int:
         """Mark the answers of new_cells in the map; returns how many cells were new."""
