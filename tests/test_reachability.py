@@ -415,6 +415,57 @@ def test_a_self_collision_filtered_map_holds_only_cells_of_free_samples(tmp_path
     assert_ik_check_is_right(result, filtered, setup, "left", exact=ExactBodies(setup, "left"))
 
 
+def test_the_roll_sweep_cores_and_rings_hold_what_they_claim_and_change_no_answer():
+    """A hand sphere's core lies inside it and its ring holds it at every roll of the last joint;
+    and the build loop answers as it does without them (cores far away, that never touch; rings
+    that always do: every roll bin tested against every pair the hand's swept bodies may touch)."""
+    from bimanual.reachability.build import workspace_grid
+    from bimanual.reachability.configurations import configurations
+    from bimanual.reachability.fk import axis_rotation
+    from bimanual.reachability.sampling import CellSampler, SweepCovers
+    from bimanual.reachability.self_collision import sphere_cover
+
+    setup = robot_setup("baxter")
+    chain = ArmChain.from_setup(setup, "left")
+    cover = sphere_cover(setup, "left")
+    covers = SweepCovers.of(cover, chain)
+    turn = np.zeros((3, 3))
+    for body in np.flatnonzero(cover.joint == chain.dof - 1):
+        joint_T_body = cover.joint_T_body[body]
+        spheres = slice(cover.offsets[body], cover.offsets[body + 1])
+        in_joint = cover.centres[spheres] @ joint_T_body[:3, :3].T + joint_T_body[:3, 3]
+        for name, holds in (("core", False), ("ring", True)):
+            turned = getattr(covers, name)
+            own = slice(turned.offsets[body], turned.offsets[body + 1])
+            centres = turned.centres[own] @ joint_T_body[:3, :3].T + joint_T_body[:3, 3]
+            for angle in np.linspace(0, 2 * np.pi, 13):
+                axis_rotation(chain.axes[-1], angle, turn)
+                rolled = in_joint @ turn.T           # the hand's spheres turned by the joint, joint frame
+                if holds:      # each ring holds its sphere
+                    gap = np.linalg.norm(rolled - centres, axis=1) + cover.radii[spheres] - turned.radii[own]
+                else:          # each core lies in its sphere (cores only of spheres over the axis)
+                    kept = cover.radii[spheres] > np.linalg.norm(in_joint - np.outer(in_joint @ chain.axes[-1],
+                                                                                    chain.axes[-1]), axis=1)
+                    gap = np.linalg.norm(rolled[kept] - centres, axis=1) + turned.radii[own] - cover.radii[spheres][kept]
+                assert np.all(gap < 0)
+            if holds:          # and the body's bound holds its rings
+                bound = turned.bound_centres[body] @ joint_T_body[:3, :3].T + joint_T_body[:3, 3]
+                assert np.all(np.linalg.norm(centres - bound, axis=1) + turned.radii[own] <= turned.bound_radii[body])
+    reachability = ReachabilityMap.empty(arm_identity(setup, "left"), workspace_grid(chain, 0.1), OrientationBins(40, 8))
+    fast = CellSampler(chain, reachability, cover)
+    exhaustive = CellSampler(chain, reachability, cover)
+    whole, proximal, swept, hand, core, ring = exhaustive._covers
+    exhaustive._covers = (whole, proximal, swept, hand, core._replace(centres=np.full_like(core.centres, 1e6)),
+                          ring._replace(radii=np.full_like(ring.radii, 10.0), bound_radii=np.full_like(ring.bound_radii, 20.0)))
+    for sampler in (fast.plain(), fast):
+        twin = exhaustive.plain() if sampler.steps == 1 else exhaustive
+        q = configurations(chain, 3, 0, 60_000 // sampler.steps + 1, np.zeros((0, chain.dof)), 0.0, 0.3)
+        answers, reference = sampler.new_cells(q), twin.new_cells(q)
+        assert (answers[0] >= 0).sum() > 100 and (answers[2] >= 0).sum() > 100     # free and colliding poses
+        for got, expected in zip(answers, reference):
+            np.testing.assert_array_equal(got, expected)
+
+
 def test_a_build_that_skips_colliding_keys_loses_only_the_cells_of_keys_it_counted(tmp_path):
     """With uniform samples only (no exploration) two builds sample the same configurations
     whatever their maps hold, so skipping can only drop cells, and only those of the keys (voxel

@@ -20,7 +20,10 @@ every roll bin the last joint's range sweeps; the loop marks that arc of bins at
 last joint's sampled value is ignored). Each bin of the arc is kept when a configuration in
 it is free: the joints before the last are checked once, the hand's bodies once as the solids
 they sweep (each body's bounding sphere turned about the axis), and only if those may touch
-something, at the middle of the bin's part of the arc. Other arms get one cell per sample.
+something, per sphere: if a sphere's core (what it covers at every roll) touches, every bin
+collides; if no sphere's ring (what holds it at every roll) does, none does; else each bin at
+the middle of its part of the arc, against the pairs whose rings touch. Other arms get one
+cell per sample.
 
 Answers per configuration and pose of its orbit: a key voxel * directions + direction (-1:
 none) and a 64-bit mask of the roll bins newly reached (so at most 64 roll bins). Parallel over
@@ -58,15 +61,25 @@ def sweeps_roll(chain) -> int:
     return int(np.sign(axis_in_tcp[2]))
 
 
+CORE_MARGIN = 1e-9     # m: a core (ring) is this much inside (outside) what every roll of its sphere holds
+
+
 @dataclass
 class SweepCovers:
     """The sphere cover split for the roll sweep: pairs that the last joint does not move
     relative to each other (checked once), the pairs of a hand body and another with each hand
-    body as its swept solid, and those pairs as they are (the same order)."""
+    body as its swept solid, those pairs as they are (the same order), and those pairs with each
+    hand sphere turned about the joint axis, twice: its core (for a sphere that reaches over the
+    axis, the sphere about the axis point nearest its centre that it holds at every roll) and its
+    ring (the sphere about that point that holds it at every roll). A core that touches
+    something means every roll bin collides; where no ring touches, none does, and the roll
+    bins are tested against the pairs whose rings touch only."""
 
     proximal: SphereCover
     swept: SphereCover
     hand: SphereCover
+    core: SphereCover
+    ring: SphereCover
 
     @classmethod
     def of(cls, cover: SphereCover, chain) -> "SweepCovers":
@@ -95,7 +108,38 @@ class SweepCovers:
         swept = replace(cover, centres=np.vstack(centres), radii=np.concatenate(radii),
                         offsets=np.array(offsets, dtype=np.int64), bound_centres=bound_centres,
                         bound_radii=bound_radii, pairs=cover.pairs[hand_pairs])
-        return cls(replace(cover, pairs=cover.pairs[~hand_pairs]), swept, replace(cover, pairs=cover.pairs[hand_pairs]))
+        pairs = cover.pairs[hand_pairs]
+        return cls(replace(cover, pairs=cover.pairs[~hand_pairs]), swept, replace(cover, pairs=pairs),
+                   cls._turned(cover, on_hand, axis, pairs, -1.0), cls._turned(cover, on_hand, axis, pairs, 1.0))
+
+    @staticmethod
+    def _turned(cover: SphereCover, on_hand: np.ndarray, axis: np.ndarray, pairs: np.ndarray,
+                side: float) -> SphereCover:
+        """The cover with each hand sphere (radius rho, its centre r from the joint axis) turned
+        about the axis: centred on the axis point nearest it, of radius rho - r (side -1: the
+        core, kept where positive) or rho + r (side +1: the ring), each CORE_MARGIN inside or
+        outside."""
+        centres, radii, offsets = [], [], [0]
+        bound_centres, bound_radii = cover.bound_centres.copy(), cover.bound_radii.copy()
+        for body in range(len(cover.joint)):
+            body_centres = cover.centres[cover.offsets[body]:cover.offsets[body + 1]]
+            body_radii = cover.radii[cover.offsets[body]:cover.offsets[body + 1]]
+            if on_hand[body]:
+                rotation, origin = cover.joint_T_body[body][:3, :3], cover.joint_T_body[body][:3, 3]
+                in_joint = body_centres @ rotation.T + origin
+                on_axis = np.outer(in_joint @ axis, axis)
+                turned = body_radii + side * (np.linalg.norm(in_joint - on_axis, axis=1) + CORE_MARGIN)
+                body_centres, body_radii = ((on_axis - origin) @ rotation)[turned > 0], turned[turned > 0]
+                if side > 0 and len(body_radii):      # rings reach out of the body's bound: a bound of them
+                    bound_centres[body] = body_centres.mean(axis=0)
+                    bound_radii[body] = (np.linalg.norm(body_centres - bound_centres[body], axis=1)
+                                         + body_radii).max() + CORE_MARGIN
+            centres.append(body_centres.reshape(-1, 3))
+            radii.append(body_radii)
+            offsets.append(offsets[-1] + len(body_radii))
+        return replace(cover, centres=np.vstack(centres), radii=np.concatenate(radii),
+                       offsets=np.array(offsets, dtype=np.int64), bound_centres=bound_centres,
+                       bound_radii=bound_radii, pairs=pairs)
 
 
 def _no_cover() -> SphereCover:
@@ -158,11 +202,11 @@ ChainArrays = namedtuple("ChainArrays", [
 ])
 
 @njit(cache=True, nogil=True, parallel=True)
-def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, swept, hand, collided, skip_after,
-               keys, masks, blocked):
+def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, swept, hand, core, ring, collided,
+               skip_after, keys, masks, blocked):
     """The cells not reached yet of configurations q (N, n) rad and their orbits, free of
     self-collision when ``check`` (covers: CoverArrays, the whole one and, for a roll sweep,
-    its proximal, swept and hand parts); keys (N, steps) int, masks (N, steps) uint64 and
+    its proximal, swept, hand, core and ring parts); keys (N, steps) int, masks (N, steps) uint64 and
     blocked (N, steps) int out, see :meth:`CellSampler.new_cells`. ``reached``: the map's bits
     (see bimanual.reachability.bits); ``collided`` (voxels * directions,) uint8: per key, the
     self-colliding samples counted so far (see :func:`_count_collided`); with ``skip_after``
@@ -195,6 +239,13 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
         swept_buffers = PairBuffers(buffers.world, np.empty((max(swept.centres.shape[0], 1), 3)), buffers.bound,
                                     np.zeros(bodies, dtype=np.uint8), np.empty(spheres, dtype=np.int64),
                                     np.empty(spheres, dtype=np.int64), np.zeros(bodies, dtype=np.int64))
+        core_buffers = PairBuffers(buffers.world, np.empty((max(core.centres.shape[0], 1), 3)), buffers.bound,
+                                   np.zeros(bodies, dtype=np.uint8), np.empty(spheres, dtype=np.int64),
+                                   np.empty(spheres, dtype=np.int64), np.zeros(bodies, dtype=np.int64))
+        ring_buffers = PairBuffers(buffers.world, np.empty((max(ring.centres.shape[0], 1), 3)), buffers.bound,
+                                   np.zeros(bodies, dtype=np.uint8), np.empty(spheres, dtype=np.int64),
+                                   np.empty(spheres, dtype=np.int64), np.zeros(bodies, dtype=np.int64))
+        ringed = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
         every = np.arange(max(whole.pairs.shape[0], 1))
         flagged = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
         scratch = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
@@ -262,15 +313,20 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
                         # the pairs the hand's swept solids may touch; only those are tested per bin
                         touching = pair_hits(frames, swept, every, swept.pairs.shape[0], False, 0, swept_buffers,
                                              flagged)
-                        if touching:
+                        if touching and pair_hits(frames, core, flagged, touching, True, 0, core_buffers, scratch):
+                            mask = np.uint64(0)          # a core touches: every roll collides
+                        elif touching:
+                            touching = pair_hits(frames, ring, flagged, touching, False, 0, ring_buffers, ringed)
                             for m in range(int(np.floor(low)), int(np.floor(high)) + 1):
+                                if not touching:
+                                    break                # no ring touches: no roll collides
                                 bit = np.uint64(1) << np.uint64(m % rolls)
                                 if not (mask & bit):
                                     continue
                                 middle = 0.5 * (max(low, m) + min(high, m + 1.0))
                                 turned = lower + (middle - start) / (sweep_sign * roll_scale)
                                 rotate_into(before_last, axes[dof - 1], turned, frames[dof - 1], turn)
-                                if pair_hits(frames, hand, flagged, touching, True, dof - 1, buffers, scratch):
+                                if pair_hits(frames, hand, ringed, touching, True, dof - 1, buffers, scratch):
                                     mask &= ~bit
                 if mask and filled < slots:
                     keys[n, filled], masks[n, filled] = key, mask
@@ -358,8 +414,10 @@ class CellSampler:
         self.steps = orbit_steps(chain, reachability.grid.voxel)
         self.check = cover is not None
         cover = cover if cover is not None else _no_cover()
-        covers = SweepCovers.of(cover, chain) if self.check and self.sweep_sign else SweepCovers(cover, cover, cover)
-        self._covers = tuple(cover_arrays(c) for c in (cover, covers.proximal, covers.swept, covers.hand))
+        covers = SweepCovers.of(cover, chain) if self.check and self.sweep_sign else \
+            SweepCovers(cover, cover, cover, cover, cover)
+        self._covers = tuple(cover_arrays(c) for c in (cover, covers.proximal, covers.swept, covers.hand, covers.core,
+                                                       covers.ring))
 
     def plain(self) -> "CellSampler":
         """The same loop without orbits: one pose per configuration, as sampled."""
