@@ -112,7 +112,7 @@ class ReachabilityMap:
                 "bounds": [grid.lower.tolist(), grid.upper.tolist()],
                 "reachable_voxels": int((self.reachability_index() > 0).sum()),
                 "reached_cells": int(self.reached_cells()), "samples": self.samples,
-                "self_collision": self.self_collision}
+                "self_collision": self.self_collision, "skip_after": self.skip_after}
 
     # -- files -------------------------------------------------------------------------
     def save(self, path: str | Path) -> None:
