@@ -488,6 +488,10 @@ def test_a_build_that_skips_colliding_keys_loses_only_the_cells_of_keys_it_count
     np.testing.assert_array_equal(reread.collided, skipping.collided)
     with pytest.raises(MapPlanError, match="skip-after"):
         build_map("baxter", "left", tmp_path / "skip.h5", skip_after=3, **{**plan, "samples": 300_000})
+    from bimanual.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="skip-after"):
+        build_map("baxter", "left", tmp_path / "other.h5", skip_after=256, **plan)
 
 
 @pytest.mark.parametrize("first_shape, second_shape", [((4, 70, 150), (6, 68, 130)), ((5, 40, 47), (4, 50, 60))])

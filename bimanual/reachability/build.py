@@ -7,8 +7,9 @@ any (the frontier), so the samples gather where cells are still being found. The
 ``plain_batches`` batches and one in sixteen after them take the configurations as they are; the
 others turn each about the first joint's axis (its orbit of poses, each counted as a sample):
 once the bulk is found they find about as many cells per sample as plain configurations, at a
-third of the time (measured on Baxter's filtered map at 800 M samples). The compiled loop of :mod:`bimanual.reachability.sampling` bins the
-poses (with the roll sweep of the last joint where it applies) and tests self-collision only
+third of the time (measured on Baxter's filtered map at 800 M samples). The compiled loop of
+:mod:`bimanual.reachability.sampling` bins the poses (with the roll sweep of the last joint
+where it applies) and tests self-collision only
 for cells not reached yet; it runs on all numba threads. A voxel and approach direction with no
 cell reached whose samples self-collided ``skip_after`` times is not tested again (its count is
 part of the build's state): at the tail of a filtered build nearly every test is of such keys,
