@@ -201,6 +201,17 @@ ChainArrays = namedtuple("ChainArrays", [
     "upper_last",
 ])
 
+@njit(cache=True, nogil=True)
+def _buffers_beside(buffers, cover, whole):
+    """Work buffers for a cover that lays the whole cover's bodies' spheres out otherwise (the
+    swept, core and ring covers): its own moved spheres, states and lists; the body poses and
+    bounds shared with ``buffers``."""
+    bodies, spheres = whole.joint.shape[0], max(whole.centres.shape[0], 1)
+    return PairBuffers(buffers.world, np.empty((max(cover.centres.shape[0], 1), 3)), buffers.bound,
+                       np.zeros(bodies, dtype=np.uint8), np.empty(spheres, dtype=np.int64),
+                       np.empty(spheres, dtype=np.int64), np.zeros(bodies, dtype=np.int64))
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, swept, hand, core, ring, collided,
                skip_after, keys, masks, blocked):
@@ -222,7 +233,6 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
     directions = reference_x.shape[0]
     span = (upper_last - lower) * roll_scale            # the last joint's range, in roll bins
     step = (upper_first - lower_first) / max(steps - 2, 1)    # between the orbit's inner angles
-    bodies = whole.joint.shape[0]
     last_angle = lower if sweep_sign != 0 else np.nan
     per_block = max(1, _BLOCK // steps)      # configurations: a batch of orbits still makes many blocks
     for block in prange((samples + per_block - 1) // per_block):
@@ -234,17 +244,9 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
         turn, inner_turn = np.zeros((3, 3)), np.zeros((3, 3))
         axis_rotation(axis_first, step, inner_turn)
         buffers = pair_buffers(whole)
-        # the swept cover lays its spheres out otherwise: its own moved spheres, states and lists
-        spheres = max(whole.centres.shape[0], 1)
-        swept_buffers = PairBuffers(buffers.world, np.empty((max(swept.centres.shape[0], 1), 3)), buffers.bound,
-                                    np.zeros(bodies, dtype=np.uint8), np.empty(spheres, dtype=np.int64),
-                                    np.empty(spheres, dtype=np.int64), np.zeros(bodies, dtype=np.int64))
-        core_buffers = PairBuffers(buffers.world, np.empty((max(core.centres.shape[0], 1), 3)), buffers.bound,
-                                   np.zeros(bodies, dtype=np.uint8), np.empty(spheres, dtype=np.int64),
-                                   np.empty(spheres, dtype=np.int64), np.zeros(bodies, dtype=np.int64))
-        ring_buffers = PairBuffers(buffers.world, np.empty((max(ring.centres.shape[0], 1), 3)), buffers.bound,
-                                   np.zeros(bodies, dtype=np.uint8), np.empty(spheres, dtype=np.int64),
-                                   np.empty(spheres, dtype=np.int64), np.zeros(bodies, dtype=np.int64))
+        swept_buffers = _buffers_beside(buffers, swept, whole)
+        core_buffers = _buffers_beside(buffers, core, whole)
+        ring_buffers = _buffers_beside(buffers, ring, whole)
         ringed = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
         every = np.arange(max(whole.pairs.shape[0], 1))
         flagged = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
