@@ -37,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.progress import Progress  # noqa: E402
 from bimanual.defaults import MAP_BATCH_SIZE, MAP_SAMPLES, MAP_SKIP_AFTER  # noqa: E402
-from bimanual.reachability.build import build_map  # noqa: E402
+from bimanual.reachability.build import added_after_first_quarter, build_map  # noqa: E402
 from bimanual.reachability.fusion import FusionMaps  # noqa: E402
 from bimanual.reachability.maps import ReachabilityMap  # noqa: E402
 from bimanual.spatial import pose, rotation_about  # noqa: E402
@@ -145,8 +145,7 @@ def timed_build(arm: str, filtered: bool, args, folder: Path) -> None:
                           skip_after=args.skip_after, progress=bar)
     seconds = time.perf_counter() - start
     total_samples, total_cells = built.coverage[-1]
-    quarter = [cells for samples, cells in built.coverage if samples <= total_samples / 4][-1]
-    added = (total_cells - quarter) / total_cells
+    added = added_after_first_quarter(built.coverage)
     before = ("before: not converged in 10 min (300 M samples, 137.9 M cells in 15.5 min, 3.6 % after the first "
               "quarter)") if filtered else "before: 457-500 s"
     print(f"   {arm}, {'filtered' if filtered else 'unfiltered'}: {total_samples:,} samples in {seconds:.0f} s "

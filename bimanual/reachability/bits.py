@@ -49,6 +49,23 @@ def set_cell(reached, voxel, b) -> bool:
 
 
 @njit(cache=True, nogil=True, inline="always")
+def low_bits(count):
+    """The lowest ``count`` bits of a uint64 set (0 <= count <= 64)."""
+    return ~np.uint64(0) if count >= 64 else (np.uint64(1) << np.uint64(count)) - np.uint64(1)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def bit_run(reached, voxel, first, count):
+    """Bins first .. first + count - 1 of voxel (count <= 64) as the bits of a uint64, bin
+    ``first`` the lowest: read a byte at a time (at most 9 bytes)."""
+    byte, shift = first >> 3, first & 7
+    mask = np.uint64(reached[voxel, byte]) >> np.uint64(shift)
+    for i in range(1, ((first + count - 1) >> 3) - byte + 1):
+        mask |= np.uint64(reached[voxel, byte + i]) << np.uint64(8 * i - shift)
+    return mask & low_bits(count)
+
+
+@njit(cache=True, nogil=True, inline="always")
 def bin_of(byte, bit) -> int:
     """The orientation bin of bit ``bit`` of byte ``byte`` of a row."""
     return byte * 8 + bit

@@ -187,10 +187,16 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
     return reachability
 
 
-def converged(coverage: list[tuple[int, int]], share: float = 0.01, minimum_samples: int = 4_000_000) -> bool:
-    """True when the samples after the first quarter added under ``share`` of the reached cells."""
-    if not coverage or coverage[-1][0] < minimum_samples:
-        return False
+def added_after_first_quarter(coverage: list[tuple[int, int]]) -> float:
+    """The share of the reached cells that the samples after the first quarter added (1.0
+    before any cell, or with no coverage entry within the first quarter)."""
+    if not coverage or coverage[-1][1] == 0:
+        return 1.0
     samples, reached = coverage[-1]
     quarter = [r for s, r in coverage if s <= samples / 4]
-    return bool(quarter) and reached > 0 and (reached - quarter[-1]) / reached < share
+    return (reached - quarter[-1]) / reached if quarter else 1.0
+
+
+def converged(coverage: list[tuple[int, int]], share: float = 0.01, minimum_samples: int = 4_000_000) -> bool:
+    """True when the samples after the first quarter added under ``share`` of the reached cells."""
+    return bool(coverage) and coverage[-1][0] >= minimum_samples and added_after_first_quarter(coverage) < share

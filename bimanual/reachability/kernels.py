@@ -73,32 +73,33 @@ def _orientation(rotation, lookup, side, half, reference_x, reference_y, rolls, 
 
 
 @njit(cache=True, nogil=True, inline="always")
-def voxel_and_direction(pose, binning):
-    """(voxel or -1, direction bin) of one pose (4 x 4), by a Binning; the direction is not
-    computed (-1) outside the grid."""
+def _voxel_of(pose, binning):
+    """The voxel of a pose's position (4 x 4), -1 outside the grid."""
     lower, inv_voxel, shape = binning.grid_lower, binning.inv_voxel, binning.shape
     nx, ny, nz = shape[0], shape[1], shape[2]
     ix = int(np.floor((pose[0, 3] - lower[0]) * inv_voxel))
     iy = int(np.floor((pose[1, 3] - lower[1]) * inv_voxel))
     iz = int(np.floor((pose[2, 3] - lower[2]) * inv_voxel))
-    if not (0 <= ix < nx and 0 <= iy < ny and 0 <= iz < nz):
+    return (ix * ny + iy) * nz + iz if (0 <= ix < nx and 0 <= iy < ny and 0 <= iz < nz) else -1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def voxel_and_direction(pose, binning):
+    """(voxel or -1, direction bin) of one pose (4 x 4), by a Binning; the direction is not
+    computed (-1) outside the grid."""
+    voxel = _voxel_of(pose, binning)
+    if voxel < 0:
         return -1, -1
     side = binning.side
-    return (ix * ny + iy) * nz + iz, _direction(pose[0, 2], pose[1, 2], pose[2, 2], binning.lookup, side, side / 2.0)
+    return voxel, _direction(pose[0, 2], pose[1, 2], pose[2, 2], binning.lookup, side, side / 2.0)
 
 
 @njit(cache=True, nogil=True, inline="always")
 def cell_of(pose, binning):
     """(voxel or -1, orientation bin) of one pose (4 x 4), by a Binning."""
-    lower, inv_voxel, shape = binning.grid_lower, binning.inv_voxel, binning.shape
-    nx, ny, nz = shape[0], shape[1], shape[2]
-    ix = int(np.floor((pose[0, 3] - lower[0]) * inv_voxel))
-    iy = int(np.floor((pose[1, 3] - lower[1]) * inv_voxel))
-    iz = int(np.floor((pose[2, 3] - lower[2]) * inv_voxel))
-    voxel = (ix * ny + iy) * nz + iz if (0 <= ix < nx and 0 <= iy < ny and 0 <= iz < nz) else -1
     side, rolls = binning.side, binning.rolls
-    return voxel, _orientation(pose, binning.lookup, side, side / 2.0, binning.reference_x, binning.reference_y,
-                               rolls, rolls / (2.0 * np.pi))
+    return _voxel_of(pose, binning), _orientation(pose, binning.lookup, side, side / 2.0, binning.reference_x,
+                                                  binning.reference_y, rolls, rolls / (2.0 * np.pi))
 
 
 @njit(cache=True, nogil=True, parallel=True)

@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit, prange
 
 from bimanual.errors import InvalidInputError
-from bimanual.reachability.bits import set_cell
+from bimanual.reachability.bits import bit_run, low_bits, set_cell
 from bimanual.reachability.fk import axis_rotation, forward_frames, rotate_into, turn_about
 from bimanual.reachability.kernels import binning_of, cell_of, roll_of, voxel_and_direction
 from bimanual.reachability.self_collision import SphereCover
@@ -159,21 +159,8 @@ def orbit_angles(lower: float, upper: float, steps: int, first: np.ndarray) -> n
 
 @njit(cache=True, nogil=True, inline="always")
 def _reached_rolls(reached, voxel, direction, rolls):
-    """The reached roll bins of (voxel, direction) as a bit mask: the row's bits from bin
-    direction * rolls on, read a byte at a time (at most 9 bytes for 64 rolls)."""
-    first = direction * rolls
-    byte, shift = first >> 3, first & 7
-    count = ((first + rolls - 1) >> 3) - byte + 1
-    mask = np.uint64(reached[voxel, byte]) >> np.uint64(shift)
-    for i in range(1, count):
-        mask |= np.uint64(reached[voxel, byte + i]) << np.uint64(8 * i - shift)
-    return mask & _ones(rolls)
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _ones(count):
-    """The lowest ``count`` bits set (0 <= count <= 64)."""
-    return ~np.uint64(0) if count >= 64 else (np.uint64(1) << np.uint64(count)) - np.uint64(1)
+    """The reached roll bins of (voxel, direction) as a bit mask."""
+    return bit_run(reached, voxel, direction * rolls, rolls)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -181,11 +168,11 @@ def _arc(first, last, rolls):
     """The roll bins first..last (floor of the arc's ends, last >= first) modulo rolls, as a bit mask."""
     count = last - first + 1
     if count >= rolls:
-        return _ones(rolls)
+        return low_bits(rolls)
     start = first % rolls
-    mask = (_ones(count) << np.uint64(start)) & _ones(rolls)
+    mask = (low_bits(count) << np.uint64(start)) & low_bits(rolls)
     if start + count > rolls:                      # the arc wraps past the last bin
-        mask |= _ones(start + count - rolls)
+        mask |= low_bits(start + count - rolls)
     return mask
 
 
@@ -409,9 +396,8 @@ class CellSampler:
             raise InvalidInputError("--skip-after must be in 0..255")
         self.chain, self.reachability = chain, reachability
         self.skip_after = skip_after if cover is not None else 0
-        keys = reachability.grid.count * reachability.bins.directions
-        if self.skip_after and (reachability.collided is None or reachability.collided.shape != (keys,)):
-            reachability.collided = np.zeros(keys, dtype=np.uint8)
+        if self.skip_after and reachability.collided is None:      # a map file's counts are checked on load
+            reachability.collided = np.zeros(reachability.grid.count * reachability.bins.directions, dtype=np.uint8)
         self.sweep_sign = sweeps_roll(chain)
         self.steps = orbit_steps(chain, reachability.grid.voxel)
         self.check = cover is not None

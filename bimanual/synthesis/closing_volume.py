@@ -69,13 +69,13 @@ def _bound(hand, preshape: dict[str, float], tolerance: float) -> ClosingVolume:
             limit = hand.upper[joint] if spec.closing_direction[joint] > 0 else hand.lower[joint]
             ranges.append(np.linspace(base[hand.q_index[joint]], limit, samples))
         centres = []
+        columns = [hand.q_index[j] for j in joints]
+        bound_centres = np.array([hand.geometries[i].bound_centre for i in bodies])
         for values in product(*ranges):
             q = base.copy()
-            q[[hand.q_index[j] for j in joints]] = values
+            q[columns] = values
             hand_T_bodies = hand.geometry_poses(q, bodies)
-            centres.append(np.einsum("bij,bj->bi", hand_T_bodies[:, :3, :3],
-                                     np.array([hand.geometries[i].bound_centre for i in bodies]))
-                           + hand_T_bodies[:, :3, 3])
+            centres.append(np.einsum("bij,bj->bi", hand_T_bodies[:, :3, :3], bound_centres) + hand_T_bodies[:, :3, 3])
         grid = np.array(centres).reshape(*(samples,) * len(joints), len(bodies), 3)
         step = sum(float(np.linalg.norm(np.diff(grid, axis=axis), axis=-1).max()) for axis in range(len(joints)))
         radii = np.array([hand.geometries[i].bound_radius for i in bodies])
