@@ -11,7 +11,8 @@ Q_gmax the best of all 500, so TQ*_MQ = Q_pmax / Q_gmax, TQ*_GQ = Q_pmax / Q_j (
 j's quality), TQ*_RS = (compatible) / 500. Q is eq. 1 on unit frictional forces, the scale of
 the TQ (bimanual.transfer.quality). Printed: Table 1 for the detergent bottle (10 grasps), the
 Pearson correlations TQ-TQ* next to the paper's Table 2 (with 95 % bootstrap intervals over the
-30 grasps), and a scatter PNG like Fig. 7.
+30 grasps; and again as eq. 13 prints it, without the means), and a scatter PNG like Fig. 7.
+First, what the paper's own Table 1 says of its equations (paper_table_1_check).
 
 With --simox, every Q is computed again as Simox's GraspStudio computes it, the tool whose
 quality the paper used (GraspQualityMeasureWrenchSpace::minOffset): qhull ("QJ") of the wrenches
@@ -21,7 +22,8 @@ second Table 1 and 2. It is not eq. 1 (a hull that misses the origin still has a
 project's TQ do not use it; it shows how much of the gap to the paper's figures the measure makes.
 
 --compatible reads "compatible" otherwise: the left grasp's contacts outside the right hand's box
-(contacts), the two hands' boxes apart (boxes), or the two hands' bodies apart (hands).
+(contacts), their centroid outside it (centroid), the two hands' boxes apart (boxes), or the two
+hands' bodies apart (hands).
 
 Usage: python scripts/reproduce_seed002.py [--db seed002.db] [--right 30] [--left 500] [--points 5000]
        [--objects detergent_bottle,...] [--picture seed002.png] [--compatible box] [--simox]
@@ -51,10 +53,18 @@ PAPER_TABLE_2 = {"detergent_bottle": (76.09, 80.00, 81.86, 81.31), "coffee_mug":
                  "cookie_box": (55.39, 95.69, 77.52, 78.34), "feeding_bottle": (97.94, 91.16, 60.47, 57.57),
                  "milk_box": (80.66, 81.70, 76.01, 77.21)}
 PAIRS = (("TQ_MQ", "TQ*_MQ"), ("TQ_GQ", "TQ*_GQ"), ("TQ_SA", "TQ*_RS"), ("TQ_NP", "TQ*_RS"))
+# the paper's Table 1 (detergent bottle, 10 grasps): TQ_MQ, TQ_GQ, TQ_SA, TQ_NP, TQ*_MQ, TQ*_GQ, TQ*_RS
+PAPER_TABLE_1 = np.array([[0.991, 3.901, 0.767, 0.761, 0.91, 3.28, 0.76], [0.986, 3.772, 0.705, 0.743, 0.9, 3.48, 0.73],
+                          [0.984, 3.168, 0.69, 0.719, 0.93, 2.99, 0.71], [0.983, 3.57, 0.662, 0.495, 0.9, 3.52, 0.608],
+                          [0.976, 3.549, 0.644, 0.601, 0.9, 3.49, 0.73], [0.975, 3.294, 0.639, 0.675, 0.85, 3.19, 0.51],
+                          [0.975, 2.944, 0.633, 0.617, 0.78, 2.792, 0.708], [0.973, 3.6, 0.631, 0.566, 0.68, 3.546, 0.756],
+                          [0.973, 2.438, 0.629, 0.394, 0.83, 3.25, 0.704], [0.972, 3.122, 0.628, 0.61, 0.73, 2.21, 0.706]])
+TABLE_1_COLUMNS = ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP", "TQ*_MQ", "TQ*_GQ", "TQ*_RS")
 
 
 COMPATIBLE = {"box": "no collision body of the left hand meets the right hand's box (the paper's words)",
               "contacts": "no contact of the left grasp lies in the right hand's box",
+              "centroid": "the centroid of the left grasp's contacts lies outside the right hand's box",
               "boxes": "the left hand's box and the right hand's box are apart",
               "hands": "no collision body of the left hand meets one of the right hand"}
 
@@ -71,9 +81,12 @@ def compatibility(reading: str, right_hand, left_hand, left_grasps: list[dict]):
         hand.place(np.asarray(grasp["object_T_hand"]), hand.configuration(grasp["joints"]))
         return [g.body for g in hand.geometries]
 
+    contacts = [np.array([c["position"] for c in g["contacts"]]) for g in left_grasps]
     if reading == "contacts":
-        contacts = [np.array([c["position"] for c in g["contacts"]]) for g in left_grasps]
         return lambda grasp, box: np.array([not box.contains(points).any() for points in contacts])
+    if reading == "centroid":
+        centroids = np.array([points.mean(axis=0) for points in contacts])
+        return lambda grasp, box: ~box.contains(centroids)
     if reading == "boxes":
         left_boxes = [body_of(hand_box(left_hand, g)) for g in left_grasps]
 
@@ -99,6 +112,30 @@ def pearson(x, y) -> float:
     if x.std() == 0 or y.std() == 0:
         return float("nan")
     return float(np.corrcoef(x, y)[0, 1])
+
+
+def printed_correlation(x, y) -> float:
+    """Eq. 13 exactly as the paper prints it: sum(xy) / sqrt(sum(x^2) sum(y^2)), without the
+    means (the cosine of the two columns, near 1 for any two columns of positive values)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    norm = np.sqrt((x * x).sum() * (y * y).sum())
+    return float((x * y).sum() / norm) if norm > 0 else float("nan")
+
+
+def paper_table_1_check() -> None:
+    """What the paper's own Table 1 says of its equations. By eqs. 2, 3, 10 and 11,
+    TQ_GQ / TQ_MQ = Q_g / Q_j and TQ*_GQ / TQ*_MQ = Q_gmax / Q_j, so the ratio of the two is
+    Q_gmax / Q_g: one number for the object, and at most 1 when the grasps' Q and the OWS's
+    are on one scale. And the correlations of its ten rows, centred and as eq. 13 prints them."""
+    column = {name: PAPER_TABLE_1[:, k] for k, name in enumerate(TABLE_1_COLUMNS)}
+    implied = (column["TQ*_GQ"] / column["TQ*_MQ"]) / (column["TQ_GQ"] / column["TQ_MQ"])
+    print("\nThe paper's Table 1 (detergent bottle) against its equations: Q_gmax / Q_g implied by each row "
+          "(TQ*_GQ TQ_MQ) / (TQ*_MQ TQ_GQ), one constant by eqs. 2, 3, 10, 11:")
+    print("  " + " ".join(f"{v:.3f}" for v in implied) + f"  (range {implied.min():.2f}-{implied.max():.2f})")
+    print("  its ten rows' correlations in %, centred (Pearson) / as eq. 13 prints them / its Table 2 for 30 grasps:")
+    for (a, b), paper in zip(PAIRS, PAPER_TABLE_2["detergent_bottle"]):
+        x, y = column[a], column[b]
+        print(f"  {a + '-' + b:14} {100 * pearson(x, y):6.1f} / {100 * printed_correlation(x, y):5.1f} / {paper:5.1f}")
 
 
 def bootstrap_interval(x: np.ndarray, y: np.ndarray, draws: int = 2000, seed: int = 0) -> tuple[float, float]:
@@ -167,7 +204,8 @@ def correlations(rows: list[dict]) -> dict:
         x = np.array([r[a] if r[a] is not None else np.nan for r in rows], dtype=float)
         y = np.array([r[b] for r in rows], dtype=float)
         finite = np.isfinite(x) & np.isfinite(y)
-        result[f"{a}-{b}"] = (pearson(x[finite], y[finite]), *bootstrap_interval(x[finite], y[finite]))
+        result[f"{a}-{b}"] = (pearson(x[finite], y[finite]), *bootstrap_interval(x[finite], y[finite]),
+                              printed_correlation(x[finite], y[finite]))
     return result
 
 
@@ -212,6 +250,7 @@ def main() -> None:
     parser.add_argument("--simox", action="store_true", help="also every Q as Simox's minOffset (see above)")
     parser.add_argument("--simox-points", type=int, default=300, help="object points of the OWS under --simox")
     args = parser.parse_args()
+    paper_table_1_check()
     studies = {name: study(name, args) for name in args.objects.split(",")}
     for measure in ("eq. 1", "Simox") if args.simox else ("eq. 1",):
         _report({name: result[measure] for name, result in studies.items()}, measure)
@@ -234,10 +273,17 @@ def _report(results: dict, measure: str) -> None:
         ours = [result["correlations"][f"{a}-{b}"] for a, b in PAIRS]
         paper = PAPER_TABLE_2.get(name, (np.nan,) * 4)
         print(f"{name:18}" + "".join(f"{100 * r:>6.1f} [{100 * lo:4.0f},{100 * hi:4.0f}] | {p:>5.1f}"
-                                     for (r, lo, hi), p in zip(ours, paper)))
+                                     for (r, lo, hi, _), p in zip(ours, paper)))
         strong += ours[0][0] >= 0.6 and ours[1][0] >= 0.6
     print(f"objects with TQ_MQ and TQ_GQ correlations >= 60 % (Q by {measure}): {strong} of {len(results)} "
           "(target: 4 of 5)")
+    print(f"\nThe same, as eq. 13 prints it (no means; Q by {measure}):")
+    printed = 0
+    for name, result in results.items():
+        ours = [result["correlations"][f"{a}-{b}"][3] for a, b in PAIRS]
+        print(f"{name:18}" + "".join(f"{100 * r:>28.1f}" for r in ours))
+        printed += ours[0] >= 0.6 and ours[1] >= 0.6
+    print(f"objects with both >= 60 % as printed: {printed} of {len(results)}")
 
 
 def _scatter(results: dict, path: str) -> None:
