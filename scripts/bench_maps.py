@@ -37,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.progress import Progress  # noqa: E402
 from bimanual.defaults import MAP_BATCH_SIZE, MAP_SAMPLES, MAP_SKIP_AFTER  # noqa: E402
-from bimanual.reachability.build import added_after_first_quarter, build_map  # noqa: E402
+from bimanual.reachability.build import added_after_first_quarter, build_map, converged  # noqa: E402
 from bimanual.reachability.fusion import FusionMaps  # noqa: E402
 from bimanual.reachability.maps import ReachabilityMap  # noqa: E402
 from bimanual.spatial import pose, rotation_about  # noqa: E402
@@ -146,11 +146,12 @@ def timed_build(arm: str, filtered: bool, args, folder: Path) -> None:
     seconds = time.perf_counter() - start
     total_samples, total_cells = built.coverage[-1]
     added = added_after_first_quarter(built.coverage)
+    state = "converged" if converged(built.coverage) else "not converged"
     before = ("before: not converged in 10 min (300 M samples, 137.9 M cells in 15.5 min, 3.6 % after the first "
               "quarter)") if filtered else "before: 457-500 s"
     print(f"   {arm}, {'filtered' if filtered else 'unfiltered'}: {total_samples:,} samples in {seconds:.0f} s "
           f"({total_samples / seconds:,.0f} per s); {total_cells:,} cells; the last 3/4 of the samples added "
-          f"{100 * added:.2f} % ({'converged' if added < 0.01 else 'not converged'}; target < 1 % within 600 s; "
+          f"{100 * added:.2f} % ({state}; target < 1 % within 600 s; "
           f"{before}); {path.stat().st_size / 1e6:.1f} MB on disk")
     print("   coverage curve (samples: cells):", ", ".join(f"{s // 1_000_000}M: {c:,}"
                                                      for s, c in built.coverage[:: max(1, len(built.coverage) // 8)]))

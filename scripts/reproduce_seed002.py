@@ -54,11 +54,16 @@ PAPER_TABLE_2 = {"detergent_bottle": (76.09, 80.00, 81.86, 81.31), "coffee_mug":
                  "milk_box": (80.66, 81.70, 76.01, 77.21)}
 PAIRS = (("TQ_MQ", "TQ*_MQ"), ("TQ_GQ", "TQ*_GQ"), ("TQ_SA", "TQ*_RS"), ("TQ_NP", "TQ*_RS"))
 # the paper's Table 1 (detergent bottle, 10 grasps): TQ_MQ, TQ_GQ, TQ_SA, TQ_NP, TQ*_MQ, TQ*_GQ, TQ*_RS
-PAPER_TABLE_1 = np.array([[0.991, 3.901, 0.767, 0.761, 0.91, 3.28, 0.76], [0.986, 3.772, 0.705, 0.743, 0.9, 3.48, 0.73],
-                          [0.984, 3.168, 0.69, 0.719, 0.93, 2.99, 0.71], [0.983, 3.57, 0.662, 0.495, 0.9, 3.52, 0.608],
-                          [0.976, 3.549, 0.644, 0.601, 0.9, 3.49, 0.73], [0.975, 3.294, 0.639, 0.675, 0.85, 3.19, 0.51],
-                          [0.975, 2.944, 0.633, 0.617, 0.78, 2.792, 0.708], [0.973, 3.6, 0.631, 0.566, 0.68, 3.546, 0.756],
-                          [0.973, 2.438, 0.629, 0.394, 0.83, 3.25, 0.704], [0.972, 3.122, 0.628, 0.61, 0.73, 2.21, 0.706]])
+PAPER_TABLE_1 = np.array([[0.991, 3.901, 0.767, 0.761, 0.91, 3.28, 0.76],
+                          [0.986, 3.772, 0.705, 0.743, 0.9, 3.48, 0.73],
+                          [0.984, 3.168, 0.69, 0.719, 0.93, 2.99, 0.71],
+                          [0.983, 3.57, 0.662, 0.495, 0.9, 3.52, 0.608],
+                          [0.976, 3.549, 0.644, 0.601, 0.9, 3.49, 0.73],
+                          [0.975, 3.294, 0.639, 0.675, 0.85, 3.19, 0.51],
+                          [0.975, 2.944, 0.633, 0.617, 0.78, 2.792, 0.708],
+                          [0.973, 3.6, 0.631, 0.566, 0.68, 3.546, 0.756],
+                          [0.973, 2.438, 0.629, 0.394, 0.83, 3.25, 0.704],
+                          [0.972, 3.122, 0.628, 0.61, 0.73, 2.21, 0.706]])
 TABLE_1_COLUMNS = ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP", "TQ*_MQ", "TQ*_GQ", "TQ*_RS")
 
 
@@ -81,12 +86,12 @@ def compatibility(reading: str, right_hand, left_hand, left_grasps: list[dict]):
         hand.place(np.asarray(grasp["object_T_hand"]), hand.configuration(grasp["joints"]))
         return [g.body for g in hand.geometries]
 
-    contacts = [np.array([c["position"] for c in g["contacts"]]) for g in left_grasps]
-    if reading == "contacts":
+    if reading in ("contacts", "centroid"):
+        contacts = [np.array([c["position"] for c in g["contacts"]]) for g in left_grasps]
+        if reading == "centroid":
+            centroids = np.array([points.mean(axis=0) for points in contacts])
+            return lambda grasp, box: ~box.contains(centroids)
         return lambda grasp, box: np.array([not box.contains(points).any() for points in contacts])
-    if reading == "centroid":
-        centroids = np.array([points.mean(axis=0) for points in contacts])
-        return lambda grasp, box: ~box.contains(centroids)
     if reading == "boxes":
         left_boxes = [body_of(hand_box(left_hand, g)) for g in left_grasps]
 
@@ -260,8 +265,9 @@ def main() -> None:
 
 def _report(results: dict, measure: str) -> None:
     if "detergent_bottle" in results:
-        print(f"\nTable 1, detergent bottle, Q by {measure} (ours; the paper's: TQ_MQ 0.97-0.99, TQ_GQ 2.4-3.9, "
-              "TQ_SA 0.63-0.77, TQ_NP 0.39-0.76, TQ*_MQ 0.68-0.93, TQ*_GQ 2.2-3.5, TQ*_RS 0.51-0.76)")
+        paper = ", ".join(f"{name} {PAPER_TABLE_1[:, k].min():.2g}-{PAPER_TABLE_1[:, k].max():.2g}"
+                          for k, name in enumerate(TABLE_1_COLUMNS))
+        print(f"\nTable 1, detergent bottle, Q by {measure} (ours; the paper's: {paper})")
         print(f"{'grasp':>5} {'TQ_MQ':>7} {'TQ_GQ':>7} {'TQ_SA':>7} {'TQ_NP':>7} {'TQ*_MQ':>7} {'TQ*_GQ':>7} {'TQ*_RS':>7}")
         for k, r in enumerate(results["detergent_bottle"]["rows"][:10], 1):
             print(f"{k:>5} {r['TQ_MQ']:7.3f} {r['TQ_GQ'] or float('inf'):7.3f} {r['TQ_SA']:7.3f} {r['TQ_NP']:7.3f} "
