@@ -6,6 +6,12 @@ its own, under a guard process that ends the whole group when the build ends, ho
 ends (the guard reads a pipe from the build; a killed build closes it). Ray's own local mode
 would leave agent processes behind a killed driver.
 
+Token authentication (Ray 2.52 and later; on by default from 2.59): the private instance has
+a token of its own, generated for it into its temporary folder (``RAY_AUTH_TOKEN_PATH``) and
+removed with it; the user's ``~/.ray`` is never read or written for it. A cluster joined by
+address is joined with the user's token, found the way Ray finds it (``RAY_AUTH_TOKEN``,
+``RAY_AUTH_TOKEN_PATH``, then ``~/.ray/auth_token``). Older Ray ignores these variables.
+
 The driver alone writes files; workers only compute. A task runs one of today's batches: a
 worker prepares once per build (``setup(*arguments)``, the arguments through the object store,
 fetched by a worker only when it has not prepared that build yet), then ``run(batch)``. A task
@@ -15,7 +21,9 @@ each is written once. Ray is imported only here, and only with ``--ray``.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -54,7 +62,8 @@ def _free_port() -> int:
 class LocalHead:
     """A private single-machine Ray instance with ``cpus`` CPUs on 127.0.0.1, in its own
     process group under a guard (``python -m bimanual.cluster``); ``address`` to join it,
-    ``stop()`` (or the end of this process) ends every process of it."""
+    ``stop()`` (or the end of this process) ends every process of it. ``token_path`` is the
+    file of its own authentication token (in its temporary folder, gone with it)."""
 
     def __init__(self, cpus: int):
         self.port = _free_port()
@@ -62,11 +71,11 @@ class LocalHead:
         self.guard = subprocess.Popen([sys.executable, "-m", "bimanual.cluster", str(self.port), str(cpus)],
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                       text=True, start_new_session=True)
-        line = self._first_line()
-        if line.strip() != "ready":
+        word, _, self.token_path = self._first_line().strip().partition(" ")
+        if word != "ready":
             error = self.guard.stderr.read().strip().splitlines()
             self.stop()
-            raise BimanualError(f"the local Ray instance did not start: {error[-1] if error else line.strip()}")
+            raise BimanualError(f"the local Ray instance did not start: {error[-1] if error else word}")
 
     def _first_line(self) -> str:
         import selectors
@@ -87,9 +96,66 @@ class LocalHead:
                 self.guard.wait()
 
 
+def private_token_environment(token_path: str) -> dict[str, str]:
+    """The variables that give a Ray process the private instance's token: token mode, the
+    token read from ``token_path``, and no ``RAY_AUTH_TOKEN`` of the user's to take precedence."""
+    return {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": token_path, "RAY_AUTH_TOKEN": None}
+
+
+@contextlib.contextmanager
+def environment(changes: dict[str, str | None]):
+    """``os.environ`` with ``changes`` (None removes a variable) inside the block, as before after it."""
+    saved = {name: os.environ.get(name) for name in changes}
+    try:
+        for name, value in changes.items():
+            os.environ.pop(name, None) if value is None else os.environ.__setitem__(name, value)
+        yield
+    finally:
+        for name, value in saved.items():
+            os.environ.pop(name, None) if value is None else os.environ.__setitem__(name, value)
+
+
+@contextlib.contextmanager
+def _native_stderr_held_back():
+    """What Ray's C++ core writes to file descriptor 2 inside the block, written out after it
+    only if the block succeeds: a refused connection is our one-line error, not its log."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        held.seek(0)
+        os.write(2, held.read())
+
+
+def _write_token(folder: str) -> str:
+    """A new random token in ``folder``/auth_token, readable by this user alone; its path."""
+    path = os.path.join(folder, "auth_token")
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(descriptor, "w") as file:
+        file.write(secrets.token_hex(32))
+    return path
+
+
+def _forget_cached_token() -> None:
+    """Ray (2.52 and later) caches the token a process has read; a new private instance in the
+    same process has another one. Older Ray has no token and nothing to forget."""
+    try:
+        from ray._raylet import AuthenticationTokenLoader, Config
+    except ImportError:
+        return
+    Config.initialize("")                                # the mode re-read from the environment first
+    AuthenticationTokenLoader.instance().reset_cache()
+
+
 def _guard(port: int, cpus: int) -> None:
-    """The guard of a LocalHead (its own session): start the head, say "ready", wait until the
-    build closes the pipe (or dies), then end every process of the session."""
+    """The guard of a LocalHead (its own session): start the head with a token of its own, say
+    "ready TOKEN_PATH", wait until the build closes the pipe (or dies), then end every process
+    of the session and remove its folder, token included."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)         # Ctrl-C reaches the build, which closes the pipe
     temp = tempfile.mkdtemp(prefix="bimanual-ray-")
     ray = shutil.which("ray", path=os.path.dirname(sys.executable)) or "ray"
@@ -98,15 +164,17 @@ def _guard(port: int, cpus: int) -> None:
                "--dashboard-agent-listen-port", str(_free_port()),
                "--temp-dir", temp]
     try:
+        token_path = _write_token(temp)
         log = os.path.join(temp, "ray-start.log")       # a file: the daemons it starts keep their output
         with open(log, "w") as output:
-            started = subprocess.run(command, stdin=subprocess.DEVNULL, stdout=output, stderr=subprocess.STDOUT)
+            with environment(private_token_environment(token_path)):
+                started = subprocess.run(command, stdin=subprocess.DEVNULL, stdout=output, stderr=subprocess.STDOUT)
         if started.returncode != 0:
             with open(log) as output:
                 lines = [line for line in output.read().strip().splitlines() if line.strip()]
             print(lines[-1] if lines else f"ray start exited {started.returncode}", file=sys.stderr, flush=True)
             return
-        print("ready", flush=True)
+        print(f"ready {token_path}", flush=True)
         sys.stdin.read()                                  # until the build closes it or dies
     finally:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -139,6 +207,7 @@ class RayCluster:
         self.head: LocalHead | None = None
         self.workers_seen: set[str] = set()
         self.cpus = 0
+        self._environment = contextlib.ExitStack()
 
     def __enter__(self) -> "RayCluster":
         try:
@@ -147,11 +216,21 @@ class RayCluster:
             raise InvalidInputError("--ray needs Ray: pip install 'bimanual[ray]'") from None
         if self.address is None:
             self.head = LocalHead(max(1, self.cpus_wanted or os.cpu_count() or 1))
+            self._environment.enter_context(environment(private_token_environment(self.head.token_path)))
         else:
             _check_reachable(self.address)
+        _forget_cached_token()
+        refused = getattr(ray.exceptions, "AuthenticationError", ())
         try:
-            ray.init(address=self.head.address if self.head else self.address, log_to_driver=False,
-                     logging_level="ERROR")
+            with _native_stderr_held_back():
+                ray.init(address=self.head.address if self.head else self.address, log_to_driver=False,
+                         logging_level="ERROR")
+        except refused:
+            self.__exit__(None, None, None)
+            raise InvalidInputError(
+                f"the Ray cluster at {self.address} refused this machine's authentication token (none found, "
+                "or not the cluster's): copy the output of `ray get-auth-token` on its head into "
+                "~/.ray/auth_token here, or set RAY_AUTH_TOKEN to it") from None
         except (ConnectionError, ValueError, RuntimeError) as error:
             self.__exit__(None, None, None)
             raise InvalidInputError(f"cannot join the Ray cluster at {self.address}: {error}") from None
@@ -166,6 +245,7 @@ class RayCluster:
             ray.shutdown()
         if self.head is not None:
             self.head.stop()
+        self._environment.close()
 
     def session(self, setup, arguments: tuple) -> "RaySession":
         """The arguments of one build, put into the object store once."""

@@ -1,4 +1,7 @@
-"""Shared helpers: random contact sets and independent references (linear programs, qhull)."""
+"""Shared helpers: random contact sets and independent references (linear programs, qhull);
+every test's own cache folder."""
+
+import os
 
 import numpy as np
 import pytest
@@ -100,6 +103,23 @@ def normal_force_limited_q_alpha(contacts, direction, kind, edges=256, groups=No
                      b_eq=np.zeros(6), bounds=[(0, None)] * (len(owners) + 1), method="highs")
     assert result.status == 0
     return result.x[0]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def session_cache_folder(tmp_path_factory):
+    """The session's fixtures write into a cache folder of the session, never the user's."""
+    saved = os.environ.get("XDG_CACHE_HOME")
+    os.environ["XDG_CACHE_HOME"] = str(tmp_path_factory.mktemp("session-cache"))
+    yield
+    os.environ.pop("XDG_CACHE_HOME") if saved is None else os.environ.__setitem__("XDG_CACHE_HOME", saved)
+
+
+@pytest.fixture(autouse=True)
+def own_cache_folder(tmp_path_factory, monkeypatch):
+    """Every test has a cache folder of its own (``XDG_CACHE_HOME``, which its subprocesses inherit)."""
+    folder = tmp_path_factory.mktemp("cache")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(folder))
+    return folder
 
 
 @pytest.fixture

@@ -2,6 +2,8 @@
 grasp: moment arms against finite differences of the muscle-tendon lengths, the fatigue
 index's quadratic program against a second solver, the equilibrium's residual."""
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -191,7 +193,7 @@ def test_human_grasps_go_into_the_database_and_the_build_resumes(tmp_path):
     from bimanual.db import GraspDatabase
 
     db = tmp_path / "human.db"
-    command = ["bimanual", "grasps", "build", "--hand", "myohand", "--object", "cylinder_193g", "--db", str(db),
+    command = [sys.executable, "-m", "bimanual.cli", "grasps", "build", "--hand", "myohand", "--object", "cylinder_193g", "--db", str(db),
                "--json", "--grasps"]
     first = json.loads(subprocess.run(command + ["2"], check=True, capture_output=True, text=True).stdout)
     again = json.loads(subprocess.run(command + ["2"], check=True, capture_output=True, text=True).stdout)

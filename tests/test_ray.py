@@ -1,14 +1,18 @@
 """Builds on a real Ray cluster: a head with two worker CPUs started by these tests on
-127.0.0.1. The same grasps, the same map bit for bit and the same transfer qualities as local
-builds; a worker killed during a build and a driver killed and rerun lose nothing, duplicate
-nothing and leave no process behind."""
+127.0.0.1, with token authentication. The same grasps, the same map bit for bit and the same
+transfer qualities as local builds; a worker killed during a build and a driver killed and
+rerun lose nothing, duplicate nothing and leave no process behind. A join without the
+cluster's token is refused in one line; the private instance's token is its own."""
 
 import json
 import os
 import signal
 import sqlite3
 import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +27,25 @@ def head():
     started = LocalHead(2)
     yield started
     started.stop()
+
+
+@pytest.fixture
+def with_head_token(head, monkeypatch):
+    """This process and its subprocesses hold the head's token (RAY_AUTH_TOKEN_PATH), as a user would."""
+    monkeypatch.setenv("RAY_AUTH_MODE", "token")
+    monkeypatch.setenv("RAY_AUTH_TOKEN_PATH", head.token_path)
+    monkeypatch.delenv("RAY_AUTH_TOKEN", raising=False)
+
+
+def user_environment(home: Path, token: str | None = None) -> dict[str, str]:
+    """The environment of a user whose home is ``home``, with ``token`` in ~/.ray/auth_token
+    (Ray's default place) or no token at all."""
+    environment = {name: value for name, value in os.environ.items() if not name.startswith("RAY_AUTH")}
+    home.mkdir(exist_ok=True)
+    if token is not None:
+        (home / ".ray").mkdir()
+        (home / ".ray" / "auth_token").write_text(token)
+    return environment | {"HOME": str(home), "RAY_AUTH_MODE": "token"}
 
 
 def stored_rows(db) -> list[tuple]:
@@ -41,7 +64,8 @@ def local_grasps(tmp_path_factory):
 
 
 def grasps_command(db, *extra) -> list[str]:
-    return ["bimanual", "grasps", "build", "--hand", "panda_gripper", "--object", "cookie_box", "--grasps", "24",
+    return [sys.executable, "-m", "bimanual.cli", "grasps", "build", "--hand", "panda_gripper", "--object", "cookie_box",
+            "--grasps", "24",
             "--seed", "7", "--batch", "4", "--db", str(db), *extra]
 
 
@@ -80,8 +104,35 @@ def wait_for_hypotheses(db, count: int, process, timeout: float = 300.0) -> None
     raise AssertionError(f"no {count} hypotheses stored within {timeout} s")
 
 
+def test_the_private_instance_has_a_token_of_its_own_and_leaves_home_alone(tmp_path, monkeypatch):
+    import ray
+
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.setenv("RAY_AUTH_TOKEN", "the user's token, which the private instance must not use")
+    before = {name: os.environ.get(name) for name in ("HOME", "RAY_AUTH_MODE", "RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")}
+    with RayCluster(None, 1) as cluster:
+        token = Path(cluster.head.token_path)
+        assert token.parent.name.startswith("bimanual-ray-") and (token.stat().st_mode & 0o777) == 0o600
+        assert len(token.read_text()) == 64
+        assert ray.get(ray.remote(lambda: os.environ["RAY_AUTH_TOKEN_PATH"]).remote()) == str(token)
+    assert not token.parent.exists()                     # the token went with its instance
+    assert {name: os.environ.get(name) for name in before} == before
+    assert not (tmp_path / ".ray").exists()
+
+
+def test_a_join_without_the_clusters_token_is_refused_in_one_line(head, tmp_path):
+    for token in (None, "0" * 64):
+        result = subprocess.run(grasps_command(tmp_path / "refused.db", "--ray", head.address),
+                                env=user_environment(tmp_path / f"home-{token is None}", token),
+                                capture_output=True, text=True, timeout=300)
+        assert result.returncode == 2, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1 and "`ray get-auth-token`" in result.stderr, result.stderr
+
+
 def test_a_grasp_build_on_ray_stores_the_rows_of_a_local_build(head, local_grasps, tmp_path):
+    """The user's token in ~/.ray/auth_token."""
     result = subprocess.run(grasps_command(tmp_path / "ray.db", "--ray", head.address, "--json"),
+                            env=user_environment(tmp_path / "home", Path(head.token_path).read_text()),
                             capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
@@ -89,7 +140,7 @@ def test_a_grasp_build_on_ray_stores_the_rows_of_a_local_build(head, local_grasp
     assert stored_rows(tmp_path / "ray.db") == stored_rows(local_grasps)
 
 
-def test_transfer_qualities_on_ray_equal_the_local_ones(head, local_grasps):
+def test_transfer_qualities_on_ray_equal_the_local_ones(head, with_head_token, local_grasps):
     from bimanual.transfer.build import transfer_qualities
 
     with RayCluster(head.address) as cluster:
@@ -102,7 +153,7 @@ def test_transfer_qualities_on_ray_equal_the_local_ones(head, local_grasps):
     assert on_ray == local              # the second hand is not part of the four values
 
 
-def test_a_map_built_on_ray_is_bit_for_bit_the_local_map(head, tmp_path):
+def test_a_map_built_on_ray_is_bit_for_bit_the_local_map(head, with_head_token, tmp_path):
     """Baxter's left arm, self-collision filtered, plain batches and orbits."""
     from bimanual.reachability.build import build_map
 
@@ -120,7 +171,7 @@ def test_a_map_built_on_ray_is_bit_for_bit_the_local_map(head, tmp_path):
     assert on_ray.coverage == local.coverage
 
 
-def test_a_worker_killed_during_a_build_loses_and_duplicates_nothing(head, local_grasps, tmp_path):
+def test_a_worker_killed_during_a_build_loses_and_duplicates_nothing(head, with_head_token, local_grasps, tmp_path):
     db = tmp_path / "killed_worker.db"
     build = subprocess.Popen(grasps_command(db, "--ray", head.address, "--json"), stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
@@ -144,11 +195,16 @@ def test_a_worker_killed_during_a_build_loses_and_duplicates_nothing(head, local
     assert stored_rows(db) == stored_rows(local_grasps)
 
 
+def private_folders() -> set[str]:
+    return {entry for entry in os.listdir(tempfile.gettempdir()) if entry.startswith("bimanual-ray-")}
+
+
 def test_a_killed_driver_leaves_no_ray_process_and_the_rerun_continues(local_grasps, tmp_path):
-    """--ray without an address: the private instance ends with its driver, however it ends."""
-    db = tmp_path / "killed_driver.db"
+    """--ray without an address: the private instance ends with its driver, however it ends,
+    its folder (its token) with it; nothing is written into the user's home."""
+    db, home, folders = tmp_path / "killed_driver.db", tmp_path / "home", private_folders()
     build = subprocess.Popen(grasps_command(db, "--ray", "--workers", "2"), stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
+                             env=user_environment(home), stderr=subprocess.PIPE, text=True)
     try:
         wait_for_hypotheses(db, 200, build)
         guards = [pid for pid, p in processes().items() if p["ppid"] == build.pid and "bimanual.cluster" in p["name"]]
@@ -163,17 +219,19 @@ def test_a_killed_driver_leaves_no_ray_process_and_the_rerun_continues(local_gra
     while time.monotonic() < deadline and any(p["session"] == session for p in processes().values()):
         time.sleep(0.2)
     assert not [p["name"] for p in processes().values() if p["session"] == session]
+    assert private_folders() <= folders
     partial = len(stored_rows(db))
     assert 0 < partial < 24
     result = subprocess.run(grasps_command(db, "--ray", "--workers", "2", "--json"), capture_output=True, text=True,
-                            timeout=600)
+                            env=user_environment(home), timeout=600)
     assert result.returncode == 0, result.stderr
     assert stored_rows(db) == stored_rows(local_grasps)
+    assert private_folders() <= folders and os.listdir(home) == []
 
 
 def test_without_ray_nothing_imports_it(tmp_path):
     """The local pool stays the default: a build without --ray does not import Ray."""
-    result = subprocess.run(["python", "-c", "import sys; from bimanual.cli import main; "
+    result = subprocess.run([sys.executable, "-c", "import sys; from bimanual.cli import main; "
                              f"main(['grasps', 'build', '--hand', 'panda_gripper', '--object', 'cookie_box', '--grasps', "
                              f"'1', '--workers', '1', '--db', '{tmp_path / 'g.db'}']); print('ray' in sys.modules)"],
                             capture_output=True, text=True, timeout=300)

@@ -4,6 +4,7 @@ through viser, the pictures not blank, the scene's nodes on the server side."""
 import json
 import socket
 import subprocess
+import sys
 
 import numpy as np
 
@@ -97,7 +98,7 @@ def test_a_plan_of_another_setup_is_a_one_line_error(tmp_path):
     document["setup"] = "baxter"
     path = tmp_path / "plan.json"
     path.write_text(json.dumps(document))
-    result = subprocess.run(["bimanual", "view", str(path), "--screenshot", str(tmp_path / "x.png"),
+    result = subprocess.run([sys.executable, "-m", "bimanual.cli", "view", str(path), "--screenshot", str(tmp_path / "x.png"),
                              "--port", str(free_port())], capture_output=True, text=True, timeout=300)
     assert result.returncode == 2
     assert "another setup" in result.stderr and len(result.stderr.strip().splitlines()) == 1
@@ -105,7 +106,7 @@ def test_a_plan_of_another_setup_is_a_one_line_error(tmp_path):
 
 
 def test_the_planner_does_not_import_viser():
-    result = subprocess.run(["python", "-c", "import sys, bimanual.cli, bimanual.planning.pipeline, bimanual.viz; "
+    result = subprocess.run([sys.executable, "-c", "import sys, bimanual.cli, bimanual.planning.pipeline, bimanual.viz; "
                              "print('viser' in sys.modules)"], capture_output=True, text=True, timeout=120)
     assert result.stdout.strip() == "False"
 
@@ -252,7 +253,7 @@ def test_ctrl_c_ends_the_viewer_cleanly(tmp_path):
     port = free_port()
     # SIGINT at its default in the viewer even when the suite itself runs with it ignored (a
     # job started with `&` by a non-interactive shell inherits SIG_IGN, and Python keeps it)
-    process = subprocess.Popen(["bimanual", "view", "--map", str(tmp_path / "left.h5"), "--port", str(port)],
+    process = subprocess.Popen([sys.executable, "-m", "bimanual.cli", "view", "--map", str(tmp_path / "left.h5"), "--port", str(port)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from bimanual.cli.common import number_list, pose_file, read_json, run_planner
@@ -24,7 +23,9 @@ Exit status 0 with a plan, 3 when no pair survives (the message names the step),
 
 def default_db() -> str:
     """The grasp database of plans: in the user's cache folder (built once, then reused)."""
-    folder = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "bimanual"
+    from bimanual.resources import user_cache
+
+    folder = user_cache()
     folder.mkdir(parents=True, exist_ok=True)
     return str(folder / "grasps.db")
 

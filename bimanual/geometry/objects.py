@@ -60,12 +60,13 @@ class ObjectModel:
         """An STL file of the mesh (object frame, metres): the source file for a user mesh,
         else a copy written once into the user's cache folder."""
         import hashlib
-        import os
+
+        from bimanual.resources import user_cache
 
         if self.source and Path(self.source).suffix.lower() in MESH_SUFFIXES and Path(self.source).exists():
             return str(Path(self.source).resolve())
         digest = hashlib.sha256(np.ascontiguousarray(self.mesh.vertices).tobytes()).hexdigest()[:12]
-        folder = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "bimanual" / "objects"
+        folder = user_cache("objects")
         path = folder / f"{self.name}-{digest}.stl"
         if not path.exists():
             folder.mkdir(parents=True, exist_ok=True)

@@ -4,12 +4,11 @@ with a progress bar, so a fresh machine needs no download; later uses load the c
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.maps import ReachabilityMap
-from bimanual.resources import data_folder
+from bimanual.resources import data_folder, user_cache
 
 
 def default_spec() -> dict:
@@ -17,7 +16,7 @@ def default_spec() -> dict:
 
 
 def cache_folder() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "bimanual" / "maps"
+    return user_cache("maps")
 
 
 def default_map_path(robot: str, arm: str) -> Path:
