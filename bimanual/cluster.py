@@ -118,18 +118,20 @@ def environment(changes: dict[str, str | None]):
 @contextlib.contextmanager
 def _native_stderr_held_back():
     """What Ray's C++ core writes to file descriptor 2 inside the block, written out after it
-    only if the block succeeds: a refused connection is our one-line error, not its log."""
+    only if the block succeeds: a refused connection is our one-line error, not its log. Yields
+    a list that holds that text once the block has ended."""
     sys.stderr.flush()
-    saved = os.dup(2)
+    saved, written = os.dup(2), []
     with tempfile.TemporaryFile() as held:
         os.dup2(held.fileno(), 2)
         try:
-            yield
+            yield written
         finally:
             os.dup2(saved, 2)
             os.close(saved)
-        held.seek(0)
-        os.write(2, held.read())
+            held.seek(0)
+            written.append(held.read().decode(errors="replace"))
+        sys.stderr.write(written[0])                     # reached only when the block succeeded
 
 
 def _write_token(folder: str) -> str:
@@ -221,18 +223,18 @@ class RayCluster:
             _check_reachable(self.address)
         _forget_cached_token()
         refused = getattr(ray.exceptions, "AuthenticationError", ())
+        native: list[str] = []
         try:
-            with _native_stderr_held_back():
+            with _native_stderr_held_back() as native:
                 ray.init(address=self.head.address if self.head else self.address, log_to_driver=False,
                          logging_level="ERROR")
-        except refused:
+        except (refused, ConnectionError, ValueError, RuntimeError) as error:
             self.__exit__(None, None, None)
-            raise InvalidInputError(
-                f"the Ray cluster at {self.address} refused this machine's authentication token (none found, "
-                "or not the cluster's): copy the output of `ray get-auth-token` on its head into "
-                "~/.ray/auth_token here, or set RAY_AUTH_TOKEN to it") from None
-        except (ConnectionError, ValueError, RuntimeError) as error:
-            self.__exit__(None, None, None)
+            if isinstance(error, refused) or "InvalidAuthToken" in "".join(native):     # Ray 2.61 / 2.52
+                raise InvalidInputError(
+                    f"the Ray cluster at {self.address} refused this machine's authentication token (none found, "
+                    "or not the cluster's): copy the output of `ray get-auth-token` on its head into "
+                    "~/.ray/auth_token here, or set RAY_AUTH_TOKEN to it") from None
             raise InvalidInputError(f"cannot join the Ray cluster at {self.address}: {error}") from None
         self.cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
         self._task = ray.remote(max_retries=RAY_TASK_RETRIES)(_run_on_worker)

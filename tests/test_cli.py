@@ -42,6 +42,7 @@ def tripod_contacts():
                              0.5, force_limits=TRIPOD["force_limits"], actuators=[0, 1, 1, 2], torque_scale=0.04)
 
 
+@pytest.mark.slow
 def test_json_report_against_independent_references(tmp_path):
     report = json.loads(run("quality", write(tmp_path, TRIPOD), "--json").stdout)
     contacts = tripod_contacts()
@@ -54,6 +55,7 @@ def test_json_report_against_independent_references(tmp_path):
     assert report["torque_scale"] == 0.04
 
 
+@pytest.mark.slow
 def test_q_c3_with_a_wrench_and_the_ows_relative_quality_with_an_object(tmp_path):
     """Q_C3 of a side pinch is mu / (m g) (friction carries the weight; the vertical is a cone
     edge of the 4-edge cones here); Q-alpha - Q-alpha_OWS against an LP over the object's
@@ -82,6 +84,7 @@ def test_q_c3_with_a_wrench_and_the_ows_relative_quality_with_an_object(tmp_path
     assert "- Q-a_OWS" in run("quality", write(tmp_path, with_object)).stdout
 
 
+@pytest.mark.slow
 def test_a_list_gives_a_list_in_order_and_one_contact_is_valid(tmp_path):
     one = {"contacts": [{"position": [0, 0, -0.05], "normal": [0, 0, 1]}], "friction": 0.3}
     reports = json.loads(run("quality", write(tmp_path, [TRIPOD, one]), "--json").stdout)
@@ -90,12 +93,14 @@ def test_a_list_gives_a_list_in_order_and_one_contact_is_valid(tmp_path):
     assert reports[1]["torque_scale"] == pytest.approx(0.05)
 
 
+@pytest.mark.slow
 def test_the_bundled_example_and_the_table(tmp_path):
     table = run("quality").stdout
     assert "force closure: yes" in table and "GWS_U" in table and "Q-alpha" in table
     assert "Q_A1" in run("quality", write(tmp_path, TRIPOD)).stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("payload, message", [
     ("{not json", "not valid JSON"),
     ({"contacts": [{"position": [0, 0, 0], "normal": [0, 0, 0]}], "friction": 0.5}, "zero vector"),
@@ -114,11 +119,13 @@ def test_bad_input_gives_one_line_and_a_non_zero_exit(tmp_path, payload, message
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in result.stderr
 
 
+@pytest.mark.slow
 def test_missing_file(tmp_path):
     result = run("quality", str(tmp_path / "nope.json"), check=False)
     assert result.returncode != 0 and "no such file" in result.stderr
 
 
+@pytest.mark.slow
 def test_help_states_the_default_torque_scale_and_heavy_libraries_stay_unloaded():
     assert "torque_scale rho = the largest" in run("quality", "--help").stdout
     probe = ("import sys; from bimanual.cli import main; main(['quality', '--json']); "

@@ -184,6 +184,7 @@ def test_the_twelve_measures_of_a_human_grasp(cylinder_grasp):
     assert np.all(tensions >= 0) and np.all(tensions <= hand.f_max + 1e-6)
 
 
+@pytest.mark.slow
 def test_human_grasps_go_into_the_database_and_the_build_resumes(tmp_path):
     """grasps build --hand myohand: force-closure grasps with the twelve measures; the same
     command again adds nothing, a larger target continues where the build stopped."""

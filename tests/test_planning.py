@@ -78,6 +78,7 @@ def panda_grasps(tmp_path_factory):
         return database.grasps("panda_gripper", "cylinder_193g")
 
 
+@pytest.mark.slow
 def test_pairs_collide_exactly_when_fcl_finds_two_bodies_overlapping(panda_grasps):
     from bimanual.geometry.collision import collide
     from bimanual.kinematics.hands import HandModel, hand_spec
@@ -118,6 +119,7 @@ def pandas_plan(tmp_path_factory):
     return setup, request, plan(request), folder
 
 
+@pytest.mark.slow
 def test_the_plan_puts_both_tcps_on_their_grasps_free_of_collision(pandas_plan):
     import pinocchio as pin
 
@@ -153,6 +155,7 @@ def test_the_plan_puts_both_tcps_on_their_grasps_free_of_collision(pandas_plan):
     assert not any(collide(body, table) for body, joint in bodies.values() if joint != 0)
 
 
+@pytest.mark.slow
 def test_ranked_pairs_follow_eq_22_and_never_interpenetrate(pandas_plan):
     from bimanual.db import GraspDatabase
     from bimanual.geometry.collision import collide
@@ -178,6 +181,7 @@ def test_ranked_pairs_follow_eq_22_and_never_interpenetrate(pandas_plan):
         assert not any(collide(a.body, b.body) for a in left_hand.geometries for b in right_hand.geometries)
 
 
+@pytest.mark.slow
 def test_a_wrench_no_pair_resists_exits_3_naming_the_step(pandas_plan, tmp_path):
     import json
     import subprocess
@@ -196,6 +200,27 @@ def test_a_wrench_no_pair_resists_exits_3_naming_the_step(pandas_plan, tmp_path)
     assert bad.returncode == 2 and "weights" in bad.stderr
 
 
+@pytest.mark.slow
+def test_a_plan_on_the_default_database_writes_into_the_cache_folder_alone(pandas_plan, own_cache_folder, tmp_path):
+    """XDG_CACHE_HOME (each test's own, conftest) holds all a run writes: the home and the
+    working folder stay empty."""
+    import os
+    import subprocess
+    import sys
+
+    _, _, _, folder = pandas_plan
+    home, work = tmp_path / "home", tmp_path / "work"
+    home.mkdir()
+    work.mkdir()
+    command = [sys.executable, "-m", "bimanual.cli", "plan", "--setup", "two_pandas", "--object", "cookie_box",
+               "--grasps", "30", "--map-left", str(folder / "left.h5"), "--map-right", str(folder / "right.h5"), "--json"]
+    result = subprocess.run(command, capture_output=True, text=True, cwd=work, env={**os.environ, "HOME": str(home)})
+    assert result.returncode == 0, result.stderr
+    assert os.listdir(home) == [] and os.listdir(work) == []
+    assert (own_cache_folder / "bimanual" / "grasps.db").exists()
+
+
+@pytest.mark.slow
 def test_pairs_are_stored_and_reused(pandas_plan):
     import sqlite3
 
@@ -212,6 +237,7 @@ def test_pairs_are_stored_and_reused(pandas_plan):
         assert connection.execute("SELECT COUNT(*) FROM pairs").fetchone()[0] == len(ids) ** 2
 
 
+@pytest.mark.slow
 def test_user_hand_limits_scale_the_realizable_forces(tmp_path):
     """Halving the Panda gripper's finger limits halves every realizable normal force (they are
     linear in the torque limits), under a hand name of its own, with limits_source user."""
@@ -263,6 +289,7 @@ def test_a_users_hand_file_and_a_bad_one(tmp_path):
         hand_data("no_such_hand")
 
 
+@pytest.mark.slow
 def test_an_obstacle_around_the_object_leaves_no_pair(pandas_plan, tmp_path):
     """A shell 10 % larger than the box, around it: every grasping hand crosses its surface
     (python-fcl meshes are surfaces); the same shell far away changes nothing."""
@@ -291,6 +318,7 @@ def test_an_obstacle_around_the_object_leaves_no_pair(pandas_plan, tmp_path):
     assert json.loads(far.stdout)["plan"]["left"]["grasp"] == document["plan"]["left"]["grasp"]
 
 
+@pytest.mark.slow
 def test_a_transfer_plan_passes_between_hands_that_do_not_meet(pandas_plan):
     """The hand-over: a translation of the object from where it was, both arms' FK on their
     grasps there (<= 1 mm, 0.01 rad), and the receiver's hand clear of the giver's (python-fcl

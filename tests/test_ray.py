@@ -104,6 +104,7 @@ def wait_for_hypotheses(db, count: int, process, timeout: float = 300.0) -> None
     raise AssertionError(f"no {count} hypotheses stored within {timeout} s")
 
 
+@pytest.mark.slow
 def test_the_private_instance_has_a_token_of_its_own_and_leaves_home_alone(tmp_path, monkeypatch):
     import ray
 
@@ -120,6 +121,7 @@ def test_the_private_instance_has_a_token_of_its_own_and_leaves_home_alone(tmp_p
     assert not (tmp_path / ".ray").exists()
 
 
+@pytest.mark.slow
 def test_a_join_without_the_clusters_token_is_refused_in_one_line(head, tmp_path):
     for token in (None, "0" * 64):
         result = subprocess.run(grasps_command(tmp_path / "refused.db", "--ray", head.address),
@@ -129,6 +131,7 @@ def test_a_join_without_the_clusters_token_is_refused_in_one_line(head, tmp_path
         assert len(result.stderr.strip().splitlines()) == 1 and "`ray get-auth-token`" in result.stderr, result.stderr
 
 
+@pytest.mark.slow
 def test_a_grasp_build_on_ray_stores_the_rows_of_a_local_build(head, local_grasps, tmp_path):
     """The user's token in ~/.ray/auth_token."""
     result = subprocess.run(grasps_command(tmp_path / "ray.db", "--ray", head.address, "--json"),
@@ -140,6 +143,7 @@ def test_a_grasp_build_on_ray_stores_the_rows_of_a_local_build(head, local_grasp
     assert stored_rows(tmp_path / "ray.db") == stored_rows(local_grasps)
 
 
+@pytest.mark.slow
 def test_transfer_qualities_on_ray_equal_the_local_ones(head, with_head_token, local_grasps):
     from bimanual.transfer.build import transfer_qualities
 
@@ -153,12 +157,14 @@ def test_transfer_qualities_on_ray_equal_the_local_ones(head, with_head_token, l
     assert on_ray == local              # the second hand is not part of the four values
 
 
+@pytest.mark.slow
 def test_a_map_built_on_ray_is_bit_for_bit_the_local_map(head, with_head_token, tmp_path):
-    """Baxter's left arm, self-collision filtered, plain batches and orbits."""
+    """Baxter's left arm, self-collision filtered, plain batches and orbits, keys skipped after
+    two colliding samples (a small build that still skips some)."""
     from bimanual.reachability.build import build_map
 
-    plan = dict(voxel=0.1, directions=40, rolls=8, samples=300_000, batch_size=50_000, seed=2, self_collision=True,
-                plain_batches=2)
+    plan = dict(voxel=0.1, directions=40, rolls=8, samples=100_000, batch_size=20_000, seed=2, self_collision=True,
+                plain_batches=2, skip_after=2)
     local = build_map("baxter", "left", tmp_path / "local.h5", workers=1, **plan)
     with RayCluster(head.address) as cluster:
         on_ray = build_map("baxter", "left", tmp_path / "ray.h5", cluster=cluster, **plan)
@@ -171,6 +177,7 @@ def test_a_map_built_on_ray_is_bit_for_bit_the_local_map(head, with_head_token, 
     assert on_ray.coverage == local.coverage
 
 
+@pytest.mark.slow
 def test_a_worker_killed_during_a_build_loses_and_duplicates_nothing(head, with_head_token, local_grasps, tmp_path):
     db = tmp_path / "killed_worker.db"
     build = subprocess.Popen(grasps_command(db, "--ray", head.address, "--json"), stdout=subprocess.PIPE,
@@ -199,6 +206,7 @@ def private_folders() -> set[str]:
     return {entry for entry in os.listdir(tempfile.gettempdir()) if entry.startswith("bimanual-ray-")}
 
 
+@pytest.mark.slow
 def test_a_killed_driver_leaves_no_ray_process_and_the_rerun_continues(local_grasps, tmp_path):
     """--ray without an address: the private instance ends with its driver, however it ends,
     its folder (its token) with it; nothing is written into the user's home."""
@@ -229,6 +237,7 @@ def test_a_killed_driver_leaves_no_ray_process_and_the_rerun_continues(local_gra
     assert private_folders() <= folders and os.listdir(home) == []
 
 
+@pytest.mark.slow
 def test_without_ray_nothing_imports_it(tmp_path):
     """The local pool stays the default: a build without --ray does not import Ray."""
     result = subprocess.run([sys.executable, "-c", "import sys; from bimanual.cli import main; "

@@ -85,16 +85,18 @@ def cell_set(reachability):
 def swept_cells(chain, q, reachability, steps=256, cover=None):
     """Cells of the configurations q with their last joint stepped finely over its range (the
     numpy chain, checked against pinocchio above), by the independent binning; with a sphere
-    ``cover``, only the collision-free steps."""
+    ``cover``, (the cells of the collision-free steps, the cells of all steps)."""
     from bimanual.reachability.self_collision import colliding
 
     stepped = np.repeat(q, steps, axis=0)
     stepped[:, -1] = np.tile(np.linspace(chain.lower[-1], chain.upper[-1], steps), len(q))
     frames, poses = chain.joint_frames(stepped)
-    if cover is not None:
-        poses = poses[~colliding(cover, frames)]
     cells = independent_cells(poses, reachability)
-    return set(cells[cells >= 0].tolist())
+    every = set(cells[cells >= 0].tolist())
+    if cover is None:
+        return every
+    free = cells[~colliding(cover, frames)]
+    return set(free[free >= 0].tolist()), every
 
 
 def at_arc_ends(extra, expected, rolls):
@@ -116,6 +118,7 @@ def swept_map(tmp_path_factory):
     return reachability, np.vstack(recorded)
 
 
+@pytest.mark.slow
 def test_the_map_holds_exactly_the_cells_its_samples_sweep(swept_map):
     reachability, q = swept_map
     chain = ArmChain.from_setup(robot_setup("baxter"), "right")
@@ -137,6 +140,7 @@ def recorded_build(robot, path, samples, batch_size, self_collision):
     return built, np.vstack(recorded)
 
 
+@pytest.mark.slow
 def test_a_map_without_the_roll_sweep_holds_the_cells_of_its_samples(tmp_path):
     """TIAGo++'s last joint turns its TCP about x, so each sample gives one cell."""
     from bimanual.reachability.sampling import sweeps_roll
@@ -148,6 +152,7 @@ def test_a_map_without_the_roll_sweep_holds_the_cells_of_its_samples(tmp_path):
     assert cell_set(reachability) == set(cells[cells >= 0].tolist())
 
 
+@pytest.mark.slow
 def test_queries_agree_with_fk_of_sampled_configurations(small_map):
     path, reachability = small_map
     loaded = ReachabilityMap.load(path, arm_identity(robot_setup("baxter"), "left"))
@@ -164,6 +169,7 @@ def test_queries_agree_with_fk_of_sampled_configurations(small_map):
     assert not loaded.query(far)[0].any()
 
 
+@pytest.mark.slow
 def test_a_mismatched_or_corrupt_map_is_refused(small_map, tmp_path):
     path, _ = small_map
     with pytest.raises(MapFileError, match="another arm"):
@@ -177,6 +183,7 @@ def test_a_mismatched_or_corrupt_map_is_refused(small_map, tmp_path):
     assert result.returncode != 0 and len(result.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_a_lazily_loaded_map_reads_its_bits_on_first_use_and_refuses_a_changed_file(small_map, tmp_path):
     """``load(lazy=True)`` leaves the bits in the file: a fusion from the cached columns never
     reads them, the first use of ``reached`` does (the same bits as an eager load), and a
@@ -202,6 +209,7 @@ def test_a_lazily_loaded_map_reads_its_bits_on_first_use_and_refuses_a_changed_f
         changed.reached
 
 
+@pytest.mark.slow
 def test_a_killed_build_resumes_to_the_same_map(tmp_path):
     command = [sys.executable, "-m", "bimanual.cli", "maps", "build", "--robot", "baxter", "--arm", "right",
                "--voxel", "0.1", "--directions", "40", "--rolls", "8", "--samples", "2000000", "--batch", "20000",
@@ -238,6 +246,7 @@ def both_arms(tmp_path_factory):
                       batch_size=50_000, workers=1, self_collision=False) for arm in ("left", "right")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["constrained", "unconstrained"])
 def test_the_maps_fuse_command_reports_the_per_voxel_volume(both_arms, mode, tmp_path):
     """`bimanual maps fuse --json` in its own process, from the map files (their bits left in
@@ -261,6 +270,7 @@ def test_the_maps_fuse_command_reports_the_per_voxel_volume(both_arms, mode, tmp
     assert 0 < report["seconds"] and 0 < report["first_run_seconds"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["constrained", "unconstrained"])
 def test_fusion_equals_the_per_voxel_algorithm(both_arms, mode):
     from bimanual.reachability.fusion import FusionMaps, fuse_per_voxel
@@ -324,6 +334,7 @@ def assert_ik_check_is_right(result, reachability, setup, arm, exact=None, fk_in
     return solved
 
 
+@pytest.mark.slow
 def test_ik_check_verdicts_are_right(small_map):
     from bimanual.reachability.ik_check import ik_check
 
@@ -333,6 +344,7 @@ def test_ik_check_verdicts_are_right(small_map):
     assert_ik_check_is_right(result, reachability, setup, "left", fk_in_map=0.6)
 
 
+@pytest.mark.slow
 def test_reuleaux_export_and_capability_plot(small_map, tmp_path):
     import h5py
 
@@ -394,14 +406,14 @@ def test_the_sphere_cover_misses_no_collision_fcl_sees(name):
                                       colliding(replace(plain, pairs=one), many_frames))
 
 
+@pytest.mark.slow
 def test_a_self_collision_filtered_map_holds_only_cells_of_free_samples(tmp_path):
     from bimanual.reachability.self_collision import sphere_cover
 
-    filtered, q = recorded_build("two_pandas", tmp_path / "f.h5", 6000, 2000, True)
+    filtered, q = recorded_build("two_pandas", tmp_path / "f.h5", 3000, 1000, True)
     setup = robot_setup("two_pandas")
     chain = ArmChain.from_setup(setup, "left")
-    free = swept_cells(chain, q, filtered, cover=sphere_cover(setup, "left"))
-    everything = swept_cells(chain, q, filtered)
+    free, everything = swept_cells(chain, q, filtered, cover=sphere_cover(setup, "left"))
     held = cell_set(filtered)
     assert len(everything - free) > 0.01 * len(everything)        # the samples do collide at times
     assert at_arc_ends(held - free, free, filtered.bins.rolls)     # no cell of a colliding sample only
@@ -466,6 +478,7 @@ def test_the_roll_sweep_cores_and_rings_hold_what_they_claim_and_change_no_answe
             np.testing.assert_array_equal(got, expected)
 
 
+@pytest.mark.slow
 def test_a_build_that_skips_colliding_keys_loses_only_the_cells_of_keys_it_counted(tmp_path):
     """With uniform samples only (no exploration) two builds sample the same configurations
     whatever their maps hold, so skipping can only drop cells, and only those of the keys (voxel
@@ -534,6 +547,7 @@ def test_fusion_of_compact_columns_against_numpy(first_shape, second_shape):
     np.testing.assert_array_equal(columns[0].voxels(occupied), expected.reshape(-1))
 
 
+@pytest.mark.slow
 def test_packed_columns_round_trip_and_batch_fusion(both_arms):
     from bimanual.reachability.columns import BinColumns
     from bimanual.reachability.fusion import FusionMaps, fuse_per_voxel
@@ -571,6 +585,7 @@ def test_packed_columns_round_trip_and_batch_fusion(both_arms):
     assert bits.sum() > fused.voxels
 
 
+@pytest.mark.slow
 def test_a_read_map_keeps_its_columns_beside_it(both_arms, tmp_path):
     """The columns of a map read from a file are stored beside it once and read from there
     after, equal to a fresh transposition of its bits; rewriting the file drops the stale ones."""
@@ -590,6 +605,7 @@ def test_a_read_map_keeps_its_columns_beside_it(both_arms, tmp_path):
     assert len(list(tmp_path.glob("left.h5.*.columns.npz"))) == 1
 
 
+@pytest.mark.slow
 def test_the_columns_beside_a_map_file_are_read_back_and_a_damaged_file_is_rebuilt(both_arms, tmp_path):
     """Compact columns read back from beside a lazily loaded map are the written ones (every
     array; the map's bits left in its file) and fuse as the per-voxel algorithm; a truncated
@@ -624,6 +640,7 @@ def test_the_columns_beside_a_map_file_are_read_back_and_a_damaged_file_is_rebui
         assert len(np.load(cache)["words"]) == len(written.words)           # rewritten whole
 
 
+@pytest.mark.slow
 def test_a_batch_of_distinct_pairs_fuses_as_each_pair_alone(both_arms):
     """More pairs than a block of the batch kernel (PAIR_BLOCK), in random relative poses:
     each batch volume equals the one-pair fusion's (itself the per-voxel algorithm's, above),

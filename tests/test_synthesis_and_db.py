@@ -217,6 +217,7 @@ def alive(pid):
         return False
 
 
+@pytest.mark.slow
 def test_a_killed_build_leaves_a_valid_database_and_resumes_without_loss(tmp_path):
     reference_db, killed_db = tmp_path / "reference.db", tmp_path / "killed.db"
     subprocess.run(build_command(reference_db, 40, "--workers", "1"), check=True, capture_output=True)
@@ -252,6 +253,7 @@ def test_a_killed_build_leaves_a_valid_database_and_resumes_without_loss(tmp_pat
     assert len(set(resumed)) == len(resumed) == 40
 
 
+@pytest.mark.slow
 def test_database_refuses_corrupt_and_mismatched_files(tmp_path):
     corrupt = tmp_path / "corrupt.db"
     corrupt.write_bytes(b"this is not sqlite" * 100)
@@ -267,6 +269,7 @@ def test_database_refuses_corrupt_and_mismatched_files(tmp_path):
     assert corrupt.read_bytes() == b"this is not sqlite" * 100          # left as it was
 
 
+@pytest.mark.slow
 def test_export_formats_agree(tmp_path):
     db = tmp_path / "g.db"
     summary = build_grasps("panda_gripper", "cylinder_193g", str(db), 6, workers=1, batch=4)
@@ -297,6 +300,7 @@ def test_export_formats_agree(tmp_path):
     assert (tmp_path / "m.png").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_a_database_of_the_old_schema_is_refused_and_left_intact(tmp_path):
     """Version 1 stored magnitude-limited forces and Q_D2 in mixed frames: never read it."""
     import hashlib
@@ -318,6 +322,7 @@ def test_a_database_of_the_old_schema_is_refused_and_left_intact(tmp_path):
         assert {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")} == {"meta", "grasps"}
 
 
+@pytest.mark.slow
 def test_a_build_in_the_other_order_is_its_own_build_and_an_unknown_order_is_refused(tmp_path):
     """`grasps build --order tilts_in_turn` into a database that holds a build in the default
     order: a second build (the default one recorded its parameters without an order, as

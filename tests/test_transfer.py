@@ -80,8 +80,10 @@ def test_tq_mq_is_one_far_away_and_falls_when_the_hand_envelops_the_object(scene
     assert enveloped.tq_np < 0.8 and enveloped.tq_mq < 0.9 and enveloped.tq_sa < 0.8
 
 
-def test_q_p_is_the_epsilon_of_the_free_points_hull(scene):
-    """Q of the free points' OWS equals qhull's epsilon of all their wrenches (independent)."""
+def test_q_p_is_the_epsilon_of_the_free_points_hull():
+    """Q of the free points' OWS equals qhull's epsilon of all their wrenches (independent);
+    200 points, whose 1,600 wrenches qhull takes seconds for (800 points: 20 s)."""
+    scene = TransferScene(catalogue_object("cookie_box"), points=200, seed=0)
     free = scene.points[:, 2] > 0.02                                 # a cut through the box
     reference = epsilon_qhull(np.vstack([scene.wrenches[free].reshape(-1, 6), np.zeros((1, 6))]))
     assert scene.q_of(free) == pytest.approx(reference, rel=1e-6)
@@ -101,6 +103,7 @@ def test_the_area_outside_a_box_is_the_analytic_one():
     assert area_outside(mesh, tilted) == pytest.approx(mesh.area, rel=1e-12)      # wholly inside: nothing cut
 
 
+@pytest.mark.slow
 def test_transfer_quality_command_stores_and_exports_the_four_values(tmp_path):
     """`bimanual transfer quality --json` gives one record per grasp; a second run reads them
     from the database (the same values), and `grasps export` carries them."""

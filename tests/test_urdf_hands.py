@@ -67,6 +67,7 @@ def test_the_couplings_are_the_urdfs():
     assert sum(len(j) for _, j in hey5.actuators) == 26 and len(hey5.fingers) == 5
 
 
+@pytest.mark.slow
 def test_the_hand_files_are_what_the_script_writes():
     result = subprocess.run([sys.executable, str(ROOT / "scripts" / "hands_from_urdf.py")], capture_output=True,
                             text=True, check=True)

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from bimanual.kinematics.robots import robot_setup
 from bimanual.planning.pipeline import arm_plan
@@ -47,6 +48,7 @@ def _check_picture(image: np.ndarray) -> None:
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
 
 
+@pytest.mark.slow
 def test_a_plan_is_rendered_in_headless_chromium_with_its_nodes(tmp_path):
     from bimanual.view.server import Viewer, show_plan
 
@@ -69,6 +71,7 @@ def test_a_plan_is_rendered_in_headless_chromium_with_its_nodes(tmp_path):
     assert len(robot_links) >= 2 * 8
 
 
+@pytest.mark.slow
 def test_a_capability_map_is_rendered_with_its_voxels(tmp_path):
     from bimanual.reachability.build import build_map
     from bimanual.reachability.maps import ReachabilityMap
@@ -93,6 +96,7 @@ def test_a_capability_map_is_rendered_with_its_voxels(tmp_path):
     assert shown == int((centres[:, 1] <= middle + 1e-9).sum()) > 0
 
 
+@pytest.mark.slow
 def test_a_plan_of_another_setup_is_a_one_line_error(tmp_path):
     document = _plan_document(robot_setup("two_pandas"))
     document["setup"] = "baxter"
@@ -105,6 +109,7 @@ def test_a_plan_of_another_setup_is_a_one_line_error(tmp_path):
     assert not (tmp_path / "x.png").exists()
 
 
+@pytest.mark.slow
 def test_the_planner_does_not_import_viser():
     result = subprocess.run([sys.executable, "-c", "import sys, bimanual.cli, bimanual.planning.pipeline, bimanual.viz; "
                              "print('viser' in sys.modules)"], capture_output=True, text=True, timeout=120)
@@ -181,6 +186,7 @@ def test_the_drawn_robot_links_are_where_the_urdf_puts_them():
     assert checked >= 2 * 9                                  # links 0-7 and the hand of each arm
 
 
+@pytest.mark.slow
 def test_a_fused_map_is_drawn_over_the_first_map(tmp_path):
     """--fused-with: the red cells are the voxels of the seeds' per-voxel constrained fusion."""
     from bimanual.reachability.build import build_map
@@ -211,6 +217,7 @@ def test_a_fused_map_is_drawn_over_the_first_map(tmp_path):
     assert opened == int((maps[0].voxel_index() > 0).sum()) > everything
 
 
+@pytest.mark.slow
 def test_a_grasp_database_is_browsed_grasp_by_grasp(tmp_path):
     """--db: the chosen grasp's hand and one cone per stored contact; the slider moves to the next."""
     from bimanual.db import GraspDatabase
@@ -241,6 +248,7 @@ def test_a_grasp_database_is_browsed_grasp_by_grasp(tmp_path):
     _check_picture(image)
 
 
+@pytest.mark.slow
 def test_ctrl_c_ends_the_viewer_cleanly(tmp_path):
     """SIGINT once the page is served: exit 0, the port free again."""
     import signal
@@ -269,6 +277,7 @@ def test_ctrl_c_ends_the_viewer_cleanly(tmp_path):
         s.bind(("127.0.0.1", port))                          # nothing listens there any more
 
 
+@pytest.mark.slow
 def test_human_grasps_of_a_database_are_drawn_with_the_myohand_bones(tmp_path):
     from bimanual.human.build import build_human_grasps
     from bimanual.view.server import Viewer, show_database
