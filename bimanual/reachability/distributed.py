@@ -14,6 +14,8 @@ is the same bit for bit as a local build with the same seed and samples.
 
 from __future__ import annotations
 
+from copy import deepcopy
+
 import numpy as np
 
 SNAPSHOT_BATCHES = 4          # batches between two copies of the map's bits sent to the workers
@@ -30,6 +32,8 @@ def _setup(robot: str, arm: str, identity, grid, bins, cover, skip_after: int) -
     from bimanual.reachability.sampling import CellSampler
 
     numba.set_num_threads(1)                   # one Ray CPU per task
+    # writable arrays (Ray's are read-only), as in a local build: the same compiled kernels
+    identity, grid, bins, cover = deepcopy((identity, grid, bins, cover))
     copy = ReachabilityMap.empty(identity, grid, bins)
     orbit = CellSampler(ArmChain.from_setup(robot_setup(robot), arm), copy, cover, skip_after)
     _WORKER.update(map=copy, orbit=orbit, plain=orbit.plain(), snapshot=None)
@@ -41,6 +45,7 @@ def _run(chunk: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     import ray
 
     kind, q, box = chunk
+    q = np.array(q)                            # writable (Ray's arrays are read-only, another kernel signature)
     if _WORKER["snapshot"] != box[0].hex():
         copy = _WORKER["map"]
         np.copyto(copy.reached, ray.get(box[0]))

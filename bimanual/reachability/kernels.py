@@ -30,9 +30,13 @@ Binning = namedtuple("Binning", [
 
 
 def binning_of(grid, bins) -> Binning:
-    """The binning of a VoxelGrid and OrientationBins as the kernels take it."""
+    """The binning of a VoxelGrid and OrientationBins as the kernels take it. The direction
+    table read-only however the bins arrived (a copy from Ray's object store is writable): one
+    compiled signature of each kernel, whose on-disk cache every process shares."""
+    table = bins.direction_table.view()
+    table.flags.writeable = False
     return Binning(np.asarray(grid.lower, dtype=np.float64), 1.0 / grid.voxel, np.asarray(grid.shape, dtype=np.int64),
-                   bins.direction_table, bins.table_side, bins.reference_x, bins.reference_y, bins.rolls)
+                   table, bins.table_side, bins.reference_x, bins.reference_y, bins.rolls)
 
 
 @njit(cache=True, nogil=True, inline="always")
