@@ -46,6 +46,20 @@ def test_epsilon_of_gws_s_matches_qhull(seed):
     assert epsilon_incremental(space).value == pytest.approx(epsilon_qhull(space.explicit_points()), abs=1e-9)
 
 
+@pytest.mark.parametrize("seed", [34, 59, 94, 113, 114])
+def test_a_dominant_contact_does_not_make_gws_s_look_flat(seed):
+    """Sets whose support points along the start directions share a hyperplane (one contact's
+    limit, 0.5-20 N, dominates them) are in force closure by qhull, and so by the project."""
+    rng = np.random.default_rng(seed)
+    count = int(rng.integers(3, 7))
+    limits = rng.uniform(0.5, 20, count)
+    contacts = random_contacts(rng, count, float(rng.uniform(0.2, 1.0)), force_limits=limits)
+    space = GraspWrenchSpace(contacts, "S", 6)
+    reference = epsilon_qhull(space.explicit_points())
+    assert reference > 0.1
+    assert epsilon_incremental(space).value == pytest.approx(reference, rel=1e-9)
+
+
 @pytest.mark.parametrize("kind, actuators", [("F", None), ("U", [0, 0, 1]), ("U", [0, 1, 2])])
 def test_epsilon_of_gws_f_and_u_matches_the_explicit_minkowski_sum(kind, actuators):
     contacts = random_contacts(np.random.default_rng(20), 3, friction=0.6, actuators=actuators)
@@ -145,8 +159,10 @@ contact_counts = st.integers(min_value=2, max_value=5)
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), count=contact_counts, friction=st.floats(0.2, 1.0))
 def test_property_incremental_epsilon_equals_qhull_and_respects_the_ordering(seed, count, friction):
+    """Force limits of 0.5 to 20 N: one contact may dominate every support direction."""
     rng = np.random.default_rng(seed)
-    contacts = random_contacts(rng, count, friction, actuators=rng.integers(0, 2, count))
+    contacts = random_contacts(rng, count, friction, actuators=rng.integers(0, 2, count),
+                               force_limits=rng.uniform(0.5, 20.0, count))
     space_s = GraspWrenchSpace(contacts, "S", 6)
     eps_s = epsilon_incremental(space_s).value
     assert eps_s == pytest.approx(epsilon_qhull(space_s.explicit_points()), abs=1e-9)

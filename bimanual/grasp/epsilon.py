@@ -150,6 +150,29 @@ class _InnerHull:
         self._facet_count = self._alive_count = kept
 
 
+def _spanning_points(space: Support, points: np.ndarray, size: float,
+                     tolerance: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """``points`` (in K) grown until they span K's dimension: while their affine hull is flat,
+    the support points along the directions u orthogonal to it are added. K itself is flat
+    along u exactly when its width h(u) + h(-u) is 0, and the origin is not inside K when h(u)
+    <= 0 for some u. (The support points along the axes may share a hyperplane although K
+    does not, e.g. when one contact's force limit dominates.) Returns (the points, None), or
+    (points, such a u) when the origin is not strictly inside K."""
+    dimension = points.shape[1]
+    for _ in range(dimension):
+        _, singular, rows = np.linalg.svd(points - points.mean(axis=0))
+        rank = int(np.sum(singular > 1e-9 * max(size, 1e-300)))
+        if rank == dimension:
+            return points, None
+        across = rows[rank:]
+        values, found = space.support(np.vstack([across, -across]))
+        widths = values[:len(across)] + values[len(across):]
+        if np.min(values) <= tolerance * size or np.max(widths) <= 1e-9 * size:
+            return points, np.vstack([across, -across])[int(np.argmin(values))]
+        points = np.vstack([points, found])
+    return points, None
+
+
 def _dead_rows(count: int, dimension: int) -> tuple[np.ndarray, np.ndarray]:
     """``count`` empty facet rows: vertex indices -1 and the hyperplane n = 0, e = -inf (see
     bimanual.grasp.hull_kernels: no point sees it, its offset is +inf)."""
@@ -183,13 +206,9 @@ def epsilon_incremental(space: Support, tolerance: float = 1e-10, max_iterations
         # Some direction u has h(u) <= 0: the origin is on the boundary of K.
         worst = int(np.argmin(values))
         return EpsilonResult(0.0, directions[worst], 0)
-    if not _full_dimensional(points, size):
-        # The axis support points may share a hyperplane: widen the start before deciding K is flat.
-        more = np.random.default_rng(0).normal(size=(8 * dimension, dimension))
-        more_values, more_points = space.support(more / np.linalg.norm(more, axis=1, keepdims=True))
-        points = np.vstack([points, more_points])
-        if np.min(more_values) <= tolerance * size or not _full_dimensional(points, size):
-            return EpsilonResult(0.0, directions[0], 0)
+    points, flat = _spanning_points(space, points, size, tolerance)
+    if flat is not None:
+        return EpsilonResult(0.0, flat, 0)
     hull = _InnerHull(points)
     lower, upper, best_normal = -np.inf, np.inf, directions[0]
     iteration, previous = 0, None
