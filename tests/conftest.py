@@ -105,30 +105,32 @@ def normal_force_limited_q_alpha(contacts, direction, kind, edges=256, groups=No
     return result.x[0]
 
 
-# Two families of compiled kernels take most of a fresh install's first run (numba compiles
-# them once, then its cache on disk serves every process): the map build's and the pair ray
-# shooting's. Each family's test files share a worker and go first, one family on each core.
-# The planner needs both: its file comes last in its group, when the map kernels are cached.
-KERNEL_GROUPS = {"test_reachability": "map_kernels", "test_ray": "map_kernels",
-                 "test_ray_shooting_realizable_ows": "pair_kernels", "test_view": "pair_kernels",
-                 "test_planning": "pair_kernels"}
-GROUP_ORDER = ["map_kernels", "pair_kernels"]
-FILE_ORDER = list(KERNEL_GROUPS)
+# numba compiles the map build's kernels once per install (then its cache on disk serves every
+# process), in about a minute. On two workers, one runs the test files that build maps and
+# the other every other file, the planner's last: it builds maps too, and by then they are
+# compiled. No kernel is compiled twice at once.
+MAP_FILES = ["test_reachability", "test_ray", "test_view"]
+LAST_FILE = "test_planning"
 
 
 def pytest_collection_modifyitems(config, items):
-    """A test file's tests share a worker (pytest-xdist's --dist loadgroup) and so its fixtures;
-    the files of a kernel family share one, and the families go first (--no-loadscope-reorder)."""
+    """A test file's tests share a worker (pytest-xdist's --dist loadgroup), and so its
+    fixtures; the map files go first (--no-loadscope-reorder). On more than two workers every
+    other file is a group of its own."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+
     def module(item):
         return item.module.__name__.rpartition(".")[2]
 
     def group(item):
-        return KERNEL_GROUPS.get(module(item), module(item))
+        if module(item) in MAP_FILES:
+            return "map_files"
+        return "other_files" if workers <= 2 else module(item)
 
     for item in items:
         item.add_marker(pytest.mark.xdist_group(group(item)))
-    items.sort(key=lambda item: (GROUP_ORDER.index(group(item)) if group(item) in GROUP_ORDER else len(GROUP_ORDER),
-                                 FILE_ORDER.index(module(item)) if module(item) in FILE_ORDER else 0))
+    items.sort(key=lambda item: (module(item) not in MAP_FILES, module(item) == LAST_FILE,
+                                 MAP_FILES.index(module(item)) if module(item) in MAP_FILES else 0))
 
 
 @pytest.fixture(scope="session", autouse=True)
