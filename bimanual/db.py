@@ -22,10 +22,13 @@ import numpy as np
 
 from bimanual.errors import BimanualError
 
-SCHEMA_VERSION = 2
-"""2: force limits bound the normal force, passive (palm, unloaded) contacts carry none,
-Q_D2 in the object frame, approach rays along the surface normal, Q_B2/Q_B3 on the fingers'
-distal contacts, Q_C3 stored. A database of another version is refused, never read."""
+SCHEMA_VERSION = 3
+"""3: a contact's force limit is what the joints allow it alone, its whole friction cone
+within every joint and motor limit (a patch's samples no longer share it), and its actuator
+the group of contacts that share joints or motors (bimanual.grasp.realizable); epsilon_F_N
+over patches. 2: force limits bound the normal force, passive (palm, unloaded) contacts carry
+none, Q_D2 in the object frame, approach rays along the surface normal, Q_B2/Q_B3 on the
+fingers' distal contacts, Q_C3 stored. A database of another version is refused, never read."""
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -248,9 +251,11 @@ class GraspDatabase:
 def grasp_row(grasp, hand_name: str, object_name: str) -> dict:
     """The database row of a Grasp (see bimanual.synthesis.grasps)."""
     hypothesis = grasp.hypothesis
+    edges = grasp.edge_limits if grasp.edge_limits is not None else [None] * len(grasp.contacts)
     contacts = [{"position": [float(v) for v in c.position], "normal": [float(v) for v in c.normal], "link": c.link,
-                 "finger": c.finger, "actuator": int(a), "force_limit": float(f), "passive": bool(p)}
-                for c, a, f, p in zip(grasp.contacts, grasp.actuators, grasp.force_limits, grasp.passive)]
+                 "finger": c.finger, "actuator": int(a), "force_limit": float(f), "passive": bool(p),
+                 **({} if e is None or p else {"edge_limits": [float(v) for v in e]})}
+                for c, a, f, p, e in zip(grasp.contacts, grasp.actuators, grasp.force_limits, grasp.passive, edges)]
     return {"hypothesis": hypothesis.index, "hand": hand_name, "object": object_name,
             "object_T_hand": json.dumps(np.asarray(grasp.object_T_hand).tolist()),
             "joints": json.dumps({k: float(v) for k, v in grasp.joints.items()}),

@@ -9,7 +9,7 @@ Ours: Baxter with its own grippers, the reel held 0.25 m above the table in fron
 pairs that survive the planner's steps 2-6 are the candidates; 10 of them are drawn).
 
 Usage: python scripts/reproduce_seed003_ranking.py [--db bench_plan.db] [--grasps 200] [--seed 0]
-       [--fusion unconstrained] [--picture seed003_ranking.png]
+       [--fusion constrained|unconstrained] [--picture seed003_ranking.png]
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ def main() -> None:
     parser.add_argument("--db", default="bench_plan.db")
     parser.add_argument("--grasps", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--fusion", choices=("constrained", "unconstrained"), default="unconstrained")
+    parser.add_argument("--fusion", choices=("constrained", "unconstrained"), default=PlanRequest.fusion,
+                        help=f"the fusion of the two maps (default {PlanRequest.fusion}, as `bimanual plan`)")
     parser.add_argument("--picture", default="seed003_ranking.png")
     args = parser.parse_args()
     setup = robot_setup("baxter")

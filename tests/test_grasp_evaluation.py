@@ -63,7 +63,7 @@ def contact_points_by_finite_differences(hand, q, object_T_hand, contacts, step=
 def test_q_d2_uses_the_hand_jacobian_in_the_object_frame(allegro_grasp):
     hand, target, hypothesis, closure, grasp = allegro_grasp
     q = hand.configuration(closure.joints)
-    _, _, jacobian = contact_force_limits(hand, q, hypothesis.object_T_hand, closure.contacts)
+    jacobian = contact_force_limits(hand, q, hypothesis.object_T_hand, closure.contacts, target.friction).jacobian
     reference = contact_points_by_finite_differences(hand, q, hypothesis.object_T_hand, closure.contacts)
     np.testing.assert_allclose(jacobian, reference.reshape(jacobian.shape), atol=1e-7)
     contact_set = ContactSet.create([c.position for c in closure.contacts], [c.normal for c in closure.contacts],
@@ -79,13 +79,13 @@ def test_q_d2_does_not_change_with_the_object_frame(allegro_grasp):
     moved_T_object[:3, :3], moved_T_object[:3, 3] = rotation, [0.3, -0.2, 0.5]
     moved = [HandContact(rotation @ c.position + moved_T_object[:3, 3], rotation @ c.normal, c.link, c.finger,
                          c.joint_id) for c in closure.contacts]
-    _, _, jacobian = contact_force_limits(hand, q, moved_T_object @ hypothesis.object_T_hand, moved)
+    jacobian = contact_force_limits(hand, q, moved_T_object @ hypothesis.object_T_hand, moved, target.friction).jacobian
     contact_set = ContactSet.create([c.position for c in moved], [c.normal for c in moved], target.friction,
                                     center_of_mass=rotation @ target.center_of_mass + moved_T_object[:3, 3],
                                     torque_scale=target.radius)
     assert q_d2(contact_set, jacobian) == pytest.approx(grasp.metrics["Q_D2"], rel=1e-9)
     # with the Jacobian left in the hand frame (the old mistake) the value would differ
-    _, _, in_object = contact_force_limits(hand, q, hypothesis.object_T_hand, closure.contacts)
+    in_object = contact_force_limits(hand, q, hypothesis.object_T_hand, closure.contacts, target.friction).jacobian
     hand_R_object = hypothesis.object_T_hand[:3, :3].T
     in_hand = np.einsum("ij,kjq->kiq", hand_R_object, in_object.reshape(len(closure.contacts), 3, -1))
     assert q_d2(contact_set, in_hand.reshape(jacobian.shape)) != pytest.approx(grasp.metrics["Q_D2"], rel=1e-3)
@@ -114,7 +114,8 @@ def test_a_jaw_pressed_along_its_own_surface_is_passive():
     sideways = grasp.contacts[jaw]
     across = HandContact(sideways.position, object_T_hand[:3, 2], sideways.link, sideways.finger, sideways.joint_id)
     q = hand.configuration(grasp.joints)
-    limits, passive, _ = contact_force_limits(hand, q, object_T_hand, [*grasp.contacts, across])
+    allowed = contact_force_limits(hand, q, object_T_hand, [*grasp.contacts, across], target.friction)
+    limits, passive = allowed.limits, allowed.passive
     assert passive[-1] and limits[-1] == 0.0 and not passive[:-1][[c.finger is not None for c in grasp.contacts]].any()
 
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from bimanual.db import SCHEMA_VERSION
 from bimanual.errors import InvalidInputError
 from bimanual.grasp.contacts import ContactSet
 from bimanual.planning.ranking import normalised, unified_quality
@@ -124,6 +125,7 @@ def test_the_plan_puts_both_tcps_on_their_grasps_free_of_collision(pandas_plan):
     import pinocchio as pin
 
     from bimanual.geometry.collision import Body, collide, pinocchio_geometry_fcl
+    from bimanual.geometry.objects import catalogue_object
     from bimanual.planning.scene import Table
 
     setup, request, document, _ = pandas_plan
@@ -140,19 +142,32 @@ def test_the_plan_puts_both_tcps_on_their_grasps_free_of_collision(pandas_plan):
         assert np.linalg.norm(pin.log3(reached[:3, :3].T @ target[:3, :3])) <= 0.01
         arm_spec = setup.arm(arm)
         assert np.all(q_arm >= arm_spec.lower - 1e-9) and np.all(q_arm <= arm_spec.upper + 1e-9)
-    # python-fcl on bodies made here from pinocchio's placements (not the planner's)
-    configurations = setup.robot_configurations(q_arms)
+    # python-fcl on bodies made here from pinocchio's placements (not the planner's), the
+    # hands at their grasp joints (the fingers where the grasp closed them)
+    q = setup.robot_configurations(q_arms)
+    for arm in ("left", "right"):
+        model = setup.instances[setup.arm(arm).robot].model
+        for joint, value in plan[arm]["hand_joints"].items():
+            q[setup.arm(arm).robot][model.joints[model.getJointId(joint)].idx_q] = value
     bodies = {}
     for name, instance in setup.instances.items():
         data, geometry_data = instance.model.createData(), pin.GeometryData(instance.collision_model)
-        pin.updateGeometryPlacements(instance.model, data, instance.collision_model, geometry_data, configurations[name])
+        pin.updateGeometryPlacements(instance.model, data, instance.collision_model, geometry_data, q[name])
         for number, (item, placement) in enumerate(zip(instance.collision_model.geometryObjects, geometry_data.oMg)):
             bodies[(name, number)] = (Body(pinocchio_geometry_fcl(item.geometry, item.meshPath, item.meshScale),
-                                           instance.world_T_base @ placement.homogeneous), item.parentJoint)
+                                           instance.world_T_base @ placement.homogeneous), item.parentJoint,
+                                      instance.model.frames[item.parentFrame].name)
     for first_robot, first, second_robot, second in setup.collision_pairs:
         assert not collide(bodies[(first_robot, first)][0], bodies[(second_robot, second)][0])
     table = Table.of(setup).body()
-    assert not any(collide(body, table) for body, joint in bodies.values() if joint != 0)
+    assert not any(collide(body, table) for body, joint, _ in bodies.values() if joint != 0)
+    # the object touches the grasping links alone
+    target = catalogue_object("cookie_box")
+    held = target.collision_body()
+    held.move(request.world_T_object)
+    grasping = {c["link"] for arm in ("left", "right") for c in plan[arm]["contacts"]}
+    touching = {link for body, _, link in bodies.values() if collide(body, held)}
+    assert touching and touching <= grasping
 
 
 @pytest.mark.slow
@@ -217,7 +232,7 @@ def test_a_plan_on_the_default_database_writes_into_the_cache_folder_alone(panda
     result = subprocess.run(command, capture_output=True, text=True, cwd=work, env={**os.environ, "HOME": str(home)})
     assert result.returncode == 0, result.stderr
     assert os.listdir(home) == [] and os.listdir(work) == []
-    assert (own_cache_folder / "bimanual" / "grasps.db").exists()
+    assert (own_cache_folder / "bimanual" / f"grasps-v{SCHEMA_VERSION}.db").exists()
 
 
 @pytest.mark.slow
@@ -356,3 +371,38 @@ def test_a_transfer_plan_passes_between_hands_that_do_not_meet(pandas_plan):
     assert not any(collide(a.body, b.body) for a in hands[0].geometries for b in hands[1].geometries)
     assert set(document["giver"]["transfer_quality"]) == {"TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}
     assert min(document["reachability_index"].values()) > 0
+
+
+def test_the_ik_check_sees_every_arm_against_arm_collision_an_srdf_leaves_out():
+    """Baxter's SRDF disables pairs of the two arms it never saw collide (the elbow covers);
+    crossed arms do. Over random configurations, every overlap python-fcl finds here between a
+    body of the left arm and one of the right (bodies made from pinocchio's placements) is
+    seen by the IK check, and some overlapping pairs are no SRDF pair."""
+    import pinocchio as pin
+
+    from bimanual.geometry.collision import Body, collide, pinocchio_geometry_fcl
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.reachability.exact_bodies import ExactBodies
+
+    setup = robot_setup("baxter")
+    instance = setup.instances["baxter"]
+    items = instance.collision_model.geometryObjects
+    side = {number: instance.model.frames[item.parentFrame].name.split("_")[0] for number, item in enumerate(items)}
+    sides = {"left": {n for n, s in side.items() if s in ("left", "l")},
+             "right": {n for n, s in side.items() if s in ("right", "r")}}
+    shapes = [pinocchio_geometry_fcl(item.geometry, item.meshPath, item.meshScale) for item in items]
+    checker = ExactBodies(setup, "left")
+    rng = np.random.default_rng(0)
+    missed_by_srdf = 0
+    for _ in range(200):
+        q_arms = {arm: rng.uniform(setup.arm(arm).lower, setup.arm(arm).upper) for arm in ("left", "right")}
+        q = setup.robot_configurations(q_arms)["baxter"]
+        data, geometry_data = instance.model.createData(), pin.GeometryData(instance.collision_model)
+        pin.updateGeometryPlacements(instance.model, data, instance.collision_model, geometry_data, q)
+        placed = [Body(shape, placement.homogeneous) for shape, placement in zip(shapes, geometry_data.oMg)]
+        crossing = any(collide(placed[a], placed[b]) for a in sides["left"] for b in sides["right"]
+                       if items[a].parentJoint and items[b].parentJoint)
+        seen = checker.colliding_pairs(q_arms, arm_against_arm=True)
+        assert bool(seen) >= crossing
+        missed_by_srdf += any(pair not in setup.collision_pairs for pair in seen)
+    assert missed_by_srdf >= 1

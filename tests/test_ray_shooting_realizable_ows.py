@@ -8,7 +8,7 @@ from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.epsilon import epsilon_incremental
 from bimanual.grasp.ows import object_wrench_space, object_wrenches, q_alpha_ows, q_alpha_relative
 from bimanual.grasp.ray_shooting import q_alpha
-from bimanual.grasp.realizable import realizable_normal_forces
+from bimanual.grasp.realizable import budget_groups, realizable_normal_forces
 from bimanual.grasp.wrench_space import GraspWrenchSpace
 from conftest import (force_closure_contacts, normal_force_limited_q_alpha, point_set_q_alpha_linear_program, q_alpha_linear_program,
                       random_contacts)
@@ -106,36 +106,51 @@ def planar_finger_jacobian(lengths, angles, point_on_last):
     return np.stack([np.cross(z, point), np.cross(z, point - joint2)], axis=1), point
 
 
-def test_realizable_force_of_a_planar_finger_matches_a_linear_program():
+@pytest.mark.parametrize("friction", [0.0, 0.4])
+def test_realizable_force_of_a_planar_finger_keeps_every_cone_force_within_the_limits(friction):
     jacobian, _ = planar_finger_jacobian([0.05, 0.04], [0.3, 0.9], 0.04)
     normal = np.array([0.2, -1.0, 0.0])
     normal /= np.linalg.norm(normal)
     limits = np.array([0.6, 0.25])
-    force = realizable_normal_forces(normal[None], jacobian[None], limits)[0]
-    torque = jacobian.T @ normal            # joint torques per newton of normal force
-    result = linprog([-1.0], A_ub=np.concatenate([torque, -torque])[:, None], b_ub=np.concatenate([limits, limits]),
-                     bounds=[(0, None)], method="highs")
-    assert force == pytest.approx(result.x[0], rel=1e-9)
+    force = realizable_normal_forces(normal[None], jacobian[None], friction, np.eye(2), limits)[0]
+    # brute force over 3600 forces of the cone's boundary, normal component 1
+    tangent1 = np.cross(normal, [0.0, 0.0, 1.0])
+    tangent2 = np.cross(normal, tangent1)
+    angles = np.linspace(0, 2 * np.pi, 3600, endpoint=False)
+    forces = normal + friction * (np.cos(angles)[:, None] * tangent1 + np.sin(angles)[:, None] * tangent2)
+    torques = np.abs(forces @ jacobian)                      # joint torques per newton of normal force
+    assert force == pytest.approx(np.min(limits / torques.max(axis=0)), rel=1e-5)
+    if friction == 0.0:                                      # the frictionless case as a linear program
+        torque = jacobian.T @ normal
+        result = linprog([-1.0], A_ub=np.concatenate([torque, -torque])[:, None],
+                         b_ub=np.concatenate([limits, limits]), bounds=[(0, None)], method="highs")
+        assert force == pytest.approx(result.x[0], rel=1e-9)
 
 
 def test_realizable_force_single_joint_analytic_and_singular_posture():
     # one revolute joint about z at the origin, contact 0.1 m out along x, pushing along y:
+    # friction along z or x loads no torque, so the force is 2 N m / 0.1 m whatever mu
     jacobian = np.array([[[0.0], [0.1], [0.0]]])
-    assert realizable_normal_forces([[0, 1.0, 0]], jacobian, [2.0])[0] == pytest.approx(20.0)
-    with pytest.raises(InvalidInputError, match="singular"):
-        realizable_normal_forces([[1.0, 0, 0]], jacobian, [2.0])
+    for friction in (0.0, 0.8):
+        assert realizable_normal_forces([[0, 1.0, 0]], jacobian, friction, [[1.0]], [2.0])[0] == pytest.approx(20.0)
+    # pushing along x loads no joint (only its friction would): a passive contact
+    with pytest.raises(InvalidInputError, match="passive"):
+        realizable_normal_forces([[1.0, 0, 0]], jacobian, 0.5, [[1.0]], [2.0])
 
 
-def test_fingers_share_their_torque_budget():
+def test_each_contact_takes_its_joints_whole_budget_and_contacts_sharing_a_joint_share_it():
     jacobian = np.array([[[0.0], [0.1], [0.0]], [[0.0], [0.1], [0.0]]])
-    shared = realizable_normal_forces([[0, 1.0, 0], [0, 1.0, 0]], jacobian, [2.0], fingers=[0, 0])
-    np.testing.assert_allclose(shared, [10.0, 10.0])
+    np.testing.assert_allclose(realizable_normal_forces([[0, 1.0, 0], [0, 1.0, 0]], jacobian, 0.0, [[1.0]], [2.0]),
+                               [20.0, 20.0])
+    # contact 0 loads rows 0 and 1, contact 1 row 1, contact 2 row 2, contact 3 rows 2 and 3:
+    loaded = np.array([[1, 1, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1], [0, 0, 0, 0]], dtype=bool)
+    np.testing.assert_array_equal(budget_groups(loaded), [0, 0, 1, 1, 2])
 
 
 def test_realizable_forces_give_q_alpha_in_newtons():
     contacts = ContactSet.create([[0, 0, -0.05]], [[0, 0, 1]], 0.5)
     jacobian = np.array([[[0.0], [0.0], [0.08]]])      # pushing up loads one joint, 0.08 m lever
-    limits = realizable_normal_forces(contacts.normals, jacobian, [1.2])
+    limits = realizable_normal_forces(contacts.normals, jacobian, 0.5, [[1.0]], [1.2])
     lifted = q_alpha(GraspWrenchSpace(contacts.with_force_limits(limits), "F", 8), [0, 0, 1, 0, 0, 0]).value
     assert lifted == pytest.approx(15.0, rel=1e-7)       # 1.2 N m / 0.08 m of normal force
 

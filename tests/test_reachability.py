@@ -569,13 +569,16 @@ def test_packed_columns_round_trip_and_batch_fusion(both_arms):
     for _ in range(3):
         hand_1, hand_2 = facing_hands(distance=rng.uniform(0.2, 0.4), center=(0.7, rng.uniform(-0.1, 0.1), 0.2))
         pairs.append((hand_1, hand_2))
-    volumes = maps.unconstrained_volumes(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
-    translated = maps.constrained_volumes(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
-    for (hand_1, hand_2), volume, constrained in zip(pairs, volumes, translated):
-        reference = fuse_per_voxel(left, right, hand_1, hand_2, "unconstrained")
-        assert volume == pytest.approx(reference.sum() * 0.1**3)
-        assert constrained == pytest.approx(fuse_per_voxel(left, right, hand_1, hand_2, "constrained").sum() * 0.1**3)
-        assert constrained > 0
+    floor = 0.15                                   # a table top: only voxels whose centre is above it
+    volumes = maps.unconstrained_volumes(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]), floor)
+    translated = maps.constrained_volumes(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]), floor)
+    heights = left.grid.lower[2] + (np.arange(left.grid.count) % left.grid.shape[2] + 0.5) * 0.1
+    for k, (hand_1, hand_2) in enumerate(pairs):
+        for kind, found in (("unconstrained", volumes), ("constrained", translated)):
+            reference = fuse_per_voxel(left, right, hand_1, hand_2, kind)
+            assert found.total[k] == pytest.approx(reference.sum() * 0.1**3)
+            assert found.above[k] == pytest.approx((reference & (heights > floor)).sum() * 0.1**3)
+        assert 0 < translated.above[k] < translated.total[k]
     # the kept cells, written as a map, hold per bin what both arms reach
     hand_1, hand_2 = pairs[0]
     fused = maps.unconstrained(hand_1, hand_2, keep_cells=True)
@@ -659,7 +662,7 @@ def test_a_batch_of_distinct_pairs_fuses_as_each_pair_alone(both_arms):
     first[:, :3, 3] = [0.7, 0.0, 0.2]
     second[:, :3, :3] = first[:, :3, :3] @ Rotation.random(count, random_state=4).as_matrix()
     second[:, :3, 3] = first[:, :3, 3] + rng.uniform(-0.2, 0.2, size=(count, 3))
-    volumes = maps.unconstrained_volumes(first, second)
+    volumes = maps.unconstrained_volumes(first, second).total
     alone = [maps.unconstrained(a, b).volume for a, b in zip(first, second)]
     np.testing.assert_allclose(volumes, alone, rtol=0, atol=1e-12)
     assert volumes[0] == pytest.approx(fuse_per_voxel(left, right, first[0], second[0], "unconstrained").sum() * 0.1**3)

@@ -170,15 +170,25 @@ def test_with_the_tilts_in_turn_the_enumeration_holds_the_same_hypotheses_in_the
 
 
 def test_parallel_gripper_squeeze_gives_force_closure_with_the_hand_force():
-    _, _, object_T_hand, grasp = panda_side_squeeze()
+    hand, target, object_T_hand, grasp = panda_side_squeeze()
     assert grasp is not None and grasp.force_closure
-    # each jaw's contacts share its 70 N: their normal forces along the jaw's axis add up to it
+    # each jaw contact alone may take the jaw's whole 70 N: the worst force of its friction
+    # cone at its limit loads the jaw's prismatic joint (along the hand's y axis) by exactly 70 N
+    axis = object_T_hand[:3, 1]
     for finger in (0, 1):
         members = [i for i, c in enumerate(grasp.contacts) if c.finger == finger]
-        along_axis = sum(grasp.force_limits[i] * abs(object_T_hand[:3, 1] @ grasp.contacts[i].normal) for i in members)
-        assert len(members) >= 2 and along_axis == pytest.approx(70.0, rel=1e-9)
-    assert set(grasp.actuators[[c.finger is not None for c in grasp.contacts]]) == {0}     # one motor
-    assert grasp.metrics["epsilon_U_N"] < grasp.metrics["epsilon_F_N"]
+        assert len(members) >= 2
+        for i in members:
+            normal = grasp.contacts[i].normal
+            worst = abs(axis @ normal) + target.friction * np.linalg.norm(axis - (axis @ normal) * normal)
+            assert grasp.force_limits[i] * worst == pytest.approx(70.0, rel=1e-9)
+    # the two jaws are two budgets (a limit per joint), each jaw's samples one
+    jaws = {c.finger: set() for c in grasp.contacts}
+    for contact, group in zip(grasp.contacts, grasp.actuators):
+        jaws[contact.finger].add(int(group))
+    assert all(len(groups) == 1 for groups in jaws.values()) and len(set.union(*jaws.values())) == 2
+    # a jaw is one link and one joint: GWS_U is GWS_F of the patches
+    assert grasp.metrics["epsilon_U_N"] == pytest.approx(grasp.metrics["epsilon_F_N"], rel=1e-6)
 
 
 def build_command(db, target, *extra):

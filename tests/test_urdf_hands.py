@@ -18,7 +18,7 @@ from bimanual.planning.hands import arm_hand
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
 from bimanual.synthesis.build import resolve_object
 from bimanual.synthesis.closure import MESH_PATCH_TOLERANCE, close_hand
-from bimanual.synthesis.grasps import contact_actuators, evaluate_grasp
+from bimanual.synthesis.grasps import evaluate_grasp
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF_HANDS = ["pr2_gripper_left", "talos_gripper_left", "hey5_left", "hey5_right"]
@@ -83,35 +83,33 @@ def test_the_hand_files_are_what_the_script_writes():
 
 
 @pytest.mark.parametrize("name", ["hey5_left", "pr2_gripper_left", "talos_gripper_left"])
-def test_a_motor_does_exactly_its_limit_of_virtual_work(name):
-    """At the realizable forces f_i = F_i n_i of one motor's contacts, moving the motor by
-    dq_m (its joints by c dq_m, forward kinematics by finite differences) takes the work
-    sum_i f_i . dp_i = tau_max dq_m: the motor's limit is what bounds them, and nothing else."""
-    hand, _, grasp = first_force_closure_grasp(name)
+def test_a_contact_alone_does_at_most_its_limits_of_virtual_work(name):
+    """Moving a motor (or a joint) by dq (its joints by r dq; forward kinematics by finite
+    differences) moves an actuated contact's point by D dq. The worst force of the contact's
+    friction cone at its realizable normal force F does the work F (|n . D| + mu |D_t|) dq:
+    at most each motor's and joint's limit, and exactly the limit of the one that binds."""
+    hand, target, grasp = first_force_closure_grasp(name)
     q = hand.configuration(grasp.joints)
-    labels = contact_actuators(hand, grasp.contacts)
+    rows, limits = hand.torque_rows()
     object_R_hand = grasp.object_T_hand[:3, :3]
     hand_T_object = np.linalg.inv(grasp.object_T_hand)
-    checked = 0
-    for actuator in set(labels[grasp.force_limits > 0]):
-        coupling, limit = hand.coupling_vector(int(actuator))
-        members = [i for i in np.flatnonzero(labels == actuator) if grasp.force_limits[i] > 0]
-        step = 1e-6
-        work = 0.0
-        for i in members:
-            contact = grasp.contacts[i]
-            geometry = next(k for k, g in enumerate(hand.geometries) if g.link == contact.link)
-            pose = hand.geometry_poses(q)[geometry]
-            in_geometry = np.linalg.inv(pose) @ np.append(hand_T_object[:3, :3] @ contact.position + hand_T_object[:3, 3], 1)
-
-            def point(configuration, local=in_geometry, k=geometry):
-                return (hand.geometry_poses(configuration)[k] @ local)[:3]
-
-            displacement = object_R_hand @ (point(q + step * coupling) - point(q - step * coupling)) / (2 * step)
-            work += grasp.force_limits[i] * contact.normal @ displacement
-        assert abs(work) == pytest.approx(limit, rel=1e-4)
-        checked += 1
-    assert checked >= 1
+    poses = hand.geometry_poses(q)
+    step = 1e-6
+    actuated = np.flatnonzero(~grasp.passive)
+    assert len(actuated) >= 1 and any(name in hand.spec.motors for name, _ in hand.spec.actuators)
+    for i in actuated:
+        contact = grasp.contacts[i]
+        k = next(k for k, g in enumerate(hand.geometries) if g.link == contact.link)
+        local = np.linalg.inv(poses[k]) @ np.append(hand_T_object[:3, :3] @ contact.position + hand_T_object[:3, 3], 1)
+        ratios = []
+        for row, limit in zip(rows, limits):
+            moved = [(hand.geometry_poses(q + sign * step * row)[k] @ local)[:3] for sign in (1, -1)]
+            displacement = object_R_hand @ (moved[0] - moved[1]) / (2 * step)
+            normal = contact.normal
+            tangential = displacement - (displacement @ normal) * normal
+            worst = abs(displacement @ normal) + target.friction * np.linalg.norm(tangential)
+            ratios.append(grasp.force_limits[i] * worst / limit)
+        assert max(ratios) == pytest.approx(1.0, rel=1e-4)
 
 
 @pytest.mark.parametrize("name", ["pr2_gripper_left", "hey5_left"])

@@ -23,11 +23,12 @@ Exit status 0 with a plan, 3 when no pair survives (the message names the step),
 
 def default_db() -> str:
     """The grasp database of plans: in the user's cache folder (built once, then reused)."""
+    from bimanual.db import SCHEMA_VERSION
     from bimanual.resources import user_cache
 
     folder = user_cache()
     folder.mkdir(parents=True, exist_ok=True)
-    return str(folder / "grasps.db")
+    return str(folder / f"grasps-v{SCHEMA_VERSION}.db")     # an older bimanual's database stays as it was
 
 
 def pose_from_text(text: str):
@@ -109,10 +110,20 @@ def _summary(document: dict) -> str:
     plan = document["plan"]
     if plan:
         lines.append(f"plan: left grasp {plan['left']['grasp']}, right grasp {plan['right']['grasp']}: "
-                     f"Q-alpha {plan['q_alpha']:.2f} N, R^v {plan['r_v']:.4f} m^3, U^Q {plan['u_q']:.3f}; one hand "
-                     f"enough: left {plan['single_hand_sufficient']['left']}, right "
-                     f"{plan['single_hand_sufficient']['right']}")
+                     f"Q-alpha {plan['q_alpha']:.2f} N, R^v {plan['r_v']:.4f} m^3, U^Q {plan['u_q']:.3f}")
+        lines.append(one_hand_words(plan, document["required"]))
     return "\n".join(lines)
+
+
+def one_hand_words(plan: dict, required: float) -> str:
+    """The plan's answer to "is one hand enough?" in words, with the hands' Q-alpha alone."""
+    alone = f"(left alone {plan['q_alpha_left']:.2f} N, right alone {plan['q_alpha_right']:.2f} N, required " \
+            f"{required:.2f} N)"
+    if plan["one_hand"] == "either":
+        return f"either hand alone is enough {alone}"
+    if plan["one_hand"]:
+        return f"the {plan['one_hand']} hand alone is enough {alone}"
+    return f"neither hand alone is enough: both are needed {alone}"
 
 
 def add_commands(commands) -> None:
@@ -136,7 +147,7 @@ def add_commands(commands) -> None:
                         help="an obstacle mesh (STL, OBJ, PLY, GLB, DAE; metres), repeatable")
     parser.add_argument("--obstacle-pose", action="append", default=[], metavar="POSE",
                         help="x,y,z,roll,pitch,yaw or F.json of each --obstacle, in order (default: the world frame)")
-    parser.add_argument("--db", default=None, help="grasp database (default: grasps.db in the user's cache folder)")
+    parser.add_argument("--db", default=None, help="grasp database (default: grasps-v3.db in the user's cache folder)")
     parser.add_argument("--grasps", type=int, default=200, help="force-closure grasps per hand (default 200)")
     parser.add_argument("--task-wrench", default=None,
                         help="fx,fy,fz,tx,ty,tz the object is subjected to (N, N m, world frame; default its weight)")

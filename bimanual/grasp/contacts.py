@@ -56,6 +56,10 @@ class ContactSet:
         torque_scale: rho in metres, > 0.
         links: (n,) name of the finger link that touches, or "" when unknown.
         limit_kind: "normal" (default) or "magnitude": what ``force_limits`` bound.
+        edge_limits: None, or (n, m) the normal force (N) each edge of an m-edge linearised
+            cone (bimanual.grasp.cones) may take, where a joint limit bounds edges
+            differently (bimanual.grasp.realizable); used by cones of m edges, force_limits
+            by every other cone.
     """
 
     positions: np.ndarray
@@ -68,6 +72,7 @@ class ContactSet:
     torque_scale: float
     links: tuple[str, ...] = field(default=())
     limit_kind: str = "normal"
+    edge_limits: np.ndarray | None = None
 
     @classmethod
     def create(
@@ -83,6 +88,7 @@ class ContactSet:
         torque_scale: float | None = None,
         links=None,
         limit_kind: str = "normal",
+        edge_limits=None,
     ) -> "ContactSet":
         """Validate and normalise the inputs; raise InvalidInputError saying what to fix.
 
@@ -129,8 +135,13 @@ class ContactSet:
             raise InvalidInputError(f"{len(link_names)} link names for {count} contacts")
         if limit_kind not in LIMIT_KINDS:
             raise InvalidInputError(f"force_limit_kind must be one of {', '.join(LIMIT_KINDS)}, got {limit_kind!r}")
+        if edge_limits is not None:
+            edge_limits = np.asarray(edge_limits, dtype=float)
+            if edge_limits.ndim != 2 or len(edge_limits) != count or limit_kind != "normal" \
+                    or not np.all(np.isfinite(edge_limits)) or np.any(edge_limits <= 0):
+                raise InvalidInputError(f"edge_limits must be ({count}, edges) finite normal forces > 0 (newtons)")
         return cls(positions, normals, friction, torsional, limits, actuator_labels,
-                   center, torque_scale, link_names, limit_kind)
+                   center, torque_scale, link_names, limit_kind, edge_limits)
 
     @property
     def count(self) -> int:
@@ -148,6 +159,16 @@ class ContactSet:
         return (self.actuators[None, :] == labels[:, None]).astype(float)
 
     @property
+    def patch_matrix(self) -> np.ndarray:
+        """M in {0, 1}^(n_p x n_c) grouping the contacts by the link that touches (a patch of
+        samples is one contact whose force spreads over them); a contact of unknown link ("")
+        is a patch of its own."""
+        keys = [link if link else f"#{i}" for i, link in enumerate(self.links)] if self.links \
+            else [f"#{i}" for i in range(self.count)]
+        labels = sorted(set(keys))
+        return np.array([[key == label for key in keys] for label in labels], dtype=float).reshape(-1, self.count)
+
+    @property
     def cone_scale(self) -> np.ndarray:
         """(n,) factor that turns each contact's unit-length cone (|f| = 1 on its boundary)
         into its force set, newtons: L for a magnitude limit, L sqrt(1 + mu^2) for a
@@ -158,7 +179,7 @@ class ContactSet:
 
     def with_force_limits(self, force_limits, limit_kind: str | None = None) -> "ContactSet":
         """The same contacts with other force limits (e.g. realizable forces, newtons)."""
-        return self._changed(force_limits=force_limits, limit_kind=limit_kind or self.limit_kind)
+        return self._changed(force_limits=force_limits, limit_kind=limit_kind or self.limit_kind, edge_limits=None)
 
     def subset(self, mask) -> "ContactSet":
         """The contacts selected by a boolean mask (n,), everything else kept."""
@@ -167,7 +188,8 @@ class ContactSet:
             raise InvalidInputError(f"a subset needs a boolean mask of {self.count} with at least one contact")
         return self._changed(positions=self.positions[mask], normals=self.normals[mask], friction=self.friction[mask],
                              torsional_friction=self.torsional_friction[mask], force_limits=self.force_limits[mask],
-                             actuators=self.actuators[mask], links=[n for n, keep in zip(self.links, mask) if keep])
+                             actuators=self.actuators[mask], links=[n for n, keep in zip(self.links, mask) if keep],
+                             edge_limits=None if self.edge_limits is None else self.edge_limits[mask])
 
     def transformed(self, rotation: np.ndarray, translation: np.ndarray) -> "ContactSet":
         """Contacts and centre of mass moved by the rigid motion x -> R x + t."""
@@ -182,7 +204,7 @@ class ContactSet:
                      "torsional_friction": self.torsional_friction, "force_limits": self.force_limits,
                      "actuators": self.actuators, "center_of_mass": self.center_of_mass,
                      "torque_scale": self.torque_scale, "links": self.links, "limit_kind": self.limit_kind,
-                     **changes}
+                     "edge_limits": self.edge_limits, **changes}
         return ContactSet.create(**arguments)
 
 

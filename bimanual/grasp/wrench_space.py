@@ -60,20 +60,25 @@ class PointSet:
 def contact_wrench_generators(contacts: ContactSet, edges: int) -> np.ndarray:
     """Primitive wrenches of the linearised cones, (n, g, 6), scaled by the force limits
     (``ContactSet.cone_scale``: each edge's normal component is L under a normal-force limit,
-    its length is L under a magnitude limit).
+    its length is L under a magnitude limit; with ``edge_limits`` of as many edges, edge k's
+    normal component is its own limit).
 
     A hard finger has g = m generators ``L (e_k, r x e_k / rho)``; a soft finger 2m, with the
     torsional moment ``+- gamma (e_k . n) n / rho`` added to each.
     """
     cone = linearized_cone_edges(contacts.normals, contacts.friction, edges)
     torques = np.cross(contacts.lever_arms[:, None, :], cone)
+    scale = np.repeat(contacts.cone_scale[:, None], edges, axis=1)
+    if contacts.edge_limits is not None and contacts.edge_limits.shape[1] == edges:
+        scale = contacts.edge_limits * np.sqrt(1.0 + contacts.friction ** 2)[:, None]     # unit edges to N
     if np.any(contacts.torsional_friction > 0):
         torsion = (contacts.torsional_friction[:, None] * np.einsum("nkj,nj->nk", cone, contacts.normals))[..., None] \
             * contacts.normals[:, None, :]
         cone = np.concatenate([cone, cone], axis=1)
         torques = np.concatenate([torques + torsion, torques - torsion], axis=1)
+        scale = np.concatenate([scale, scale], axis=1)
     wrenches = np.concatenate([cone, torques / contacts.torque_scale], axis=2)
-    return wrenches * contacts.cone_scale[:, None, None]
+    return wrenches * scale[:, :, None]
 
 
 class GraspWrenchSpace:

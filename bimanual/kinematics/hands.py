@@ -321,6 +321,21 @@ class HandModel:
             limits[index] = self.spec.torque_limits.get(name, np.inf)
         return limits
 
+    def torque_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """The hand's torque constraints |r^T tau| <= limit (see bimanual.grasp.realizable): rows
+        (m, nv), a unit vector per joint with a limit of its own, then each motor's coupling c;
+        and their limits (m,), N m (N for a prismatic joint or motor)."""
+        joint_limits = self.torque_limit_vector()
+        bounded = np.flatnonzero(np.isfinite(joint_limits))
+        rows = [np.eye(self.model.nv)[bounded]]
+        limits = [joint_limits[bounded]]
+        for actuator in range(len(self.spec.actuators)):
+            motor = self.coupling_vector(actuator)
+            if motor is not None:
+                rows.append(motor[0][None])
+                limits.append([motor[1]])
+        return np.vstack(rows), np.concatenate(limits).astype(float)
+
     def coupling_vector(self, actuator: int) -> tuple[np.ndarray, float] | None:
         """(c (nv,), motor limit): dq / dq_m of a motor actuator in velocity order, or None."""
         coupling = self.spec.motor_coupling(actuator)

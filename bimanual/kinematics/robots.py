@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -114,14 +114,43 @@ class RobotSetup:
         arm.set(q, q_arm)
         return q
 
-    def robot_configurations(self, q_arms: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def robot_configurations(self, q_arms: dict[str, np.ndarray],
+                             hand_joints: dict[str, dict[str, float]] | None = None) -> dict[str, np.ndarray]:
         """The full q of every robot instance with the given arms at their angles {arm: q_arm}
-        (rad) and everything else at the reference posture."""
+        (rad), the joints {arm: {joint: value}} of an arm's robot at theirs (a hand's grasp
+        joints, rad or m; names the model lacks are left out: a hand that is not the model's
+        own), and everything else at the reference posture."""
         q = {name: instance.reference.copy() for name, instance in self.instances.items()}
         for arm_name, q_arm in q_arms.items():
             arm = self.arm(arm_name)
             arm.set(q[arm.robot], q_arm)
+        for arm_name, values in (hand_joints or {}).items():
+            robot = self.arm(arm_name).robot
+            model = self.instances[robot].model
+            for joint, value in values.items():
+                if model.existJointName(joint) and model.joints[model.getJointId(joint)].nq == 1:
+                    q[robot][model.joints[model.getJointId(joint)].idx_q] = float(value)
         return q
+
+    @cached_property
+    def arm_against_arm_pairs(self) -> list[tuple[str, int, str, int]]:
+        """Every pair of collision bodies, one moved by each of two arms (their links and
+        hands), that the setup's pairs do not already hold: an SRDF leaves out pairs it never
+        saw collide at its reference postures (Baxter's elbows), which crossed arms do."""
+        moved = {}
+        for arm_name, arm in self.arms.items():
+            model = self.instances[arm.robot].model
+            joints = {model.getJointId(j) for j in arm.joints}
+            items = self.instances[arm.robot].collision_model.geometryObjects
+            moved[arm_name] = [(arm.robot, i) for i, item in enumerate(items)
+                               if joints & set(model.supports[item.parentJoint])]
+        known = {frozenset([(a, i), (b, j)]) for a, i, b, j in self.collision_pairs}
+        pairs = []
+        names = list(self.arms)
+        for index, first in enumerate(names):
+            for second in names[index + 1:]:
+                pairs += [(*x, *y) for x in moved[first] for y in moved[second] if frozenset([x, y]) not in known]
+        return pairs
 
     def arm(self, name: str) -> Arm:
         if name not in self.arms:

@@ -57,13 +57,15 @@ class PlanRequest:
 
 def actuated_contacts(grasp: dict, friction: float, center_of_mass, torque_scale: float) -> ContactSet:
     """The contacts of a stored grasp that carry actuated force (passive ones left out), with
-    their realizable normal-force limits (N), in the object frame."""
+    their realizable normal-force limits (N, per cone edge where stored), in the object frame."""
     active = [c for c in grasp["contacts"] if not c.get("passive", False)]
+    edges = [c.get("edge_limits") for c in active]
     return ContactSet.create([c["position"] for c in active], [c["normal"] for c in active], friction,
                              force_limits=[c["force_limit"] for c in active],
                              actuators=np.array([c["actuator"] for c in active], dtype=int),
                              center_of_mass=center_of_mass, torque_scale=torque_scale,
-                             links=[c["link"] for c in active])
+                             links=[c["link"] for c in active],
+                             edge_limits=None if any(e is None for e in edges) else np.array(edges, dtype=float))
 
 
 def hand_grasps(hands: dict, object_spec, db: str, count: int, seed: int = 0, progress=None) -> dict:
@@ -92,6 +94,13 @@ def arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm:
             "hand_joints": grasp["joints"],
             "contacts": [{"position": c["position"], "normal": c["normal"], "link": c["link"],
                           "force_limit": c.get("force_limit")} for c in grasp["contacts"]]}
+
+
+def one_hand(left: float, right: float, required: float) -> str | None:
+    """Which hand alone resists the required wrench (seed 003's first question): "left",
+    "right", "either", or None when both are needed."""
+    enough = [arm for arm, value in (("left", left), ("right", right)) if value >= required]
+    return "either" if len(enough) == 2 else (enough[0] if enough else None)
 
 
 class Steps:
@@ -184,7 +193,8 @@ def plan(request: PlanRequest, progress=None) -> dict:
 
     # 4. clear of the table
     steps.begin()
-    obstacles = [Table.of(setup).body(), *request.obstacles]
+    table = Table.of(setup)
+    obstacles = [table.body(), *request.obstacles]
     clear = {arm: ~hands_touch(hands[arm][0], world_T_object @ placed[arm].poses, obstacles) for arm in arms}
     kept = reachable & clear["left"][:, None] & clear["right"][None, :]
     steps.end("environment", reachable.sum(), kept.sum(), document)
@@ -209,28 +219,40 @@ def plan(request: PlanRequest, progress=None) -> dict:
     steps.begin()
     strong = np.array([q.both >= required for q in qualities], dtype=bool)
     steps.end("quality filter", len(pairs), strong.sum(), document)
-    pairs, qualities = pairs[strong], [q for q, keep in zip(qualities, strong) if keep]
 
-    # 7. R^v of each pair and the unified quality
+    # 7. R^v (the fused voxels above the table top; the seed's whole volume beside it) and U^Q,
+    # normalised across the database's bimanual grasps in this scene (eq. 22: every pair of
+    # step 5, so that the quality filter does not move the weights), ranked among the strong
     steps.begin()
     fusion = FusionMaps(maps["left"], maps["right"])
     left_tcp, right_tcp = world_T_tcp["left"][pairs[:, 0]], world_T_tcp["right"][pairs[:, 1]]
-    if request.fusion == "constrained":
-        r_v = fusion.constrained_volumes(left_tcp, right_tcp)
-    else:
-        r_v = fusion.unconstrained_volumes(left_tcp, right_tcp)
-    q_both = np.array([q.both for q in qualities])
-    u_q = unified_quality(q_both, r_v, request.weights)
+    fuse = fusion.constrained_volumes if request.fusion == "constrained" else fusion.unconstrained_volumes
+    volumes = fuse(left_tcp, right_tcp, floor=table.height)
+    q_all = np.array([q.both for q in qualities])
+    u_q_all = unified_quality(q_all, volumes.above, request.weights)
+    normalisation = {"pairs": int(len(pairs)), "over": "every pair of step 5, before the quality filter",
+                     "weights": [float(w) for w in request.weights],
+                     "q_alpha": [float(q_all.min()), float(q_all.max())],
+                     "r_v": [float(volumes.above.min()), float(volumes.above.max())]}
+    pairs, qualities = pairs[strong], [q for q, keep in zip(qualities, strong) if keep]
+    left_tcp, right_tcp = left_tcp[strong], right_tcp[strong]
+    r_v, r_v_seed, u_q = volumes.above[strong], volumes.total[strong], u_q_all[strong]
     order = np.argsort(-u_q, kind="stable")
     steps.end("ranking", len(pairs), len(pairs), document)
 
     # 8. IK of both arms in U^Q order; the first free of collision is the plan
     steps.begin()
     verdicts, chosen, checked = {}, None, 0
+    held_body = target.collision_body()
+    held_body.move(world_T_object)
     for rank in order[:request.ik_attempts]:
         checked += 1
+        grasp_of = {"left": rows["left"][pairs[rank][0]], "right": rows["right"][pairs[rank][1]]}
         verdict, joints = verify_pair(setup, {"left": left_tcp[rank], "right": right_tcp[rank]},
-                                      obstacles, np.random.default_rng(request.seed + int(rank)))
+                                      obstacles, np.random.default_rng(request.seed + int(rank)),
+                                      hand_joints={arm: g["joints"] for arm, g in grasp_of.items()},
+                                      held=(held_body, {arm: {c["link"] for c in g["contacts"]}
+                                                        for arm, g in grasp_of.items()}))
         verdicts[int(rank)] = verdict
         if verdict == "ok":
             chosen = (int(rank), joints)
@@ -241,12 +263,11 @@ def plan(request: PlanRequest, progress=None) -> dict:
         quality = qualities[rank]
         ranked.append({"left": rows["left"][i]["id"], "right": rows["right"][j]["id"], "q_alpha": quality.both,
                        "q_alpha_left": quality.left, "q_alpha_right": quality.right, "r_v": float(r_v[rank]),
+                       "r_v_unclipped": float(r_v_seed[rank]),
                        "index_left": float(reach["left"][1][i]), "index_right": float(reach["right"][1][j]),
                        "u_q": float(u_q[rank]), "ik": verdicts.get(int(rank))})
     document["ranked"] = ranked
-    document["normalisation"] = {"pairs": int(len(pairs)), "weights": [float(w) for w in request.weights],
-                                 "q_alpha": [float(q_both.min()), float(q_both.max())],
-                                 "r_v": [float(r_v.min()), float(r_v.max())]}
+    document["normalisation"] = normalisation
     steps.end("ik", checked, 0 if chosen is None else 1, document)
     document["steps"] = steps.records
 
@@ -256,8 +277,10 @@ def plan(request: PlanRequest, progress=None) -> dict:
     document["plan"] = {
         **{arm: arm_plan(setup, arm, hands[arm][0], rows[arm][index], world_T_tcp[arm][index], joints[arm])
            for arm, index in (("left", i), ("right", j))},
-        "q_alpha": quality.both, "r_v": float(r_v[rank]), "u_q": float(u_q[rank]),
+        "q_alpha": quality.both, "q_alpha_left": quality.left, "q_alpha_right": quality.right,
+        "r_v": float(r_v[rank]), "r_v_unclipped": float(r_v_seed[rank]), "u_q": float(u_q[rank]),
         "single_hand_sufficient": {"left": bool(quality.left >= required), "right": bool(quality.right >= required)},
+        "one_hand": one_hand(quality.left, quality.right, required),
         "limits_source": {arm: hands[arm][0].spec.limits_source for arm in arms},
         "limits": {arm: hands[arm][0].spec.torque_source for arm in arms}}
     return document

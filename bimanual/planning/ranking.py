@@ -1,8 +1,10 @@
 """Step 7 of the planner: the unified quality U^Q (Sundaram et al., eq. 22).
 
 Q-alpha (N) and the bimanual volume R^v (m^3) have other units and ranges, so each is
-normalised over the pairs that survived the filters, (v - min) / (max - min) (all 1 when every
-pair has the same value), and U^Q = x1 Q-alpha_hat + x2 R^v_hat with the user's weights.
+normalised "across the grasp database", (v - min) / (max - min) over the pairs given (all 1
+when every pair has the same value; the planner gives every pair of its step 5, before the
+quality filter, so that the filter does not move the weights), and U^Q = x1 Q-alpha_hat +
+x2 R^v_hat with the user's weights.
 """
 
 from __future__ import annotations

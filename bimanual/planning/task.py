@@ -44,7 +44,10 @@ def pair_contacts(left: ContactSet, right: ContactSet) -> ContactSet:
         force_limits=np.concatenate([left.force_limits, right.force_limits]),
         actuators=np.concatenate([left.actuators, right.actuators + offset]),
         center_of_mass=left.center_of_mass, torque_scale=left.torque_scale,
-        links=[*left.links, *right.links], limit_kind=left.limit_kind)
+        links=[*left.links, *right.links], limit_kind=left.limit_kind,
+        edge_limits=None if left.edge_limits is None or right.edge_limits is None
+        or left.edge_limits.shape[1] != right.edge_limits.shape[1]
+        else np.vstack([left.edge_limits, right.edge_limits]))
 
 
 def task_direction(world_T_object: np.ndarray, task_wrench, torque_scale: float) -> tuple[np.ndarray, float]:

@@ -361,20 +361,34 @@ def _count_bits(words):
     return total
 
 
+@njit(cache=True, nogil=True)
+def _count_bits_in(words, mask):
+    """Set bits of dense columns (nx, ny, W) within the z mask (W,) uint64."""
+    total = 0
+    for i in range(words.shape[0]):
+        for j in range(words.shape[1]):
+            for k in range(words.shape[2]):
+                total += _popcount(words[i, j, k] & mask[k])
+    return total
+
+
 @njit(cache=True, nogil=True, parallel=True)
-def fuse_pairs_of_bins(first, second, first_bins, second_bins, shifts, column_shape, counts):
-    """Constrained fusion of P pairs at once: counts[p] = voxels of bin first_bins[p] of map 1
-    AND bin second_bins[p] of map 2 shifted by shifts[p] (3,); column_shape (nx1, ny1, W1)."""
+def fuse_pairs_of_bins(first, second, first_bins, second_bins, shifts, column_shape, above, counts):
+    """Constrained fusion of P pairs at once: counts[p] = (voxels, voxels within the z mask
+    ``above`` (W1,) uint64) of bin first_bins[p] of map 1 AND bin second_bins[p] of map 2
+    shifted by shifts[p] (3,); column_shape (nx1, ny1, W1), counts (P, 2)."""
     for p in prange(first_bins.shape[0]):
         occupied = np.zeros(column_shape, dtype=np.uint64)
         _fuse_bin(first, first_bins[p], second, second_bins[p], shifts[p], occupied)
-        counts[p] = _count_bits(occupied)
+        counts[p, 0] = _count_bits(occupied)
+        counts[p, 1] = _count_bits_in(occupied, above)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def fuse_many_bins(first, second, second_bins, shifts, column_shape, counts):
+def fuse_many_bins(first, second, second_bins, shifts, column_shape, above, counts):
     """Unconstrained fusion of P pairs at once: second_bins (P, bins), shifts (P, bins, 3);
-    counts[p] = occupied voxels of pair p; column_shape (nx1, ny1, W1). Pairs go in blocks of
+    counts[p] = (occupied voxels of pair p, those within the z mask ``above`` (W1,) uint64),
+    counts (P, 2); column_shape (nx1, ny1, W1). Pairs go in blocks of
     PAIR_BLOCK, bin by bin, so each bin of map 1 is read once per block, not once per pair."""
     pairs = second_bins.shape[0]
     x_ranges_1 = first[3]
@@ -389,4 +403,5 @@ def fuse_many_bins(first, second, second_bins, shifts, column_shape, counts):
             for p in range(first_pair, last_pair):
                 _fuse_bin(first, j, second, second_bins[p, j], shifts[p, j], occupied[p - first_pair])
         for p in range(first_pair, last_pair):
-            counts[p] = _count_bits(occupied[p - first_pair])
+            counts[p, 0] = _count_bits(occupied[p - first_pair])
+            counts[p, 1] = _count_bits_in(occupied[p - first_pair], above)

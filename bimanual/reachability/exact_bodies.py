@@ -26,10 +26,11 @@ class ExactBodies:
         """This arm at q_arm (rad), every other joint at the reference posture."""
         self.place_arms({self.arm_name: q_arm})
 
-    def place_arms(self, q_arms: dict[str, np.ndarray]) -> None:
-        """The arms at their angles {arm: q_arm} (rad), every other joint at the reference."""
+    def place_arms(self, q_arms: dict[str, np.ndarray], hand_joints: dict[str, dict[str, float]] | None = None) -> None:
+        """The arms at their angles {arm: q_arm} (rad), the hands' joints {arm: {joint: value}}
+        at theirs, every other joint at the reference."""
         pin = self._pin
-        configurations = self.setup.robot_configurations(q_arms)
+        configurations = self.setup.robot_configurations(q_arms, hand_joints)
         for name, instance in self.setup.instances.items():
             data = instance.model.createData()
             geometry_data = pin.GeometryData(instance.collision_model)
@@ -43,21 +44,30 @@ class ExactBodies:
         self.place(q_arm)
         return any(self.pair_collides(pair) for pair in self.setup.collision_pairs)
 
-    def colliding_pairs(self, q_arms: dict[str, np.ndarray]) -> list[tuple[str, int, str, int]]:
+    def colliding_pairs(self, q_arms: dict[str, np.ndarray], hand_joints: dict[str, dict[str, float]] | None = None,
+                        arm_against_arm: bool = False) -> list[tuple[str, int, str, int]]:
         """The setup's pairs (self-collision and arm against arm) that overlap with the arms
-        at {arm: q_arm} (rad)."""
-        self.place_arms(q_arms)
-        return [pair for pair in self.setup.collision_pairs if self.pair_collides(pair)]
+        at {arm: q_arm} (rad) and the hands at ``hand_joints``; with ``arm_against_arm`` also
+        every pair of bodies the two arms move that the setup's pairs leave out."""
+        self.place_arms(q_arms, hand_joints)
+        pairs = self.setup.collision_pairs + (self.setup.arm_against_arm_pairs if arm_against_arm else [])
+        return [pair for pair in pairs if self.pair_collides(pair)]
 
-    def touching(self, other, fixed_to_base: bool = False) -> list[tuple[str, int]]:
+    def touching(self, other, fixed_to_base: bool = False, allowed_links=frozenset()) -> list[tuple[str, int]]:
         """The bodies (robot, geometry index) that overlap the Body ``other`` (e.g. the table),
-        as last placed; bodies fixed to a robot's base are skipped unless ``fixed_to_base``."""
+        as last placed; bodies fixed to a robot's base are skipped unless ``fixed_to_base``,
+        and those of the links ``allowed_links`` (names: a hand's links that grasp ``other``)."""
         from bimanual.geometry.collision import collide
 
         found = []
         for (name, number), body in self.bodies.items():
-            item = self.setup.instances[name].collision_model.geometryObjects[number]
-            if (fixed_to_base or item.parentJoint != 0) and collide(body, other):
+            model = self.setup.instances[name]
+            item = model.collision_model.geometryObjects[number]
+            if item.parentJoint == 0 and not fixed_to_base:
+                continue
+            if allowed_links and model.model.frames[item.parentFrame].name in allowed_links:
+                continue
+            if collide(body, other):
                 found.append((name, number))
         return found
 

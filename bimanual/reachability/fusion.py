@@ -60,6 +60,16 @@ class FusedMap:
         return ReachabilityMap(first.identity, first.grid, first.bins, reached, first.samples)
 
 
+@dataclass(frozen=True)
+class PairVolumes:
+    """R^v of N grasp pairs, m^3: ``above`` counts the voxels of hand 1 whose centre lies above
+    a floor (the table top: the object cannot be carried through it), ``total`` all of them
+    (the seed's volume)."""
+
+    above: np.ndarray
+    total: np.ndarray
+
+
 class FusionMaps:
     """Two maps prepared for fusion: their bits transposed once into compact packed voxel
     columns per orientation bin (:class:`BinColumns`, one bit per cell: no byte per cell is
@@ -92,16 +102,33 @@ class FusionMaps:
         fuse_one_bin(first.arrays, int(o1), second.arrays, int(o2), shift, out)
         return FusedMap(self.first.grid, first.voxels(out), int(o1))
 
-    def constrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray) -> np.ndarray:
-        """R_nt (m^3) of N grasp pairs at once, hand poses (N, 4, 4) each; in parallel over the pairs."""
+    def constrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray,
+                            floor: float = -np.inf) -> PairVolumes:
+        """R_nt (m^3) of N grasp pairs at once, hand poses (N, 4, 4) each, all of it and above
+        ``floor`` (world z, m); in parallel over the pairs."""
         world_T_hand1, world_T_hand2 = _pose_stacks(world_T_hand1, world_T_hand2)
         first_bins = self.bins.bin_of(world_T_hand1[:, :3, :3]).astype(np.int64)
         second_bins = self.bins.bin_of(world_T_hand2[:, :3, :3]).astype(np.int64)
         shifts = self._shift(world_T_hand2[:, :3, 3] - world_T_hand1[:, :3, 3])
-        counts = np.zeros(len(world_T_hand1), dtype=np.int64)
+        counts = np.zeros((len(world_T_hand1), 2), dtype=np.int64)
         first, second = self.columns
-        fuse_pairs_of_bins(first.arrays, second.arrays, first_bins, second_bins, shifts, first.column_shape, counts)
-        return counts * self.first.grid.voxel**3
+        fuse_pairs_of_bins(first.arrays, second.arrays, first_bins, second_bins, shifts, first.column_shape,
+                           self._above(floor), counts)
+        return self._volumes(counts)
+
+    def _above(self, floor: float) -> np.ndarray:
+        """The z mask (W,) uint64 of map 1's voxels whose centre lies above ``floor`` (m)."""
+        grid = self.first.grid
+        nz = int(grid.shape[2])
+        centres = grid.lower[2] + (np.arange(nz) + 0.5) * grid.voxel
+        words = self.columns[0].column_shape[2]
+        bits = np.zeros(64 * words, dtype=np.uint8)
+        bits[:nz] = centres > floor
+        return np.packbits(bits, bitorder="little").view(np.uint64).copy()
+
+    def _volumes(self, counts: np.ndarray) -> PairVolumes:
+        cell = self.first.grid.voxel ** 3
+        return PairVolumes(counts[:, 1] * cell, counts[:, 0] * cell)
 
     def _unconstrained_plan(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray):
         """Per bin j of hand 1 (rotation R_j): hand 2's bin and whole-voxel shift, (bins,), (bins, 3)."""
@@ -124,16 +151,19 @@ class FusionMaps:
         fuse_all_bins(first.arrays, second.arrays, second_bins, shifts, occupied, cells, keep_cells)
         return FusedMap(self.first.grid, first.voxels(occupied), None, cells if keep_cells else None)
 
-    def unconstrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray) -> np.ndarray:
-        """R_n (m^3) of N grasp pairs at once, hand poses (N, 4, 4) each; in parallel over the pairs."""
+    def unconstrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray,
+                              floor: float = -np.inf) -> PairVolumes:
+        """R_n (m^3) of N grasp pairs at once, hand poses (N, 4, 4) each, all of it and above
+        ``floor`` (world z, m); in parallel over the pairs."""
         world_T_hand1, world_T_hand2 = _pose_stacks(world_T_hand1, world_T_hand2)
         plans = [self._unconstrained_plan(a, b) for a, b in zip(world_T_hand1, world_T_hand2)]
         second_bins = np.array([p[0] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count)
         shifts = np.array([p[1] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count, 3)
-        counts = np.zeros(len(plans), dtype=np.int64)
+        counts = np.zeros((len(plans), 2), dtype=np.int64)
         first, second = self.columns
-        fuse_many_bins(first.arrays, second.arrays, second_bins, shifts, first.column_shape, counts)
-        return counts * self.first.grid.voxel**3
+        fuse_many_bins(first.arrays, second.arrays, second_bins, shifts, first.column_shape, self._above(floor),
+                       counts)
+        return self._volumes(counts)
 
 
 def _pose_stacks(world_T_hand1, world_T_hand2) -> tuple[np.ndarray, np.ndarray]:

@@ -12,7 +12,8 @@ from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.epsilon import epsilon_incremental
 from bimanual.grasp.metrics import (STANDARD_GRAVITY, contact_set_metrics, grasp_polygon, polygon_area, q_b2, q_c3,
                                     q_d1, q_d2, unit_epsilon_s)
-from bimanual.grasp.realizable import motor_normal_force, realizable_normal_forces
+from bimanual.grasp.realizable import (UNLOADED, budget_groups, cone_loads, edge_normal_force_limits,
+                                       realizable_normal_forces)
 from bimanual.grasp.wrench_space import GraspWrenchSpace
 from bimanual.synthesis.approach import Hypothesis
 from bimanual.synthesis.closure import HandContact, close_hand
@@ -36,21 +37,11 @@ class Grasp:
     force_closure: bool
     passive: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     metrics: dict[str, float] = field(default_factory=dict)
+    edge_limits: np.ndarray | None = None     # (k, CONE_EDGES) N per cone edge (1: passive)
 
 
-def contact_actuators(hand, contacts: list[HandContact]) -> np.ndarray:
-    """Actuator label of each contact: the actuator of the joint moving its link; palm
-    contacts (rigid, no joint of the hand) share one extra label."""
-    owner = hand.spec.actuator_of_joint()
-    names = {joint_id: name for name, joint_id in hand.joint_ids.items()}
-    palm = len(hand.spec.actuators)
-    return np.array([owner.get(names.get(c.joint_id, ""), palm) if c.finger is not None else palm
-                     for c in contacts], dtype=int)
-
-
-UNLOADED_TORQUE = 1e-6
-"""A contact whose unit normal push loads no joint by more than this (N m per N, or N per N
-on a prismatic joint: a lever under a micrometre) is passive."""
+UNLOADED_TORQUE = UNLOADED
+"""A contact whose unit normal push loads no joint or motor by more than this is passive."""
 
 
 def contact_jacobians(hand, q: np.ndarray, object_T_hand: np.ndarray,
@@ -68,47 +59,41 @@ def contact_jacobians(hand, q: np.ndarray, object_T_hand: np.ndarray,
     return np.array(jacobians).reshape(len(contacts), 3, hand.model.nv), np.array([c.normal for c in contacts])
 
 
-def contact_force_limits(hand, q: np.ndarray, object_T_hand: np.ndarray,
-                         contacts: list[HandContact]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Realizable normal forces (N) per contact, which contacts are passive, and the hand
-    Jacobian J_h (3k, nv) in the object frame.
+@dataclass(frozen=True)
+class ContactLimits:
+    """What a hand's joints allow its contacts (bimanual.grasp.realizable): ``limits`` (k,) the
+    realizable normal force of each contact alone, N (0 for a passive one); ``passive`` (k,)
+    the contacts whose push loads no joint or motor (palm contacts, pads pressed along their
+    surface: they only react, so the wrench spaces in newtons leave them out; the unit-force
+    metrics still count them); ``groups`` (k,) the actuator of each contact: contacts that
+    share a joint or motor share its budget (a passive contact has a group of its own); and
+    ``jacobian`` J_h (3k, nv), object frame; ``edge_limits`` (k, CONE_EDGES) the normal force
+    each edge of the linearised cone may take, N (1 for a passive contact: unused)."""
 
-    Fingers are scaled finger by finger (their loaded contacts share the joints, seed 003
-    III-B); the contacts of a coupled motor (see bimanual.kinematics.hands) are scaled
-    together, by the motor's torque. A contact that no joint pushes (a palm contact, or a pad
-    pressed along its own surface: its push loads no joint, or no motor) is **passive**: it can
-    only react to what the other contacts push, so it gets no actuated force (limit 0) and is
-    left out of the grasp wrench spaces in newtons; the unit-force metrics (force closure,
-    Group C) still count it.
-    """
+    limits: np.ndarray
+    passive: np.ndarray
+    groups: np.ndarray
+    jacobian: np.ndarray
+    edge_limits: np.ndarray
+
+
+def contact_force_limits(hand, q: np.ndarray, object_T_hand: np.ndarray, contacts: list[HandContact],
+                         friction: float) -> ContactLimits:
+    """The realizable forces, passive contacts and budget groups of a hand's contacts at joints
+    q, the object's friction coefficient ``friction`` bounding the friction forces that load
+    the joints too."""
     jacobians, normals = contact_jacobians(hand, q, object_T_hand, contacts)
-    unit_torques = np.einsum("kjq,kj->kq", jacobians, normals)                # J_i^T n_i
-    actuators = contact_actuators(hand, contacts)
-    couplings = {a: hand.coupling_vector(a) for a in set(actuators) if a < len(hand.spec.actuators)}
-    # a group shares one budget: a motor's contacts, or else a finger's
-    groups = np.array([f"motor {a}" if couplings.get(a) is not None else f"finger {c.finger}"
-                       for a, c in zip(actuators, contacts)])
-    loads = np.array([_load(t, couplings.get(a)) for a, t in zip(actuators, unit_torques)])
-    passive = np.array([c.finger is None for c in contacts]) | (loads <= UNLOADED_TORQUE)
-    limits = np.zeros(len(contacts))
-    torque_limits = hand.torque_limit_vector()
-    for group in set(groups[~passive]):
-        members = (groups == group) & ~passive
-        motor = couplings.get(int(actuators[members][0]))
-        total = unit_torques[members].sum(axis=0)
-        if _load(total, motor) <= UNLOADED_TORQUE:
-            passive |= members       # the group's pushes cancel on every joint (or on the motor)
-            continue
-        limits[members] = motor_normal_force(normals[members], jacobians[members], *motor) if motor is not None \
-            else realizable_normal_forces(normals[members], jacobians[members], torque_limits,
-                                          fingers=np.zeros(int(members.sum())))
-    return limits, passive, jacobians.reshape(-1, hand.model.nv)
-
-
-def _load(torques: np.ndarray, motor) -> float:
-    """How much joint torques (nv,) load their motor ((coupling, limit) or None): |c . tau|, or
-    without a motor the most loaded joint's |tau_q|."""
-    return abs(float(motor[0] @ torques)) if motor is not None else float(np.abs(torques).max())
+    rows, row_limits = hand.torque_rows()
+    normal_loads, cone_loads_ = cone_loads(normals, jacobians, friction, rows)
+    passive = np.array([c.finger is None for c in contacts], dtype=bool) \
+        | (normal_loads.max(axis=1, initial=0.0) <= UNLOADED_TORQUE)
+    limits, edge_limits = np.zeros(len(contacts)), np.ones((len(contacts), CONE_EDGES))
+    if (~passive).any():
+        arguments = (normals[~passive], jacobians[~passive], friction, rows, row_limits)
+        limits[~passive] = realizable_normal_forces(*arguments)
+        edge_limits[~passive] = edge_normal_force_limits(*arguments, CONE_EDGES)
+    groups = budget_groups((cone_loads_ > UNLOADED_TORQUE) & ~passive[:, None])
+    return ContactLimits(limits, passive, groups, jacobians.reshape(-1, hand.model.nv), edge_limits)
 
 
 def finger_points(hand, contacts: list[HandContact]) -> np.ndarray:
@@ -159,19 +144,20 @@ def evaluate_grasp(hand, target, hypothesis: Hypothesis, closure, area_max: floa
         return None
     contacts = closure.contacts
     q = hand.configuration(closure.joints)
-    limits, passive, hand_jacobian = contact_force_limits(hand, q, hypothesis.object_T_hand, contacts)
-    if passive.all():
+    allowed = contact_force_limits(hand, q, hypothesis.object_T_hand, contacts, target.friction)
+    if allowed.passive.all():
         return None              # only the palm and unloaded pads touch: not a grasp the hand applies
-    actuators = contact_actuators(hand, contacts)
+    limits, passive, actuators = allowed.limits, allowed.passive, allowed.groups
     # every contact, for the geometric and unit-force metrics (a passive one's limit is a
     # placeholder: only ``actuated`` below, the wrench spaces in newtons, uses the limits)
     contact_set = ContactSet.create(np.array([c.position for c in contacts]), np.array([c.normal for c in contacts]),
                                     target.friction, force_limits=np.where(passive, 1.0, limits),
                                     actuators=actuators, center_of_mass=target.center_of_mass,
-                                    torque_scale=target.radius, links=[c.link for c in contacts])
+                                    torque_scale=target.radius, links=[c.link for c in contacts],
+                                    edge_limits=allowed.edge_limits)
     epsilon_s = unit_epsilon_s(contact_set, CONE_EDGES)
     grasp = Grasp(hypothesis, hypothesis.object_T_hand, closure.joints, contacts, limits, actuators, epsilon_s > 0,
-                  passive)
+                  passive, edge_limits=allowed.edge_limits)
     if not grasp.force_closure:
         return grasp
     points = finger_points(hand, contacts)
@@ -185,14 +171,16 @@ def evaluate_grasp(hand, target, hypothesis: Hypothesis, closure, area_max: floa
     names = list(hand.spec.joints)
     metrics["Q_D1"] = q_d1([closure.joints[n] for n in names], [reference[n] for n in names],
                            [hand.lower[n] for n in names], [hand.upper[n] for n in names])
-    metrics["Q_D2"] = q_d2(contact_set, hand_jacobian)
+    metrics["Q_D2"] = q_d2(contact_set, allowed.jacobian)
     actuated = contact_set.subset(~passive)
     epsilon_u = epsilon_incremental(GraspWrenchSpace(actuated, "U", CONE_EDGES))
-    # GWS_U lies in GWS_F. Under one actuator its vertices are single cone edges, and starting
-    # GWS_F's hull with them halves its growth (a parallel jaw: 28 -> 15 ms; with several
-    # actuators it costs more than it saves, bench_synthesis)
+    # GWS_F in newtons with a patch as one contact: each touching link's force spreads over
+    # its samples (conv of their cones), the links' sets summed. GWS_U lies in it (a group is
+    # one or more links). Under one group GWS_U's vertices are single cone edges, and starting
+    # GWS_F's hull with them halves its growth (with several groups it costs more than it saves)
     start = epsilon_u.vertices if actuated.actuation_matrix.shape[0] == 1 else None
-    metrics["epsilon_F_N"] = epsilon_incremental(GraspWrenchSpace(actuated, "F", CONE_EDGES), start=start).value
+    metrics["epsilon_F_N"] = epsilon_incremental(
+        GraspWrenchSpace(actuated, "U", CONE_EDGES, actuation_matrix=actuated.patch_matrix), start=start).value
     metrics["epsilon_U_N"] = epsilon_u.value
     grasp.metrics = metrics
     return grasp
@@ -202,3 +190,26 @@ def synthesize(hand, target, target_body, hypothesis: Hypothesis, area_max: floa
     """Close and evaluate one hypothesis."""
     closure = close_hand(hand, target, target_body, hypothesis.object_T_hand, hand.preshape(hypothesis.preshape))
     return evaluate_grasp(hand, target, hypothesis, closure, area_max)
+
+
+def stored_contacts(hand, grasp: dict) -> list[HandContact]:
+    """The HandContacts of a stored grasp (its contacts' links give the joints that move them)."""
+    joint_of_link = {geometry.link: geometry.joint_id for geometry in hand.geometries}
+    return [HandContact(np.asarray(c["position"], dtype=float), np.asarray(c["normal"], dtype=float), c["link"],
+                        c.get("finger"), joint_of_link.get(c["link"], 0)) for c in grasp["contacts"]]
+
+
+def joint_limited_contacts(hand, grasp: dict, target):
+    """A stored grasp's actuated contacts with their Jacobians and the hand's torque rows, for
+    the torque-limited linear program (bimanual.grasp.torque_limited)."""
+    from bimanual.grasp.torque_limited import JointLimitedContacts
+
+    contacts = stored_contacts(hand, grasp)
+    active = np.array([not c.get("passive", False) for c in grasp["contacts"]], dtype=bool)
+    object_T_hand = np.asarray(grasp["object_T_hand"], dtype=float)
+    jacobians, normals = contact_jacobians(hand, hand.configuration(grasp["joints"]), object_T_hand, contacts)
+    contact_set = ContactSet.create(np.array([c.position for c in contacts])[active], normals[active],
+                                    target.friction, center_of_mass=target.center_of_mass,
+                                    torque_scale=target.radius)
+    rows, limits = hand.torque_rows()
+    return JointLimitedContacts(contact_set, jacobians[active], rows, limits)
