@@ -1,3 +1,6 @@
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -9,7 +12,7 @@ from bimanual.grasp.epsilon import epsilon_incremental
 from bimanual.grasp.ows import object_wrench_space, object_wrenches, q_alpha_ows, q_alpha_relative
 from bimanual.grasp.ray_shooting import q_alpha
 from bimanual.grasp.realizable import budget_groups, realizable_normal_forces
-from bimanual.grasp.wrench_space import GraspWrenchSpace
+from bimanual.grasp.wrench_space import GraspWrenchSpace, SupportSum
 from conftest import (force_closure_contacts, normal_force_limited_q_alpha, point_set_q_alpha_linear_program, q_alpha_linear_program,
                       random_contacts)
 
@@ -250,3 +253,28 @@ def test_batch_pair_q_alpha_matches_the_one_pair_algorithm_and_a_linear_program(
             assert value == pytest.approx(reference, rel=1e-7, abs=1e-9)
             one_pair = q_alpha(spaces[i] if j < 0 else SupportSum(spaces[i], spaces[j]), direction).value
             assert value == pytest.approx(one_pair, rel=1e-9, abs=1e-12)
+
+
+def test_ill_conditioned_pairs_of_real_grasps_get_the_linear_programs_value():
+    """Two pairs of Panda grasps of the cookie box (stored as the planner packs them) on which
+    the simplex once returned -18.7 N and -269 N: the compiled pass and the one-pair algorithm
+    leave them to column generation and give the primal LP's value."""
+    from bimanual.grasp.ray_batch import PackedSpaces, pair_q_alphas
+    from bimanual.planning.task import hand_space, pair_contacts
+
+    data = json.loads((Path(__file__).parent / "data" / "ill_conditioned_pairs.json").read_text())
+    contacts = {key: ContactSet.create(g["positions"], g["normals"], data["friction"], force_limits=g["force_limits"],
+                                       actuators=np.array(g["actuators"]), center_of_mass=data["center_of_mass"],
+                                       torque_scale=data["torque_scale"], edge_limits=g["edge_limits"])
+                for key, g in data["grasps"].items()}
+    keys = sorted(contacts)
+    packed = PackedSpaces.of([hand_space(contacts[key]) for key in keys])
+    pairs = np.array([[keys.index(str(i)), keys.index(str(j))] for i, j in data["pairs"]])
+    batch = pair_q_alphas(packed, packed, pairs, data["direction"])
+    for (i, j), value in zip(data["pairs"], batch):
+        space = hand_space(pair_contacts(contacts[str(i)], contacts[str(j)]))
+        reference = q_alpha_linear_program(space, data["direction"])
+        assert reference > 100.0
+        assert value == pytest.approx(reference, rel=1e-7)
+        assert q_alpha(SupportSum(hand_space(contacts[str(i)]), hand_space(contacts[str(j)])),
+                       data["direction"]).value == pytest.approx(reference, rel=1e-7)

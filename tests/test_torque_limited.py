@@ -74,18 +74,24 @@ def test_gws_u_q_alpha_never_exceeds_the_torque_limited_program(hand_name, objec
     assert len(ratios) >= 5 and min(ratios) >= lowest
 
 
-def test_a_pair_of_pandas_resists_what_both_hands_joints_allow():
-    """Two Panda grasps of the box together: GWS_U(left) (+) GWS_U(right) along the lift is the
-    two-hand linear program's value, above either hand's."""
-    from bimanual.grasp.wrench_space import SupportSum
+def test_pairs_of_pandas_resist_what_both_hands_joints_allow():
+    """Two Panda grasps of the box together, 8 x 8 pairs shot at once (the planner's compiled
+    pass): GWS_U(left) (+) GWS_U(right) along each direction is the two-hand linear program's
+    value (ill-conditioned simplices are left to column generation, never a negative value),
+    at least either hand's alone."""
+    from bimanual.grasp.ray_batch import PackedSpaces, pair_q_alphas, single_q_alphas
 
-    hand, target, grasps = force_closure_grasps("panda_gripper", "cookie_box", 2)
-    spaces = [hand_space(actuated_contacts(g, target.friction, target.center_of_mass, target.radius)) for g in grasps]
+    hand, target, grasps = force_closure_grasps("panda_gripper", "cookie_box", 8)
+    packed = PackedSpaces.of([hand_space(actuated_contacts(g, target.friction, target.center_of_mass, target.radius))
+                              for g in grasps])
     references = [joint_limited_contacts(hand, g, target) for g in grasps]
+    pairs = np.array([(i, j) for i in range(8) for j in range(8)])
     for direction in directions():
-        both = q_alpha(SupportSum(*spaces), direction).value
-        assert both == pytest.approx(torque_limited_q_alpha(references, direction), rel=1e-6, abs=1e-9)
-        assert both >= max(q_alpha(s, direction).value for s in spaces) - 1e-9
+        both = pair_q_alphas(packed, packed, pairs, direction)
+        alone = single_q_alphas(packed, np.arange(8), direction)
+        expected = [torque_limited_q_alpha([references[i], references[j]], direction) for i, j in pairs]
+        np.testing.assert_allclose(both, expected, rtol=1e-6, atol=1e-9)
+        assert np.all(both >= np.maximum(alone[pairs[:, 0]], alone[pairs[:, 1]]) - 1e-9)
 
 
 @pytest.mark.parametrize("extra", [0, 45])

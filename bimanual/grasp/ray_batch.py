@@ -205,11 +205,22 @@ def _shoot(gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, direction
         projection = _support(normal, gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, point,
                               best_value, best_index)
         if projection - 1.0 <= tolerance:
-            return value
+            return value if _certified(inverse, x, value, normal, direction) else FAILED
         inverse = _replace(vertices, inverse, j, point.copy())
         if inverse.shape[0] != 7:
             return FAILED
-    return value
+    return FAILED                                    # no supporting facet in max_iterations (cycling)
+
+
+@njit(cache=True, nogil=True)
+def _certified(inverse, x, value, normal, direction):
+    """Whether s = value is exact: s d inside the simplex (its barycentric coordinates
+    inverse[:, 6] + s x >= 0: a lower bound) and on the supporting facet (s u . d = 1: an upper
+    bound). An ill-conditioned simplex fails it and goes to column generation."""
+    for k in range(7):
+        if inverse[k, 6] + value * x[k] < -1e-9:
+            return False
+    return value >= 0.0 and abs(value * np.dot(normal, direction) - 1.0) <= 1e-6
 
 
 @njit(cache=True, nogil=True, parallel=True)

@@ -175,9 +175,14 @@ def _ray_shoot_simplex(space: Support, direction: np.ndarray, tolerance: float,
         normal = -row[:dimension] / row[dimension]                 # eq. 13: u . a_k = 1 on facet j
         projection, point = space.support(normal[None])            # eq. 16
         if projection[0] - 1.0 <= tolerance:                       # eq. 15
+            # exact only where s d lies in the simplex (a lower bound) and on the supporting
+            # facet (an upper bound); an ill-conditioned simplex fails it: let the LP decide
+            if np.any(inverse[:, dimension] + value * x < -1e-9) or value < 0 \
+                    or abs(value * float(normal @ direction) - 1.0) > 1e-6:
+                raise _OriginNotInside
             return RayResult(value, normal, iteration + pivots, "simplex")
         vertices, inverse = _replace_vertex(vertices, inverse, j, point[0])   # eq. 14
-    return RayResult(value, normal, max_iterations + pivots, "simplex")
+    raise _OriginNotInside                  # no supporting facet in max_iterations (cycling): let the LP decide
 
 
 def _ray_shoot_columns(space: Support, direction: np.ndarray, tolerance: float,
@@ -215,7 +220,8 @@ def q_alpha(space: Support, direction, tolerance: float = 1e-9, max_iterations: 
         space: GraspWrenchSpace, PointSet (OWS), or any support object.
         direction: (6,) task wrench direction; only its direction matters.
         tolerance: exit when the farthest projection p along the facet normal is <= 1 + tol.
-        max_iterations: support queries before returning the current lower bound.
+        max_iterations: support queries of the simplex before column generation decides (a cycling
+            simplex), and of column generation before it returns its bound.
     """
     direction = unit_direction(direction, space.dimension)
     try:
