@@ -178,6 +178,8 @@ def test_ranked_pairs_follow_eq_22_and_never_interpenetrate(pandas_plan):
 
     setup, request, document, _ = pandas_plan
     ranked, norm = document["ranked"], document["normalisation"]
+    quality_step = next(s for s in document["steps"] if s["step"] == "task quality")
+    assert norm["pairs"] == quality_step["in"]          # normalised over step 5's pairs, before the filter
     x1, x2 = norm["weights"]
     (q_low, q_high), (r_low, r_high) = norm["q_alpha"], norm["r_v"]
     for pair in ranked:

@@ -120,7 +120,13 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
         for world_T_handover, indices in candidates:
             tcps = {arms[role]: world_T_handover @ object_T_hands[role][k] @ hands[role][1]
                     for role, k in grasp.items()}
-            verdict, joints = verify_pair(setup, tcps, obstacles, rng)
+            held = target.collision_body()
+            held.move(world_T_handover)
+            grasps = {arms[role]: rows[role][k] for role, k in grasp.items()}
+            verdict, joints = verify_pair(setup, tcps, obstacles, rng,
+                                          hand_joints={arm: g["joints"] for arm, g in grasps.items()},
+                                          held=(held, {arm: {c["link"] for c in g["contacts"]}
+                                                       for arm, g in grasps.items()}))
             if verdict == "ok":
                 chosen = (i, j, world_T_handover, indices, tcps, joints)
                 break
