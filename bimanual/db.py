@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import json
 import sqlite3
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
@@ -63,36 +64,64 @@ class DatabaseError(BimanualError):
     """The file is not a grasp database of this version, or it does not match the hand/object."""
 
 
+TABLES = ("meta", "objects", "hands", "builds", "grasps", "transfer", "pairs")
+
+
+def _identify(path: Path, connection, tables: set[str]) -> None:
+    """Refuse a database (its ``tables``, read through ``connection``) that is not a grasp
+    database of this version."""
+    row = connection.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone() \
+        if "meta" in tables else None
+    problem = None
+    if row is None:
+        problem = f"not a grasp database (it holds the tables {', '.join(sorted(tables))} and no schema version)"
+    elif not str(row[0]).isdigit():
+        problem = f"not a grasp database (its schema version is {row[0]!r}, not a number)"
+    elif int(row[0]) != SCHEMA_VERSION:
+        problem = (f"a grasp database of schema version {row[0]}, this bimanual reads version {SCHEMA_VERSION} "
+                   "(its grasps are computed differently); rebuild it with `bimanual grasps build` into a new file")
+    elif not set(TABLES) <= tables:
+        problem = f"a damaged grasp database (it lacks the tables {', '.join(sorted(set(TABLES) - tables))})"
+    if problem:
+        raise DatabaseError(f"{path}: {problem}")
+
+
 class GraspDatabase:
-    """A grasp database file (created on first use)."""
+    """A grasp database file. ``create``: a new file (or an empty database) is initialised;
+    otherwise the file must exist. Any other file is identified before anything is written:
+    a SQLite file that is not a grasp database of this version is refused, left as it was."""
 
     def __init__(self, path: str | Path, create: bool = True):
         self.path = Path(path)
-        if not create and not self.path.exists():
-            raise DatabaseError(f"{self.path}: no such grasp database")
+        if self.path.is_dir():
+            raise DatabaseError(f"{self.path}: a folder, not a grasp database file")
+        if not self.path.exists():
+            if not create:
+                raise DatabaseError(f"{self.path}: no such grasp database")
+            if not self.path.parent.is_dir():
+                raise DatabaseError(f"{self.path}: the folder {self.path.parent} does not exist")
         try:
+            tables = set()
+            if self.path.exists() and self.path.stat().st_size > 0:    # identified read-only first
+                uri = f"file:{quote(str(self.path.resolve()))}?mode=ro"
+                with closing(sqlite3.connect(uri, uri=True, timeout=30.0)) as probe:
+                    tables = {name for (name,) in probe.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+                    if tables:
+                        _identify(self.path, probe, tables)
             self.connection = sqlite3.connect(str(self.path), timeout=30.0)
-            has_meta = self.connection.execute(
-                "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'meta'").fetchone() is not None
-            row = self.connection.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone() \
-                if has_meta else None
-            if row is not None and int(row[0]) != SCHEMA_VERSION:
-                self.connection.close()
-                raise DatabaseError(f"{self.path}: a grasp database of schema version {row[0]}, this bimanual "
-                                    f"reads version {SCHEMA_VERSION} (its grasps are computed differently); "
-                                    "rebuild it with `bimanual grasps build` into a new file")
             self.connection.execute("PRAGMA journal_mode=WAL")
             # a commit reaches the write-ahead log without waiting for the disk: it survives a
             # killed process (the log is replayed on the next open), only a power cut may undo
             # the last commits, never leaving the file inconsistent
             self.connection.execute("PRAGMA synchronous=NORMAL")
             self.connection.execute("PRAGMA foreign_keys=ON")
-            with self.connection:
-                self.connection.executescript(SCHEMA)
-                if row is None:
-                    self.connection.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
-                                            (str(SCHEMA_VERSION),))
+            if not tables:                                 # a new file or an empty database
+                with self.connection:
+                    self.connection.executescript(SCHEMA)
+                    self.connection.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
         except sqlite3.DatabaseError as error:
+            if hasattr(self, "connection"):
+                self.connection.close()
             raise DatabaseError(f"{self.path}: not a grasp database ({error})") from None
 
     def close(self) -> None:
@@ -139,12 +168,19 @@ class GraspDatabase:
     def build(self, hand: str, object_name: str, seed: int, parameters: dict, hypotheses_total: int) -> dict:
         """The build row of this hand, object, seed and parameters (created if new)."""
         key = json.dumps(parameters, sort_keys=True)
-        with self.transaction() as db:
-            db.execute("INSERT OR IGNORE INTO builds (hand, object, seed, parameters, hypotheses_total) "
-                       "VALUES (?, ?, ?, ?, ?)", (hand, object_name, seed, key, hypotheses_total))
-        row = self.connection.execute(
-            "SELECT id, hypotheses_done, grasps, force_closure, seconds, hypotheses_total FROM builds "
-            "WHERE hand = ? AND object = ? AND seed = ? AND parameters = ?", (hand, object_name, seed, key)).fetchone()
+
+        def recorded():
+            return self.connection.execute(
+                "SELECT id, hypotheses_done, grasps, force_closure, seconds, hypotheses_total FROM builds "
+                "WHERE hand = ? AND object = ? AND seed = ? AND parameters = ?",
+                (hand, object_name, seed, key)).fetchone()
+
+        row = recorded()
+        if row is None:                                    # written only when new
+            with self.transaction() as db:
+                db.execute("INSERT OR IGNORE INTO builds (hand, object, seed, parameters, hypotheses_total) "
+                           "VALUES (?, ?, ?, ?, ?)", (hand, object_name, seed, key, hypotheses_total))
+            row = recorded()
         if row[5] != hypotheses_total:
             raise DatabaseError(f"{self.path}: the recorded build enumerated {row[5]} hypotheses, now "
                                 f"{hypotheses_total}: the object or hand changed; use another database")

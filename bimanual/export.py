@@ -10,6 +10,7 @@ import numpy as np
 
 from bimanual.db import GraspDatabase
 from bimanual.errors import InvalidInputError
+from bimanual.files import atomic_output
 
 FORMATS = {".json": "json", ".h5": "hdf5", ".hdf5": "hdf5", ".csv": "csv"}
 
@@ -39,14 +40,13 @@ def write_export(document: dict, output: str | Path) -> str:
     kind = FORMATS.get(output.suffix.lower())
     if kind is None:
         raise InvalidInputError(f"{output}: unknown export format; use one of {', '.join(FORMATS)}")
-    temporary = output.with_name(output.name + ".partial")
-    if kind == "json":
-        temporary.write_text(json.dumps(document, indent=1))
-    elif kind == "csv":
-        _write_csv(document, temporary)
-    else:
-        _write_hdf5(document, temporary)
-    temporary.replace(output)      # a failed export leaves no half-written file
+    with atomic_output(output) as temporary:     # a failed export leaves no half-written file
+        if kind == "json":
+            temporary.write_text(json.dumps(document, indent=1))
+        elif kind == "csv":
+            _write_csv(document, temporary)
+        else:
+            _write_hdf5(document, temporary)
     return kind
 
 

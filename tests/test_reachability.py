@@ -667,3 +667,40 @@ def test_a_batch_of_distinct_pairs_fuses_as_each_pair_alone(both_arms):
     np.testing.assert_allclose(volumes, alone, rtol=0, atol=1e-12)
     assert volumes[0] == pytest.approx(fuse_per_voxel(left, right, first[0], second[0], "unconstrained").sum() * 0.1**3)
     assert np.count_nonzero(volumes) > count // 2
+
+
+@pytest.mark.slow
+def test_an_output_never_destroys_an_input_nor_writes_through_a_planted_link(both_arms, tmp_path):
+    """`maps fuse A B --output A` and `maps export M --reuleaux M` are refused (exit 2, one line)
+    with the map byte for byte as it was; a symlink planted at the old predictable temporary
+    name OUT.partial is not written through."""
+    left, right = both_arms
+    files = [tmp_path / "left.h5", tmp_path / "right.h5"]
+    left.save(files[0])
+    right.save(files[1])
+    grasps = []
+    for name, hand in zip(("left", "right"), facing_hands()):
+        grasps.append(tmp_path / f"{name}.json")
+        grasps[-1].write_text(json.dumps({"world_T_tcp": hand.tolist()}))
+    before = [f.read_bytes() for f in files]
+    link = tmp_path / "alias.h5"
+    link.symlink_to(files[0])
+    commands = [["maps", "fuse", str(files[0]), str(files[1]), "--grasp-left", str(grasps[0]), "--grasp-right",
+                 str(grasps[1]), "--output", str(files[0])],
+                ["maps", "fuse", str(files[0]), str(files[1]), "--grasp-left", str(grasps[0]), "--grasp-right",
+                 str(grasps[1]), "--output", str(link)],
+                ["maps", "export", str(files[0]), "--reuleaux", str(files[0])]]
+    for command in commands:
+        result = subprocess.run([sys.executable, "-m", "bimanual.cli", *command], capture_output=True, text=True)
+        assert result.returncode == 2 and "the output is the input" in result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
+    assert [f.read_bytes() for f in files] == before
+    victim = tmp_path / "victim.txt"
+    victim.write_bytes(b"the user's own file\n")
+    output = tmp_path / "reuleaux.h5"
+    (tmp_path / "reuleaux.h5.partial").symlink_to(victim)
+    subprocess.run([sys.executable, "-m", "bimanual.cli", "maps", "export", str(files[0]), "--reuleaux", str(output)],
+                   capture_output=True, text=True, check=True)
+    assert victim.read_bytes() == b"the user's own file\n"
+    assert output.is_file() and not output.is_symlink() and output.stat().st_size > 0
+    assert not list(tmp_path.glob(".reuleaux.h5.*.partial"))

@@ -285,12 +285,21 @@ def test_export_formats_agree(tmp_path):
     summary = build_grasps("panda_gripper", "cylinder_193g", str(db), 6, workers=1, batch=4)
     assert summary["force_closure"] == 6 and summary["hypotheses"] <= summary["hypotheses_total"]
     outputs = {}
+    victim = tmp_path / "victim.txt"
+    victim.write_bytes(b"the user's own file\n")
     for suffix in ("json", "h5", "csv"):
         path = tmp_path / f"grasps.{suffix}"
+        (tmp_path / f"grasps.{suffix}.partial").symlink_to(victim)      # the old predictable temporary name
         subprocess.run([sys.executable, "-m", "bimanual.cli", "grasps", "export", "--db", str(db), "--hand",
                         "panda_gripper", "--object", "cylinder_193g", "--output", str(path)], check=True,
                        capture_output=True)
         outputs[suffix] = path
+    assert victim.read_bytes() == b"the user's own file\n"          # never written through the link
+    before = db.read_bytes()
+    result = subprocess.run([sys.executable, "-m", "bimanual.cli", "grasps", "export", "--db", str(db), "--hand",
+                             "panda_gripper", "--object", "cylinder_193g", "--output", str(db)],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "the output is the input" in result.stderr and db.read_bytes() == before
     document = json.loads(outputs["json"].read_text())
     assert document["friction"] == 0.5 and len(document["grasps"]) == 6
     first = document["grasps"][0]
@@ -348,3 +357,33 @@ def test_a_build_in_the_other_order_is_its_own_build_and_an_unknown_order_is_ref
     before = db.read_bytes()
     refused = subprocess.run(build_command(db, 3, "--order", "best_first"), capture_output=True, text=True)
     assert refused.returncode == 2 and "--order" in refused.stderr and db.read_bytes() == before
+
+
+@pytest.mark.slow
+def test_a_sqlite_file_that_is_not_a_grasp_database_is_refused_and_left_as_it_was(tmp_path):
+    """A file of someone else's tables, a grasp database whose meta table was dropped, and one
+    whose schema version is not a number: building into it, exporting and reading its
+    statistics all refuse in one line, exit 2, and the file is byte for byte as it was."""
+    from contextlib import closing
+
+    foreign, dropped, garbled = tmp_path / "users.db", tmp_path / "dropped.db", tmp_path / "garbled.db"
+    for path in (dropped, garbled):
+        GraspDatabase(path).close()
+    for path, statements in ((foreign, ["CREATE TABLE users (name TEXT)", "INSERT INTO users VALUES ('ada')"]),
+                             (dropped, ["DROP TABLE meta"]),
+                             (garbled, ["UPDATE meta SET value = 'three' WHERE key = 'schema_version'"])):
+        with closing(sqlite3.connect(path)) as connection, connection:
+            for statement in statements:
+                connection.execute(statement)
+    for path in (foreign, dropped, garbled):
+        before = path.read_bytes()
+        for command in (["grasps", "build", "--hand", "panda_gripper", "--object", "cylinder_193g", "--db", str(path),
+                         "--grasps", "2", "--workers", "1"],
+                        ["grasps", "export", "--db", str(path), "--hand", "panda_gripper", "--object",
+                         "cylinder_193g", "--output", str(tmp_path / "out.json")],
+                        ["grasps", "stats", "--db", str(path)]):
+            result = subprocess.run([sys.executable, "-m", "bimanual.cli", *command], capture_output=True, text=True)
+            assert result.returncode == 2, result.stderr
+            assert "not a grasp database" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+            assert path.read_bytes() == before
+        assert not (tmp_path / "out.json").exists()

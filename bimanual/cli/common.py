@@ -9,6 +9,8 @@ import sys
 from contextlib import contextmanager, redirect_stdout
 from pathlib import Path
 
+from bimanual.files import atomic_output
+
 RAY_HELP = ("run the batches on a Ray cluster: HOST:PORT or auto joins one, no address starts a local "
             "instance (--workers: its CPUs); this process alone writes the file")
 
@@ -118,7 +120,8 @@ def run_planner(make_plan, total: int, label: str, args, draw, summary, failure:
             print(f"bimanual: {failure}: {error}", file=sys.stderr)
             document, status = error.document, 3
     if args.output:
-        Path(args.output).write_text(json.dumps(document, indent=1))
+        with atomic_output(args.output) as temporary:
+            temporary.write_text(json.dumps(document, indent=1))
     if args.picture:
         draw(document, args.picture)
     emit(document, args.json, summary)

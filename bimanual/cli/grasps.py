@@ -53,7 +53,9 @@ def _human_build(args, obj) -> int:
 def _grasps_export(args) -> int:
     from bimanual.db import GraspDatabase
     from bimanual.export import export_document, write_export
+    from bimanual.files import refuse_overwriting_inputs
 
+    refuse_overwriting_inputs(args.output, args.db)
     with GraspDatabase(args.db, create=False) as database:
         document = export_document(database, args.hand, args.object)
     kind = write_export(document, args.output)

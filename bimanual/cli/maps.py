@@ -6,6 +6,8 @@ import json
 from pathlib import Path
 
 from bimanual.cli.common import add_ray_option, emit, pose_file, ray_cluster, ray_summary, read_json
+from bimanual.files import refuse_overwriting_inputs
+
 
 def _maps_build(args) -> int:
     from bimanual.progress import Progress
@@ -40,6 +42,7 @@ def _maps_query(args) -> int:
     from bimanual.errors import InvalidInputError
     from bimanual.reachability.maps import ReachabilityMap
 
+    refuse_overwriting_inputs(args.output, args.file, args.poses)
     source = Path(args.poses)
     if source.suffix == ".npy":
         try:
@@ -68,6 +71,8 @@ def _maps_fuse(args) -> int:
     from bimanual.reachability.fusion import FusionMaps
     from bimanual.reachability.maps import ReachabilityMap
 
+    if args.output:
+        refuse_overwriting_inputs(args.output, args.left, args.right, args.grasp_left, args.grasp_right)
     left, right = ReachabilityMap.load(args.left, lazy=True), ReachabilityMap.load(args.right, lazy=True)
     hand_1, hand_2 = (pose_file(Path(path), "world_T_tcp") for path in (args.grasp_left, args.grasp_right))
     maps = FusionMaps(left, right)
@@ -99,6 +104,7 @@ def _maps_plot(args) -> int:
     from bimanual.reachability.plot import plot_capability_slices
 
     output = args.output or str(Path(args.file).with_suffix(".png"))
+    refuse_overwriting_inputs(output, args.file)
     plot_capability_slices(ReachabilityMap.load(args.file), output, slices=args.slices)
     print(f"capability slices written to {output}")
     return 0
@@ -108,6 +114,7 @@ def _maps_export(args) -> int:
     from bimanual.reachability.reuleaux import export_reuleaux
     from bimanual.reachability.maps import ReachabilityMap
 
+    refuse_overwriting_inputs(args.reuleaux, args.file)
     spheres, poses = export_reuleaux(ReachabilityMap.load(args.file), args.reuleaux)
     print(f"{spheres} spheres and {poses} poses written to {args.reuleaux} (reuleaux layout)")
     return 0

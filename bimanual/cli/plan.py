@@ -64,11 +64,17 @@ def run(args) -> int:
     import numpy as np
 
     from bimanual.errors import InvalidInputError
+    from bimanual.files import refuse_overwriting_inputs
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.pipeline import PlanRequest, plan
     from bimanual.reachability.maps import ReachabilityMap
     from bimanual.synthesis.build import resolve_object
 
+    inputs = [path for path in (args.db, args.map_left, args.map_right, args.hand_left, args.hand_right,
+                                args.hand_limits, args.object, args.object_pose, *args.obstacle) if path]
+    for output in (args.output, args.picture):
+        if output:
+            refuse_overwriting_inputs(output, *inputs)
     setup = robot_setup(args.setup)
     target = resolve_object(args.object)
     wrench = None

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from bimanual.errors import InvalidInputError
+from bimanual.files import atomic_output
 from bimanual.resources import data_folder
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".glb", ".gltf", ".dae", ".off")
@@ -70,9 +71,8 @@ class ObjectModel:
         path = folder / f"{self.name}-{digest}.stl"
         if not path.exists():
             folder.mkdir(parents=True, exist_ok=True)
-            partial = path.with_suffix(".partial")
-            self.mesh.export(partial, file_type="stl")
-            partial.replace(path)
+            with atomic_output(path) as partial:
+                self.mesh.export(partial, file_type="stl")
         return str(path)
 
     def contact_samples(self) -> tuple[np.ndarray, np.ndarray]:

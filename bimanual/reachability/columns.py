@@ -17,7 +17,6 @@ Fused results are dense: (nx, ny, W) uint64 per bin, the same columns with every
 
 from __future__ import annotations
 
-import os
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,7 @@ from numba import njit, prange, types
 from numba.cpython.unsafe.numbers import trailing_zeros
 from numba.extending import intrinsic
 
+from bimanual.files import atomic_output
 from bimanual.reachability.bits import bin_of, empty_bits, set_cell
 
 _CACHE_ARRAYS = ("words", "starts", "rows", "x_ranges", "z_levels")
@@ -40,17 +40,15 @@ def _cache_path(source: Path) -> Path:
 def _write_cache(cache: Path, source: Path, columns: "BinColumns") -> None:
     """Store the columns (atomically), dropping those of earlier versions of the map file; a
     folder that cannot be written only costs the next use the transposition."""
-    partial = cache.with_name(cache.name + f".{os.getpid()}.partial")
     try:
-        with open(partial, "wb") as handle:
+        with atomic_output(cache) as partial, open(partial, "wb") as handle:
             np.savez(handle, **{name: getattr(columns, name) for name in _CACHE_ARRAYS})
-        os.replace(partial, cache)
         for old in (*cache.parent.glob(f"{source.name}.*.columns.npz"),
                     *cache.parent.glob(f"{source.name}.*.columns.npy")):        # the dense layout's
             if old != cache:
                 old.unlink(missing_ok=True)
     except OSError:
-        partial.unlink(missing_ok=True)
+        pass
 
 
 @dataclass(frozen=True)

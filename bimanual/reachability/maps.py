@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from bimanual.errors import BimanualError, InvalidInputError
+from bimanual.files import atomic_output
 from bimanual.reachability.bits import bit_counts, bits_shape, empty_bits
 from bimanual.reachability.grid import OrientationBins, VoxelGrid
 
@@ -120,8 +121,7 @@ class ReachabilityMap:
         import h5py
 
         path = Path(path)
-        partial = path.with_name(path.name + ".partial")
-        with h5py.File(partial, "w") as f:
+        with atomic_output(path) as partial, h5py.File(partial, "w") as f:
             f.attrs["format"] = FORMAT
             f.attrs["format_version"] = FORMAT_VERSION
             identity = self.identity
@@ -146,7 +146,6 @@ class ReachabilityMap:
             f.attrs["skip_after"] = int(self.skip_after)
             if self.collided is not None:
                 f.create_dataset("collided", data=self.collided, compression="gzip", compression_opts=4)
-        partial.replace(path)
 
     @classmethod
     def load(cls, path: str | Path, expected: MapIdentity | None = None, lazy: bool = False) -> "ReachabilityMap":

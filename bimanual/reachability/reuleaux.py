@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from bimanual.files import atomic_output
 from bimanual.reachability.bits import unpacked
 from bimanual.reachability.maps import ReachabilityMap
 
@@ -31,10 +32,8 @@ def export_reuleaux(reachability: ReachabilityMap, output: str | Path) -> tuple[
     spheres = np.hstack([centers, 100.0 * index[voxels, None]])
     poses = np.hstack([centers[rows], centers[rows], quaternions])
     output = Path(output)
-    partial = output.with_name(output.name + ".partial")
-    with h5py.File(partial, "w") as f:
+    with atomic_output(output) as partial, h5py.File(partial, "w") as f:
         sphere_set = f.create_group("Spheres").create_dataset("sphere_dataset", data=spheres)
         sphere_set.attrs["Resolution"] = reachability.grid.voxel
         f.create_group("Poses").create_dataset("poses_dataset", data=poses, compression="gzip")
-    partial.replace(output)
     return len(spheres), len(poses)
