@@ -704,3 +704,28 @@ def test_an_output_never_destroys_an_input_nor_writes_through_a_planted_link(bot
     assert victim.read_bytes() == b"the user's own file\n"
     assert output.is_file() and not output.is_symlink() and output.stat().st_size > 0
     assert not list(tmp_path.glob(".reuleaux.h5.*.partial"))
+
+
+@pytest.mark.slow
+def test_a_build_checkpoints_by_time_as_well_as_by_batches(tmp_path):
+    """With a batch checkpoint far away, a build stopped at its fourth batch has still saved
+    the batches before it (checkpoint_seconds=0: after every batch), and resumes from them to
+    the map of an uninterrupted build."""
+    path, reference = tmp_path / "stopped.h5", tmp_path / "whole.h5"
+    options = dict(voxel=0.2, directions=10, rolls=4, samples=60_000, batch_size=10_000, workers=1,
+                   self_collision=False, checkpoint=10**6, checkpoint_seconds=0.0)
+    seen = []
+
+    def stop_at_the_fourth(q):
+        seen.append(len(q))
+        if len(seen) == 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        build_map("baxter", "left", path, on_batch=stop_at_the_fourth, **options)
+    saved = ReachabilityMap.load(path)
+    assert saved.samples > 0 and len(saved.coverage) == 3
+    resumed = build_map("baxter", "left", path, **options)
+    whole = build_map("baxter", "left", reference, **options)
+    assert resumed.samples == whole.samples
+    np.testing.assert_array_equal(resumed.reached, whole.reached)

@@ -14,8 +14,9 @@ for cells not reached yet; it runs on all numba threads. A voxel and approach di
 cell reached whose samples self-collided ``skip_after`` times is not tested again (its count is
 part of the build's state): at the tail of a filtered build nearly every test is of such keys,
 against the body, and this makes the tail about as fast as an unfiltered build's.
-Every ``checkpoint`` batches the map and the frontier are written to the output file; an
-interrupted build started again with the same command resumes after the last checkpoint and
+Every ``checkpoint`` batches, and at least every ``checkpoint_seconds``, the map and the frontier
+are written to the output file; an interrupted build started again with the same command
+resumes after the last checkpoint and
 ends with the same map. The build ends at the batch that reaches ``samples``, or earlier once
 converged: the samples after the first quarter added under 1 % of the cells reached (a run four
 times longer than the first quarter added under 1 %).
@@ -24,6 +25,7 @@ times longer than the first quarter added under 1 %).
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -66,7 +68,8 @@ class MapPlanError(MapFileError):
 
 def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL, directions: int = MAP_DIRECTIONS,
               rolls: int = MAP_ROLLS, samples: int = MAP_SAMPLES, batch_size: int = MAP_BATCH_SIZE, seed: int = 0,
-              workers: int | None = None, checkpoint: int = 50, self_collision: bool = True, explore: float = 0.9,
+              workers: int | None = None, checkpoint: int = 50, checkpoint_seconds: float = 60.0,
+              self_collision: bool = True, explore: float = 0.9,
               step: float = 0.3, frontier_size: int = 200_000, plain_batches: int = MAP_PLAIN_BATCHES,
               skip_after: int = MAP_SKIP_AFTER, progress=None, on_batch=None, restart_other_plan: bool = False,
               cluster=None) -> ReachabilityMap:
@@ -157,6 +160,7 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
     frontier = reachability.frontier
     try:
         batch = done
+        saved = time.monotonic()
         while True:
             sampler, size = batch_plan(batch)
             q = configurations(chain, seed, batch, size, frontier, explore, step)
@@ -178,8 +182,9 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
             if progress is not None:
                 progress.update_to(min(bar_total, -(-reachability.samples // batch_size)))
             finished = reachability.samples >= samples or converged(reachability.coverage)
-            if (batch - done) % checkpoint == 0 or finished:
+            if (batch - done) % checkpoint == 0 or finished or time.monotonic() - saved >= checkpoint_seconds:
                 reachability.save(output)
+                saved = time.monotonic()
             if finished:
                 break
     finally:
