@@ -144,3 +144,33 @@ def test_every_subpackage_is_packaged():
     listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
     found = {".".join(path.parent.relative_to(root).parts) for path in (root / "bimanual").rglob("__init__.py")}
     assert found <= listed, f"add {sorted(found - listed)} to [tool.setuptools] packages"
+
+
+@pytest.mark.parametrize("command", [
+    ["grasps", "export", "--db", "g.db", "--hand", "h", "--object", "o", "--output", "{missing}/g.json"],
+    ["grasps", "export", "--db", "g.db", "--hand", "h", "--object", "o", "--output", "{folder}"],
+    ["grasps", "export", "--db", "g.db", "--hand", "h", "--object", "o", "--output", "{folder}/g.txt"],
+    ["grasps", "stats", "--db", "g.db", "--plot", "{folder}/m.gif"],
+    ["grasps", "stats", "--db", "g.db", "--plot", "{missing}/m.png"],
+    ["maps", "build", "--robot", "baxter", "--arm", "left", "--output", "{missing}/m.h5"],
+    ["maps", "build", "--robot", "baxter", "--arm", "left", "--output", "{folder}/m.txt"],
+    ["maps", "query", "m.h5", "p.npy", "--output", "{folder}/q.csv"],
+    ["maps", "fuse", "a.h5", "b.h5", "--grasp-left", "l.json", "--grasp-right", "r.json", "--output", "{folder}"],
+    ["maps", "plot", "m.h5", "--output", "{folder}/m.h5"],
+    ["maps", "export", "m.h5", "--reuleaux", "{missing}/r.h5"],
+    ["plan", "--setup", "two_pandas", "--object", "cookie_box", "--output", "{missing}/p.json"],
+    ["plan", "--setup", "two_pandas", "--object", "cookie_box", "--picture", "{folder}/p.bmpx"],
+    ["transfer", "plan", "--setup", "two_pandas", "--object", "cookie_box", "--from", "left", "--output",
+     "{folder}/t.png"],
+])
+def test_an_output_that_cannot_be_written_is_refused_before_any_work(command, tmp_path, capsys):
+    """A missing folder, a folder, a suffix the command does not write: one line and exit 2
+    from the command line's check, before the command opens anything (its inputs here do not
+    even exist), and nothing written."""
+    from bimanual.cli import main
+
+    arguments = [part.format(missing=tmp_path / "no such folder", folder=tmp_path) for part in command]
+    assert main(arguments) == 2
+    message = capsys.readouterr().err.strip()
+    assert message.startswith("bimanual: error: --") and len(message.splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []

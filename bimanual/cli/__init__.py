@@ -33,7 +33,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if args.command is None else 2
     from bimanual.errors import BimanualError
 
+    from bimanual.files import check_output_options
+
     try:
+        check_output_options(args)
         return args.run(args)
     except BimanualError as error:
         print(f"bimanual: error: {error}", file=sys.stderr)

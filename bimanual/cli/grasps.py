@@ -121,6 +121,7 @@ def add_commands(commands) -> None:
     export.add_argument("--hand", required=True)
     export.add_argument("--object", required=True)
     export.add_argument("--output", required=True, help="F.json, F.h5 or F.csv (format by suffix)")
+    export.set_defaults(output_suffixes=(".json", ".h5", ".hdf5", ".csv"))
     export.set_defaults(run=_grasps_export)
     stats = grasps.add_parser("stats", help="variability table (the characterisation paper's Table 7), correlations (Table 8), a PNG")
     stats.add_argument("--db", required=True)

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from bimanual.cli.common import add_ray_option, emit, pose_file, ray_cluster, ray_summary, read_json
-from bimanual.files import refuse_overwriting_inputs
+from bimanual.files import IMAGE_SUFFIXES, refuse_overwriting_inputs
 
 
 def _maps_build(args) -> int:
@@ -172,6 +172,7 @@ def add_commands(commands) -> None:
                            help="stop testing a voxel and approach direction with no cell reached once this many "
                                 f"samples there self-collided (default {defaults.MAP_SKIP_AFTER}; 0: never)")
     build_map.add_argument("--output", required=True, help="the map file (HDF5)")
+    build_map.set_defaults(output_suffixes=(".h5", ".hdf5"))
     build_map.add_argument("--json", action="store_true")
     add_ray_option(build_map)
     build_map.set_defaults(run=_maps_build)
@@ -183,6 +184,7 @@ def add_commands(commands) -> None:
     query.add_argument("file")
     query.add_argument("poses", help="POSES.npy or POSES.json, world_T_tcp (N, 4, 4)")
     query.add_argument("--output", required=True, help="OUT.npz (arrays reachable, index) or OUT.json")
+    query.set_defaults(output_suffixes=(".npz", ".json"))
     query.set_defaults(run=_maps_query)
     fuse = maps.add_parser("fuse", help="bimanual volume of a two-hand grasp: fuse the two arms' maps",
                            description="Sundaram et al.'s Alg. 3 (constrained: the object only translates) and Alg. 4 "
@@ -196,11 +198,13 @@ def add_commands(commands) -> None:
     fuse.add_argument("--grasp-right", required=True, help="G2.json: world_T_tcp of the right hand")
     fuse.add_argument("--mode", choices=("constrained", "unconstrained"), default="unconstrained")
     fuse.add_argument("--output", default=None, help="write the fused map (HDF5)")
+    fuse.set_defaults(output_suffixes=(".h5", ".hdf5"))
     fuse.add_argument("--json", action="store_true")
     fuse.set_defaults(run=_maps_fuse)
     plot = maps.add_parser("plot", help="slices of the capability map (reachability index) to PNG")
     plot.add_argument("file")
     plot.add_argument("--output", default=None, help="PNG (default: the map's name with .png)")
+    plot.set_defaults(output_suffixes=IMAGE_SUFFIXES)
     plot.add_argument("--slices", type=int, default=6, help="horizontal slices (default 6)")
     plot.set_defaults(run=_maps_plot)
     export = maps.add_parser("export", help="write a map in reuleaux's HDF5 layout")

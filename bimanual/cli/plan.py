@@ -164,6 +164,7 @@ def add_commands(commands) -> None:
     parser.add_argument("--top", type=int, default=10, help="ranked pairs to report (default 10)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--output", default=None, help="write the plan document (JSON)")
+    parser.set_defaults(output_suffixes=(".json",))
     parser.add_argument("--picture", default=None, help="PNG: the ranked pairs' qualities and the scene")
     parser.add_argument("--json", action="store_true", help="print the plan document as JSON")
     parser.set_defaults(run=run)

@@ -112,5 +112,6 @@ def add_commands(commands) -> None:
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--json", action="store_true", help="print the plan document as JSON")
     plan.add_argument("--output", default=None, help="write the plan document to F.json")
+    plan.set_defaults(output_suffixes=(".json",))
     plan.add_argument("--picture", default=None, help="write a PNG of the hand-over scene")
     plan.set_defaults(run=_transfer_plan)
