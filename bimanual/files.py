@@ -69,3 +69,36 @@ def check_output_options(args) -> None:
         value = getattr(args, name, None)
         if value is not None:
             check_output_path(value, suffixes or getattr(args, "output_suffixes", None), f"--{name}")
+
+
+def read_json_file(path: str | Path, what: str = "JSON"):
+    """The JSON document of a file; InvalidInputError in one line saying what is wrong with it
+    (missing, unreadable, not UTF-8 text, not JSON, nested too deeply)."""
+    import json
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InvalidInputError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise InvalidInputError(f"{path}: a folder, not a {what} file") from None
+    except UnicodeDecodeError as error:
+        raise InvalidInputError(f"{path}: not UTF-8 text (byte {error.start}), not a {what} file") from None
+    except OSError as error:
+        raise InvalidInputError(f"{path}: cannot be read ({error.strerror})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        raise InvalidInputError(f"{path}: not valid {what} ({error.msg} at line {error.lineno})") from None
+    except RecursionError:
+        raise InvalidInputError(f"{path}: nested too deeply to be a {what} file") from None
+
+
+def refuse_what_memory_cannot_hold(size: int, what: str) -> None:
+    """InvalidInputError, before allocating, for an array of ``size`` bytes that needs more
+    than half the machine's memory (``what`` names it)."""
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if size > total / 2:
+        raise InvalidInputError(f"{what} needs {size / 2**30:,.1f} GiB, more than half of this machine's "
+                                f"{total / 2**30:,.1f} GiB: make it smaller")

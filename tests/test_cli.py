@@ -174,3 +174,72 @@ def test_an_output_that_cannot_be_written_is_refused_before_any_work(command, tm
     message = capsys.readouterr().err.strip()
     assert message.startswith("bimanual: error: --") and len(message.splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", [
+    ["grasps", "build", "--hand", "panda_gripper", "--object", "cookie_box", "--db", "g.db", "--grasps", "5",
+     "--batch", "0"],
+    ["grasps", "build", "--hand", "panda_gripper", "--object", "cookie_box", "--db", "g.db", "--grasps", "5",
+     "--batch", "-5"],
+    ["grasps", "build", "--hand", "panda_gripper", "--object", "cookie_box", "--db", "g.db", "--grasps", "5",
+     "--seed", "-1"],
+    ["grasps", "build", "--hand", "panda_gripper", "--object", "cookie_box", "--db", "g.db", "--grasps", "5",
+     "--delta", "inf"],
+    ["maps", "build", "--robot", "baxter", "--arm", "left", "--output", "m.h5", "--voxel", "inf"],
+    ["maps", "build", "--robot", "baxter", "--arm", "left", "--output", "m.h5", "--voxel", "0.0005"],
+    ["maps", "build", "--robot", "baxter", "--arm", "left", "--output", "m.h5", "--directions", "1000000"],
+    ["maps", "build", "--robot", "baxter", "--arm", "left", "--output", "m.h5", "--plain-batches", "-1"],
+    ["maps", "plot", "m.h5", "--slices", "0"],
+    ["maps", "check", "m.h5", "--poses", "0"],
+    ["transfer", "quality", "--db", "g.db", "--hand", "h", "--object", "o", "--points", str(10**12)],
+    ["plan", "--setup", "two_pandas", "--object", "cookie_box", "--safety", "nan"],
+    ["view", "--port", "-1"],
+    ["view", "--port", "99999"],
+])
+def test_a_number_out_of_range_is_refused_in_one_line(command, tmp_path, capsys, monkeypatch):
+    from bimanual.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as stopped:
+        main(command)
+    assert stopped.value.code == 2
+    message = capsys.readouterr().err.strip()
+    assert len(message.splitlines()) == 1 and "error: argument --" in message and "must be" in message
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_negative_first_value_is_a_value_not_an_option():
+    from bimanual.cli import _negative_values_joined, build_parser
+
+    argv = ["plan", "--setup", "two_pandas", "--object", "cookie_box", "--object-pose", "-0.5,0,0.1,0,0,0",
+            "--task-wrench", "-1,0,-29.4,0,0,0"]
+    args = build_parser().parse_args(_negative_values_joined(argv))
+    assert args.object_pose == "-0.5,0,0.1,0,0,0" and args.task_wrench == "-1,0,-29.4,0,0,0"
+
+
+def test_a_map_the_machine_cannot_hold_is_refused_with_its_size(tmp_path, capsys):
+    from bimanual.cli import main
+
+    output = tmp_path / "m.h5"
+    assert main(["maps", "build", "--robot", "baxter", "--arm", "left", "--output", str(output), "--voxel", "0.002",
+                 "--directions", "5000"]) == 2
+    message = capsys.readouterr().err.strip()
+    assert len(message.splitlines()) == 1 and "GiB" in message and not output.exists()
+
+
+@pytest.mark.parametrize("content", [b"\xff\xfe{\"contacts\": []}", b"[" * 100_000 + b"]" * 100_000,
+                                     b'{"contacts": [{"position": "a", "normal": [0, 0, 1]}]}'])
+def test_undecodable_or_hostile_json_is_refused_in_one_line(content, tmp_path, capsys):
+    """Not UTF-8, nested 100,000 deep, strings for numbers: as a contact set, as a hand's
+    limits and as an object pose (read before any model is loaded), one line and exit 2."""
+    from bimanual.cli import main
+
+    path = tmp_path / "hostile.json"
+    path.write_bytes(content)
+    for command in (["quality", str(path)],
+                    ["plan", "--setup", "two_pandas", "--object", "cookie_box", "--hand-limits", str(path)],
+                    ["plan", "--setup", "two_pandas", "--object", "cookie_box", "--object-pose", str(path)],
+                    ["plan", "--setup", "two_pandas", "--object", "cookie_box", "--hand-left", str(path)]):
+        assert main(command) == 2, command
+        message = capsys.readouterr().err.strip()
+        assert message.startswith("bimanual: error:") and len(message.splitlines()) == 1, message

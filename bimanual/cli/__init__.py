@@ -12,8 +12,29 @@ from bimanual.cli import catalogue, grasps, human, maps, plan, quality, transfer
 GROUPS = (quality, catalogue, grasps, maps, plan, transfer, human, view)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (the usage is a --help away); its
+    subcommands' parsers are of this class too."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _negative_values_joined(argv: list[str]) -> list[str]:
+    """``--option -0.5,0,0.1`` as ``--option=-0.5,0,0.1``: argparse would take a value that
+    starts with a minus and a digit, but is no plain number, for an option."""
+    joined = []
+    for token in argv:
+        if joined and joined[-1].startswith("--") and "=" not in joined[-1] and len(token) > 1 \
+                and token[0] == "-" and (token[1].isdigit() or token[1] == "."):
+            joined[-1] = f"{joined[-1]}={token}"
+        else:
+            joined.append(token)
+    return joined
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="bimanual",
         description="Dual-arm grasp planning with physically meaningful wrench-space analysis.",
     )
@@ -27,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_negative_values_joined(sys.argv[1:] if argv is None else list(argv)))
     if getattr(args, "run", None) is None:
         parser.print_help()
         return 0 if args.command is None else 2

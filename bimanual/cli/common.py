@@ -3,6 +3,7 @@ running a planner."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
@@ -57,18 +58,9 @@ def ray_summary(summary: dict, cluster) -> dict:
 
 def read_json(path: Path):
     """The JSON document of a file; InvalidInputError saying what is wrong with it."""
-    from bimanual.errors import InvalidInputError
+    from bimanual.files import read_json_file
 
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InvalidInputError(f"{path}: no such file") from None
-    except OSError as error:
-        raise InvalidInputError(f"{path}: cannot be read ({error.strerror})") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as error:
-        raise InvalidInputError(f"{path}: not valid JSON ({error.msg} at line {error.lineno})") from None
+    return read_json_file(path)
 
 
 def pose_file(path: Path, key: str):
@@ -87,6 +79,41 @@ def emit(value, as_json: bool, table=None) -> None:
         print(json.dumps(value, indent=2))
     else:
         print(table(value))
+
+
+def integer(low: int | None = None, high: int | None = None):
+    """An argparse type: an integer within [low, high] (either bound optional)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+        if (low is not None and value < low) or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"must be {_range(low, high)}, got {value}")
+        return value
+    return parse
+
+
+def number(low: float | None = None, high: float | None = None, above: bool = False):
+    """An argparse type: a finite number within [low, high] (> low with ``above``)."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+        if not math.isfinite(value) or (low is not None and (value <= low if above else value < low)) \
+                or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"must be a finite number {_range(low, high, above)}, got {text}")
+        return value
+    return parse
+
+
+def _range(low, high, above: bool = False) -> str:
+    if low is not None and high is not None:
+        return f"from {low} to {high}" if not above else f"above {low} and at most {high}"
+    if low is not None:
+        return f"{'>' if above else '>='} {low}"
+    return f"<= {high}" if high is not None else ""
 
 
 def number_list(text: str, what: str) -> tuple[float, ...]:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bimanual.cli.common import add_ray_option, emit, number_list, object_spec, ray_cluster, ray_summary
+from bimanual.cli.common import (add_ray_option, emit, integer, number, number_list, object_spec, ray_cluster,
+                                 ray_summary)
 
 def _grasps_build(args) -> int:
     from bimanual.progress import Progress
@@ -92,15 +93,15 @@ def add_commands(commands) -> None:
                        help="a hand of 'bimanual hands list', or myohand (MyoSuite's human hand)")
     build.add_argument("--object", required=True,
                        help="an object of 'bimanual objects list', or a mesh file (STL, OBJ, PLY, GLB, DAE)")
-    build.add_argument("--scale", type=float, default=1.0, help="mesh file units to metres (e.g. 0.001 for mm)")
-    build.add_argument("--mass", type=float, default=None, help="mesh file: the object's mass, kg")
-    build.add_argument("--density", type=float, default=None, help="mesh file: density, kg/m^3 (instead of --mass)")
-    build.add_argument("--friction", type=float, default=None,
+    build.add_argument("--scale", type=number(0, above=True), default=1.0, help="mesh file units to metres (e.g. 0.001 for mm)")
+    build.add_argument("--mass", type=number(0, above=True), default=None, help="mesh file: the object's mass, kg")
+    build.add_argument("--density", type=number(0, above=True), default=None, help="mesh file: density, kg/m^3 (instead of --mass)")
+    build.add_argument("--friction", type=number(0), default=None,
                        help="friction coefficient: a mesh file's (default 0.5), or another one for a catalogue "
                             "object (e.g. 0.4, the characterisation paper's setting)")
-    build.add_argument("--delta", type=float, default=0.01, help="approach grid spacing, m (the characterisation paper's Table 6: 0.01)")
+    build.add_argument("--delta", type=number(0.0005, 1.0), default=0.01, help="approach grid spacing, m (the characterisation paper's Table 6: 0.01)")
     build.add_argument("--alphas", default=None, help="approach tilts, rad, comma-separated (default 0,pi/6,pi/3)")
-    build.add_argument("--azimuths", type=int, default=4, help="directions per tilt > 0 (default 4)")
+    build.add_argument("--azimuths", type=integer(1, 360), default=4, help="directions per tilt > 0 (default 4)")
     build.add_argument("--standoffs", default=None, help="standoffs theta, m (default 0.01,0.02)")
     build.add_argument("--rolls", default=None, help="rolls about the approach, rad (default 0,pi/2,pi,3pi/2)")
     build.add_argument("--preshapes", default=None, help="preshape names, comma-separated (default: all)")
@@ -109,10 +110,10 @@ def add_commands(commands) -> None:
                             "most over the object), or the tilts taking turns in it (force-closure grasps come "
                             "earlier, about 30 %% fewer hypotheses, but spread less)")
     build.add_argument("--db", required=True, help="SQLite file (created if missing)")
-    build.add_argument("--grasps", type=int, required=True, help="target number of force-closure grasps")
-    build.add_argument("--seed", type=int, default=0, help="order of the hypotheses (default 0)")
-    build.add_argument("--workers", type=int, default=None, help="processes (default: all local cores)")
-    build.add_argument("--batch", type=int, default=GRASP_BATCH, help=f"hypotheses per transaction (default {GRASP_BATCH})")
+    build.add_argument("--grasps", type=integer(1), required=True, help="target number of force-closure grasps")
+    build.add_argument("--seed", type=integer(0), default=0, help="order of the hypotheses (default 0)")
+    build.add_argument("--workers", type=integer(1, 1024), default=None, help="processes (default: all local cores)")
+    build.add_argument("--batch", type=integer(1), default=GRASP_BATCH, help=f"hypotheses per transaction (default {GRASP_BATCH})")
     build.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_ray_option(build)
     build.set_defaults(run=_grasps_build)

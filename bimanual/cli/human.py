@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bimanual.cli.common import emit, object_spec
+from bimanual.cli.common import emit, number, object_spec
 
 HUMAN_HELP = """\
 Close MyoSuite's musculoskeletal right hand (MyoHand, 23 joints, 39 muscles) on an object
@@ -61,10 +61,10 @@ def add_commands(commands) -> None:
     grasp = sub.add_parser("grasp", help="close the MyoHand on an object and evaluate the grasp",
                            description=HUMAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     grasp.add_argument("--object", required=True, help="a catalogue object (bimanual objects list) or a mesh file")
-    grasp.add_argument("--offset", type=float, default=0.0, help="m along the object's axis from its centre (default 0)")
+    grasp.add_argument("--offset", type=number(), default=0.0, help="m along the object's axis from its centre (default 0)")
     grasp.add_argument("--axis", choices=("x", "y", "z"), default=None,
                        help="the object axis laid across the palm (default: its longest)")
-    grasp.add_argument("--specific-tension", type=float, default=SPECIFIC_TENSION / 1e4,
+    grasp.add_argument("--specific-tension", type=number(0, above=True), default=SPECIFIC_TENSION / 1e4,
                        help=f"N/cm^2: PCSA = F_max / this, and S_max of Q_E1N (default {SPECIFIC_TENSION / 1e4:.0f})")
     grasp.add_argument("--json", action="store_true")
     grasp.set_defaults(run=_human_grasp)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from bimanual.cli.common import add_ray_option, emit, pose_file, ray_cluster, ray_summary, read_json
+from bimanual.cli.common import add_ray_option, emit, integer, number, pose_file, ray_cluster, ray_summary, read_json
 from bimanual.files import IMAGE_SUFFIXES, refuse_overwriting_inputs
 
 
@@ -50,7 +50,10 @@ def _maps_query(args) -> int:
         except (OSError, ValueError) as error:
             raise InvalidInputError(f"{source}: not a readable .npy array ({error})") from None
     elif source.suffix == ".json":
-        poses = np.asarray(read_json(source), dtype=float)
+        try:
+            poses = np.asarray(read_json(source), dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"{source}: the poses must be numbers, (N, 4, 4) world_T_tcp") from None
     else:
         raise InvalidInputError(f"{source}: give poses as .npy or .json, (N, 4, 4)")
     reachable, index = ReachabilityMap.load(args.file).query(poses)
@@ -152,23 +155,23 @@ def add_commands(commands) -> None:
                                             "--samples; checkpoints to --output, so an interrupted build resumes.")
     build_map.add_argument("--robot", required=True, help="a setup of 'bimanual robots list'")
     build_map.add_argument("--arm", required=True, help="left or right")
-    build_map.add_argument("--voxel", type=float, default=defaults.MAP_VOXEL, help=f"voxel side, m (default {defaults.MAP_VOXEL})")
-    build_map.add_argument("--directions", type=int, default=defaults.MAP_DIRECTIONS,
+    build_map.add_argument("--voxel", type=number(0.001, 1.0), default=defaults.MAP_VOXEL, help=f"voxel side, m (default {defaults.MAP_VOXEL})")
+    build_map.add_argument("--directions", type=integer(1, 10_000), default=defaults.MAP_DIRECTIONS,
                            help=f"approach directions (default {defaults.MAP_DIRECTIONS})")
-    build_map.add_argument("--rolls", type=int, default=defaults.MAP_ROLLS, help=f"roll bins per direction (default {defaults.MAP_ROLLS})")
-    build_map.add_argument("--samples", type=int, default=defaults.MAP_SAMPLES,
+    build_map.add_argument("--rolls", type=integer(1, 360), default=defaults.MAP_ROLLS, help=f"roll bins per direction (default {defaults.MAP_ROLLS})")
+    build_map.add_argument("--samples", type=integer(1), default=defaults.MAP_SAMPLES,
                            help="stop at the batch that reaches this many configurations (default 2 billion; "
                                 "the build stops earlier when converged)")
-    build_map.add_argument("--batch", type=int, default=defaults.MAP_BATCH_SIZE,
+    build_map.add_argument("--batch", type=integer(1, 10_000_000), default=defaults.MAP_BATCH_SIZE,
                            help=f"configurations per batch (default {defaults.MAP_BATCH_SIZE})")
-    build_map.add_argument("--plain-batches", type=int, default=defaults.MAP_PLAIN_BATCHES,
+    build_map.add_argument("--plain-batches", type=integer(0), default=defaults.MAP_PLAIN_BATCHES,
                            help="batches of plain samples before orbits of the first joint start "
                                 f"(default {defaults.MAP_PLAIN_BATCHES})")
-    build_map.add_argument("--seed", type=int, default=0)
-    build_map.add_argument("--workers", type=int, default=None, help="threads (default: all local cores)")
+    build_map.add_argument("--seed", type=integer(0), default=0)
+    build_map.add_argument("--workers", type=integer(1, 1024), default=None, help="threads (default: all local cores)")
     build_map.add_argument("--no-self-collision", action="store_true",
                            help="keep self-colliding samples (default: drop them, by a conservative sphere cover)")
-    build_map.add_argument("--skip-after", type=int, default=defaults.MAP_SKIP_AFTER,
+    build_map.add_argument("--skip-after", type=integer(0), default=defaults.MAP_SKIP_AFTER,
                            help="stop testing a voxel and approach direction with no cell reached once this many "
                                 f"samples there self-collided (default {defaults.MAP_SKIP_AFTER}; 0: never)")
     build_map.add_argument("--output", required=True, help="the map file (HDF5)")
@@ -205,7 +208,7 @@ def add_commands(commands) -> None:
     plot.add_argument("file")
     plot.add_argument("--output", default=None, help="PNG (default: the map's name with .png)")
     plot.set_defaults(output_suffixes=IMAGE_SUFFIXES)
-    plot.add_argument("--slices", type=int, default=6, help="horizontal slices (default 6)")
+    plot.add_argument("--slices", type=integer(1, 100), default=6, help="horizontal slices (default 6)")
     plot.set_defaults(run=_maps_plot)
     export = maps.add_parser("export", help="write a map in reuleaux's HDF5 layout")
     export.add_argument("file")
@@ -213,7 +216,7 @@ def add_commands(commands) -> None:
     export.set_defaults(run=_maps_export)
     check = maps.add_parser("check", help="compare a map with IK on sampled poses (accuracy, false +/-)")
     check.add_argument("file")
-    check.add_argument("--poses", type=int, default=400, help="test poses, half from FK, half uniform (default 400)")
-    check.add_argument("--seed", type=int, default=0)
+    check.add_argument("--poses", type=integer(1, 10_000_000), default=400, help="test poses, half from FK, half uniform (default 400)")
+    check.add_argument("--seed", type=integer(0), default=0)
     check.add_argument("--json", action="store_true")
     check.set_defaults(run=_maps_check)

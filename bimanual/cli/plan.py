@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bimanual.cli.common import number_list, pose_file, read_json, run_planner
+from bimanual.cli.common import integer, number, number_list, pose_file, read_json, run_planner
 
 PLAN_HELP = """\
 With which two grasps should this robot pick up this object, placed here, for this task, and
@@ -154,15 +154,15 @@ def add_commands(commands) -> None:
     parser.add_argument("--obstacle-pose", action="append", default=[], metavar="POSE",
                         help="x,y,z,roll,pitch,yaw or F.json of each --obstacle, in order (default: the world frame)")
     parser.add_argument("--db", default=None, help="grasp database (default: grasps-v3.db in the user's cache folder)")
-    parser.add_argument("--grasps", type=int, default=200, help="force-closure grasps per hand (default 200)")
+    parser.add_argument("--grasps", type=integer(1, 100_000), default=200, help="force-closure grasps per hand (default 200)")
     parser.add_argument("--task-wrench", default=None,
                         help="fx,fy,fz,tx,ty,tz the object is subjected to (N, N m, world frame; default its weight)")
-    parser.add_argument("--safety", type=float, default=1.5, help="factor on the task wrench (default 1.5)")
+    parser.add_argument("--safety", type=number(0, above=True), default=1.5, help="factor on the task wrench (default 1.5)")
     parser.add_argument("--weights", default="0.5,0.5", help="x1,x2 of U^Q (default 0.5,0.5)")
     parser.add_argument("--fusion", choices=("constrained", "unconstrained"), default="constrained",
                         help="R^v by constrained (Alg. 3) or unconstrained (Alg. 4) fusion (default constrained)")
-    parser.add_argument("--top", type=int, default=10, help="ranked pairs to report (default 10)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--top", type=integer(1), default=10, help="ranked pairs to report (default 10)")
+    parser.add_argument("--seed", type=integer(0), default=0)
     parser.add_argument("--output", default=None, help="write the plan document (JSON)")
     parser.set_defaults(output_suffixes=(".json",))
     parser.add_argument("--picture", default=None, help="PNG: the ranked pairs' qualities and the scene")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from bimanual.cli.common import add_ray_option, emit, ray_cluster, run_planner
+from bimanual.cli.common import add_ray_option, emit, integer, ray_cluster, run_planner
 
 
 def _transfer_quality(args) -> int:
@@ -87,9 +87,9 @@ def add_commands(commands) -> None:
     quality.add_argument("--hand", required=True, help="the first hand (its grasps): a bundled hand or a hand file")
     quality.add_argument("--object", required=True, help="the object (catalogue name or the mesh of its grasps)")
     quality.add_argument("--second-hand", default=None, help="the hand that takes the object over (default: the same)")
-    quality.add_argument("--points", type=int, default=5000, help="object points P_g (default 5000)")
-    quality.add_argument("--seed", type=int, default=0, help="seed of the object's point sampling (default 0)")
-    quality.add_argument("--workers", type=int, default=None, help="processes (default: all local cores)")
+    quality.add_argument("--points", type=integer(10, 1_000_000), default=5000, help="object points P_g (default 5000)")
+    quality.add_argument("--seed", type=integer(0), default=0, help="seed of the object's point sampling (default 0)")
+    quality.add_argument("--workers", type=integer(1, 1024), default=None, help="processes (default: all local cores)")
     quality.add_argument("--json", action="store_true",
                          help='print [{"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}] (TQ_GQ null: infinite)')
     add_ray_option(quality)
@@ -105,11 +105,11 @@ def add_commands(commands) -> None:
                       help="x,y,z,roll,pitch,yaw (m, rad) or F.json with world_T_object (default: resting on the "
                            "setup's table, in front)")
     plan.add_argument("--db", default=None, help="grasp database (default: the user's cache folder)")
-    plan.add_argument("--grasps", type=int, default=200, help="grasps per hand (default 200)")
+    plan.add_argument("--grasps", type=integer(1, 100_000), default=200, help="grasps per hand (default 200)")
     plan.add_argument("--measure", choices=("MQ", "GQ", "SA", "NP"), default="GQ",
                       help="the transfer quality ranking the giver's grasps (default GQ)")
-    plan.add_argument("--points", type=int, default=5000, help="object points of the transfer qualities (default 5000)")
-    plan.add_argument("--seed", type=int, default=0)
+    plan.add_argument("--points", type=integer(10, 1_000_000), default=5000, help="object points of the transfer qualities (default 5000)")
+    plan.add_argument("--seed", type=integer(0), default=0)
     plan.add_argument("--json", action="store_true", help="print the plan document as JSON")
     plan.add_argument("--output", default=None, help="write the plan document to F.json")
     plan.set_defaults(output_suffixes=(".json",))

@@ -3,9 +3,9 @@ database; viser is imported only here, when the command runs."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from bimanual.cli.common import integer
 from bimanual.errors import InvalidInputError
 
 VIEW_HELP = """\
@@ -77,10 +77,9 @@ def _plan_document(path: str) -> dict:
     file = Path(path)
     if not file.is_file():
         raise InvalidInputError(f"{path}: no such plan file")
-    try:
-        document = json.loads(file.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise InvalidInputError(f"{path}: not a JSON plan ({error})") from None
+    from bimanual.files import read_json_file
+
+    document = read_json_file(file, "JSON plan")
     if not isinstance(document, dict):
         raise InvalidInputError(f"{path}: not a plan document")
     return document
@@ -102,8 +101,8 @@ def add_commands(commands) -> None:
     view.add_argument("--hand", default=None)
     view.add_argument("--object", default=None)
     view.add_argument("--host", default="127.0.0.1", help="interface to serve on (default 127.0.0.1: this machine only)")
-    view.add_argument("--port", type=int, default=8080)
+    view.add_argument("--port", type=integer(1, 65535), default=8080)
     view.add_argument("--screenshot", default=None, help="render one view to this PNG (headless Chromium) and exit")
-    view.add_argument("--width", type=int, default=1280)
-    view.add_argument("--height", type=int, default=800)
+    view.add_argument("--width", type=integer(100, 10_000), default=1280)
+    view.add_argument("--height", type=integer(100, 10_000), default=800)
     view.set_defaults(run=_view)

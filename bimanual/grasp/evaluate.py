@@ -32,6 +32,9 @@ from bimanual.grasp.wrench_space import KINDS, GraspWrenchSpace
 DEFAULT_CONE_EDGES = 8
 SET_KEYS = {"contacts", "friction", "center_of_mass", "torque_scale", "cone_edges", "force_limits",
             "force_limit_kind", "direction", "wrench", "object", "torsional_friction", "name"}
+MAX_EDGES = 4096            # friction cone edges of a contact set: a finer cone changes nothing measurable
+MAX_LABEL = 100_000        # actuator labels
+MAX_COORDINATE = 1e3       # m: a contact farther from the origin is a unit mistake
 CONTACT_KEYS = {"position", "normal", "actuator", "friction", "torsional_friction", "force_limit", "link", "finger"}
 OWS_SAMPLES = 2000
 """Surface points of the object's OWS for Q-alpha - Q-alpha_OWS (even sampling)."""
@@ -104,8 +107,9 @@ def contact_set_from_json(spec) -> QualityRequest:
             raise InvalidInputError(f"{where} normal is a zero vector")
         normals.append(normal)
         actuator = contact.get("actuator", None)
-        if actuator is not None and (isinstance(actuator, bool) or not isinstance(actuator, int)):
-            raise InvalidInputError(f"{where} actuator must be an integer")
+        if actuator is not None and (isinstance(actuator, bool) or not isinstance(actuator, int)
+                                     or not 0 <= actuator <= MAX_LABEL):
+            raise InvalidInputError(f"{where} actuator must be an integer from 0 to {MAX_LABEL}")
         actuators.append(actuator)
         frictions.append(_number(contact.get("friction", friction), f"{where} friction"))
         torsions.append(_number(contact.get("torsional_friction", spec.get("torsional_friction", 0.0)),
@@ -120,10 +124,12 @@ def contact_set_from_json(spec) -> QualityRequest:
     given = [a for a in actuators if a is not None]
     if given and len(given) != len(actuators):
         raise InvalidInputError("give an actuator for every contact or for none")
-    edges = spec.get("cone_edges", DEFAULT_CONE_EDGES)
-    if isinstance(edges, bool) or not isinstance(edges, int) or edges < 0 or edges == 1 or edges == 2:
-        raise InvalidInputError("cone_edges must be an integer >= 3, or 0 for the exact cones")
     center = _vector(spec.get("center_of_mass", [0.0, 0.0, 0.0]), 3, "center_of_mass")
+    edges = spec.get("cone_edges", DEFAULT_CONE_EDGES)
+    if isinstance(edges, bool) or not isinstance(edges, int) or edges < 0 or edges in (1, 2) or edges > MAX_EDGES:
+        raise InvalidInputError(f"cone_edges must be an integer from 3 to {MAX_EDGES}, or 0 for the exact cones")
+    if np.max(np.abs(positions)) > MAX_COORDINATE or np.max(np.abs(center)) > MAX_COORDINATE:
+        raise InvalidInputError(f"contact positions and the centre of mass must lie within {MAX_COORDINATE} m")
     scale = spec.get("torque_scale")
     scale = None if scale is None else _number(scale, "torque_scale")
     kind = spec.get("force_limit_kind", "normal")         # checked by ContactSet.create

@@ -358,10 +358,9 @@ def hand_data(source: str) -> dict:
     if path.suffix.lower() != ".json" or not path.exists():
         raise InvalidInputError(f"unknown hand {source!r}: give one of {', '.join(hand_spec_names())}, "
                                 "or a hand file (.json, the format of robots/hands/*.json)")
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as error:
-        raise InvalidInputError(f"{path}: not a readable hand file ({error})") from None
+    from bimanual.files import read_json_file
+
+    data = read_json_file(path, "hand")
     if not isinstance(data, dict):
         raise InvalidInputError(f"{path}: a hand file holds one JSON object")
     data.setdefault("limits_source", "user")

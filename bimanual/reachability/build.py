@@ -33,6 +33,7 @@ import numpy as np
 from bimanual.defaults import (MAP_BATCH_SIZE, MAP_DIRECTIONS, MAP_PLAIN_BATCHES, MAP_ROLLS, MAP_SAMPLES,
                                MAP_SKIP_AFTER, MAP_VOXEL)
 from bimanual.errors import InvalidInputError
+from bimanual.files import refuse_what_memory_cannot_hold
 from bimanual.reachability.chain import ArmChain
 from bimanual.reachability.grid import OrientationBins, VoxelGrid
 from bimanual.reachability.maps import MapFileError, MapIdentity, ReachabilityMap
@@ -104,7 +105,10 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
     output = Path(output)
 
     def fresh() -> ReachabilityMap:
-        started = ReachabilityMap.empty(identity, workspace_grid(chain, voxel, seed), OrientationBins(directions, rolls))
+        grid = workspace_grid(chain, voxel, seed)
+        refuse_what_memory_cannot_hold(grid.count * -(-directions * rolls // 8), f"a map of {grid.count:,} voxels "
+                                       f"({voxel} m) and {directions * rolls:,} orientation bins")
+        started = ReachabilityMap.empty(identity, grid, OrientationBins(directions, rolls))
         started.self_collision = self_collision
         started.skip_after = skip_after if self_collision else 0
         started.frontier = np.zeros((0, chain.dof))

@@ -44,9 +44,10 @@ def _direction_table(directions: int, side: int) -> np.ndarray:
         points = np.zeros((side, side, 3))
         points[..., axis], points[..., first], points[..., second] = sign, u, v
         points = points.reshape(-1, 3)
-        for chunk in range(0, len(points), 65536):
-            block = points[chunk:chunk + 65536]
-            table[face].reshape(-1)[chunk:chunk + 65536] = np.argmax(block @ vectors.T, axis=1)
+        rows = max(1, 2**24 // directions)                  # a block's products: 128 MB at most
+        for chunk in range(0, len(points), rows):
+            block = points[chunk:chunk + rows]
+            table[face].reshape(-1)[chunk:chunk + rows] = np.argmax(block @ vectors.T, axis=1)
     table = table.reshape(-1)
     table.flags.writeable = False
     return table

@@ -101,6 +101,12 @@ class ReachabilityMap:
         poses = np.asarray(poses, dtype=float)
         if poses.ndim != 3 or poses.shape[1:] != (4, 4) or not np.isfinite(poses.sum()):
             raise InvalidInputError("poses must be a finite (N, 4, 4) array of TCP poses")
+        rotations = poses[:, :3, :3]
+        rigid = np.all(np.abs(rotations @ rotations.transpose(0, 2, 1) - np.eye(3)) <= 1e-6, axis=(1, 2)) \
+            & np.all(np.abs(poses[:, 3] - [0, 0, 0, 1]) <= 1e-9, axis=1) & (np.linalg.det(rotations) > 0)
+        if not rigid.all():
+            raise InvalidInputError(f"pose {int(np.argmin(rigid))} is not a rigid transform (its rotation must be "
+                                    "orthonormal, its last row 0 0 0 1)")
         return query(self, poses)
 
     def summary(self, path: str | Path | None = None) -> dict:
