@@ -296,8 +296,10 @@ def test_export_formats_agree(tmp_path):
         outputs[suffix] = path
     assert victim.read_bytes() == b"the user's own file\n"          # never written through the link
     before = db.read_bytes()
+    alias = tmp_path / "alias.json"                                     # the database under another name
+    alias.symlink_to(db)
     result = subprocess.run([sys.executable, "-m", "bimanual.cli", "grasps", "export", "--db", str(db), "--hand",
-                             "panda_gripper", "--object", "cylinder_193g", "--output", str(db)],
+                             "panda_gripper", "--object", "cylinder_193g", "--output", str(alias)],
                             capture_output=True, text=True)
     assert result.returncode == 2 and "the output is the input" in result.stderr and db.read_bytes() == before
     document = json.loads(outputs["json"].read_text())
