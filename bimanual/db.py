@@ -192,7 +192,8 @@ class GraspDatabase:
         with self.transaction() as db:
             done = db.execute("SELECT hypotheses_done FROM builds WHERE id = ?", (build_id,)).fetchone()[0]
             if done != first:
-                raise DatabaseError(f"{self.path}: batch at hypothesis {first} but the build is at {done}")
+                raise DatabaseError(f"{self.path}: another build is writing this database (it is at hypothesis "
+                                    f"{done}, this one at {first}); let it finish, then run this command again")
             db.executemany(
                 "INSERT INTO grasps (build, hypothesis, hand, object, object_T_hand, joints, contacts, force_closure, "
                 "metrics, parameters) VALUES (:build, :hypothesis, :hand, :object, :object_T_hand, :joints, :contacts, "

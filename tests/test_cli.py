@@ -243,3 +243,14 @@ def test_undecodable_or_hostile_json_is_refused_in_one_line(content, tmp_path, c
         assert main(command) == 2, command
         message = capsys.readouterr().err.strip()
         assert message.startswith("bimanual: error:") and len(message.splitlines()) == 1, message
+
+
+@pytest.mark.parametrize("host", ["256.1.1.1", "10.255.255.254"])
+def test_a_viewer_address_that_cannot_be_served_is_refused_at_once(host, tmp_path, capsys):
+    from bimanual.cli import main
+
+    plan = tmp_path / "plan.json"
+    plan.write_text("{}")
+    assert main(["view", str(plan), "--host", host, "--port", "8765"]) == 2
+    message = capsys.readouterr().err.strip()
+    assert "cannot serve on" in message and len(message.splitlines()) == 1

@@ -83,3 +83,29 @@ def test_hand_hand_and_hand_table_collisions_are_seen():
     assert not any(collide(g.body, table) for g in right.geometries)
     right.place(pose(np.eye(3), [0, 0, 0.05]), q_right)     # the palm box reaches 0.095 below its frame
     assert any(collide(g.body, table) for g in right.geometries)
+
+
+def test_a_mesh_with_a_vertex_that_is_not_finite_is_refused_not_repaired(tmp_path):
+    """A NaN vertex would be dropped by processing, and the object moved (its centre of mass
+    millimetres away): refused, naming the vertex."""
+    box = trimesh.creation.box(extents=(0.05, 0.06, 0.07))
+    lines = ["solid broken"]
+    for k, triangle in enumerate(box.triangles):
+        lines.append("facet normal 0 0 0\n outer loop")
+        for j, vertex in enumerate(triangle):
+            x, y, z = ("nan", vertex[1], vertex[2]) if (k, j) == (3, 1) else vertex
+            lines.append(f"  vertex {x} {y} {z}")
+        lines.append(" endloop\nendfacet")
+    lines.append("endsolid broken")
+    path = tmp_path / "broken.stl"
+    path.write_text("\n".join(lines))
+    with pytest.raises(InvalidInputError, match="not finite"):
+        load_mesh_object(path, mass=0.2)
+
+
+def test_standoffs_must_be_lengths_from_zero_to_a_metre():
+    from bimanual.synthesis.approach import ApproachParameters
+
+    for standoffs in ((-1.0,), (0.01, 5.0)):
+        with pytest.raises(InvalidInputError, match="standoff"):
+            ApproachParameters(standoffs=standoffs)

@@ -408,3 +408,39 @@ def test_the_ik_check_sees_every_arm_against_arm_collision_an_srdf_leaves_out():
         assert bool(seen) >= crossing
         missed_by_srdf += any(pair not in setup.collision_pairs for pair in seen)
     assert missed_by_srdf >= 1
+
+
+@pytest.mark.slow
+def test_a_map_of_the_other_arm_is_refused_naming_the_mismatch(pandas_plan, tmp_path):
+    import subprocess
+    import sys
+
+    _, request, _, folder = pandas_plan
+    result = subprocess.run([sys.executable, "-m", "bimanual.cli", "plan", "--setup", "two_pandas", "--object",
+                             "cookie_box", "--db", request.db, "--grasps", "30", "--map-left", str(folder / "right.h5"),
+                             "--map-right", str(folder / "left.h5")], capture_output=True, text=True)
+    assert result.returncode == 2 and "another arm" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_the_users_mesh_plans_as_the_catalogue_object_does(pandas_plan, tmp_path):
+    """The cookie box as the user's STL (its mass given): `plan` builds its grasps and plans,
+    the object named after the file."""
+    import json
+    import subprocess
+    import sys
+
+    from bimanual.geometry.objects import catalogue_object
+
+    _, _, _, folder = pandas_plan
+    box = catalogue_object("cookie_box")
+    mesh = tmp_path / "my_box.stl"
+    box.mesh.export(mesh)
+    result = subprocess.run([sys.executable, "-m", "bimanual.cli", "plan", "--setup", "two_pandas", "--object", str(mesh),
+                             "--mass", str(box.mass), "--db", str(tmp_path / "g.db"), "--grasps", "30", "--map-left",
+                             str(folder / "left.h5"), "--map-right", str(folder / "right.h5"), "--json"],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    document = json.loads(result.stdout)
+    assert document["object"] == "my_box" and document["plan"]["q_alpha"] >= document["required"] > 0

@@ -181,6 +181,24 @@ def test_a_mismatched_or_corrupt_map_is_refused(small_map, tmp_path):
     result = subprocess.run([sys.executable, "-m", "bimanual.cli", "maps", "info", str(broken)],
                             capture_output=True, text=True)
     assert result.returncode != 0 and len(result.stderr.strip().splitlines()) == 1
+    # numbers no map can have: refused on load, not answered with
+    import h5py
+
+    for name, value in (("voxel", 0.0), ("voxel", np.nan), ("grid_lower", [np.nan, 0.0, 0.0]),
+                        ("world_T_base", np.full((4, 4), np.nan)), ("world_T_base", 2 * np.eye(4))):
+        damaged = tmp_path / f"damaged_{name}.h5"
+        damaged.write_bytes(path.read_bytes())
+        with h5py.File(damaged, "r+") as f:
+            f.attrs[name] = value
+        with pytest.raises(MapFileError, match="corrupt map file"):
+            ReachabilityMap.load(damaged)
+    misshapen = tmp_path / "misshapen.h5"
+    misshapen.write_bytes(path.read_bytes())
+    with h5py.File(misshapen, "r+") as f:
+        del f["frontier"]
+        f["frontier"] = np.zeros((3, 2))
+    with pytest.raises(MapFileError, match="frontier"):
+        ReachabilityMap.load(misshapen)
 
 
 @pytest.mark.slow
@@ -729,3 +747,18 @@ def test_a_build_checkpoints_by_time_as_well_as_by_batches(tmp_path):
     whole = build_map("baxter", "left", reference, **options)
     assert resumed.samples == whole.samples
     np.testing.assert_array_equal(resumed.reached, whole.reached)
+
+
+@pytest.mark.slow
+def test_a_damaged_cached_default_map_is_built_again(monkeypatch, capsys):
+    """The default maps are a cache: a damaged one is rebuilt (saying so), not an error."""
+    from bimanual.reachability import defaults
+
+    small = {**defaults.default_spec(), "voxel": 0.2, "directions": 10, "rolls": 4, "samples": 20_000}
+    monkeypatch.setattr(defaults, "default_spec", lambda: small)
+    path = defaults.default_map_path("baxter", "left")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(b"not a map" * 100)
+    rebuilt = defaults.default_map("baxter", "left")
+    assert rebuilt.samples >= 20_000 and ReachabilityMap.load(path).samples == rebuilt.samples
+    assert "building it again" in capsys.readouterr().err

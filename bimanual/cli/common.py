@@ -31,6 +31,26 @@ def object_spec(name: str, scale: float = 1.0, mass=None, density=None, friction
     return name if friction is None else {"catalogue": name, "friction": friction}
 
 
+def add_object_options(parser, what: str = "the object") -> None:
+    """--object (a catalogue name or a mesh file) and the mesh file's --scale, --mass,
+    --density and --friction; read them with :func:`object_of`."""
+    parser.add_argument("--object", required=True,
+                        help=f"{what}: an object of 'bimanual objects list', or a mesh file (STL, OBJ, PLY, GLB, DAE)")
+    parser.add_argument("--scale", type=number(0, above=True), default=1.0,
+                        help="mesh file units to metres (e.g. 0.001 for mm)")
+    parser.add_argument("--mass", type=number(0, above=True), default=None, help="mesh file: the object's mass, kg")
+    parser.add_argument("--density", type=number(0, above=True), default=None,
+                        help="mesh file: density, kg/m^3 (instead of --mass)")
+    parser.add_argument("--friction", type=number(0), default=None,
+                        help="friction coefficient: a mesh file's (default 0.5), or another one for a catalogue "
+                             "object (e.g. 0.4, the characterisation paper's setting)")
+
+
+def object_of(args):
+    """The object spec of the --object options of :func:`add_object_options`."""
+    return object_spec(args.object, args.scale, args.mass, args.density, args.friction)
+
+
 def add_ray_option(parser) -> None:
     parser.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS", help=RAY_HELP)
 

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bimanual.cli.common import (add_ray_option, emit, integer, number, number_list, object_spec, ray_cluster,
-                                 ray_summary)
+from bimanual.cli.common import (add_object_options, add_ray_option, emit, integer, number, number_list, object_of,
+                                 ray_cluster, ray_summary)
 
 def _grasps_build(args) -> int:
     from bimanual.progress import Progress
     from bimanual.synthesis.approach import ApproachParameters
     from bimanual.synthesis.build import build_grasps
 
-    obj = object_spec(args.object, args.scale, args.mass, args.density, args.friction)
+    obj = object_of(args)
     if args.hand == "myohand":
         return _human_build(args, obj)
     defaults = ApproachParameters()
@@ -91,14 +91,7 @@ def add_commands(commands) -> None:
                                           "same command continues a killed build to the target count.")
     build.add_argument("--hand", required=True,
                        help="a hand of 'bimanual hands list', or myohand (MyoSuite's human hand)")
-    build.add_argument("--object", required=True,
-                       help="an object of 'bimanual objects list', or a mesh file (STL, OBJ, PLY, GLB, DAE)")
-    build.add_argument("--scale", type=number(0, above=True), default=1.0, help="mesh file units to metres (e.g. 0.001 for mm)")
-    build.add_argument("--mass", type=number(0, above=True), default=None, help="mesh file: the object's mass, kg")
-    build.add_argument("--density", type=number(0, above=True), default=None, help="mesh file: density, kg/m^3 (instead of --mass)")
-    build.add_argument("--friction", type=number(0), default=None,
-                       help="friction coefficient: a mesh file's (default 0.5), or another one for a catalogue "
-                            "object (e.g. 0.4, the characterisation paper's setting)")
+    add_object_options(build)
     build.add_argument("--delta", type=number(0.0005, 1.0), default=0.01, help="approach grid spacing, m (the characterisation paper's Table 6: 0.01)")
     build.add_argument("--alphas", default=None, help="approach tilts, rad, comma-separated (default 0,pi/6,pi/3)")
     build.add_argument("--azimuths", type=integer(1, 360), default=4, help="directions per tilt > 0 (default 4)")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bimanual.cli.common import emit, number, object_spec
+from bimanual.cli.common import add_object_options, emit, number, object_of
 
 HUMAN_HELP = """\
 Close MyoSuite's musculoskeletal right hand (MyoHand, 23 joints, 39 muscles) on an object
@@ -25,7 +25,7 @@ def _human_grasp(args) -> int:
 
     if not (np.isfinite(args.specific_tension) and args.specific_tension > 0):
         raise InvalidInputError("--specific-tension must be a positive number of N/cm^2")
-    target = resolve_object(object_spec(args.object))
+    target = resolve_object(object_of(args))
     extents = np.asarray(target.mesh.extents)
     axis = {"x": 0, "y": 1, "z": 2}.get(args.axis, int(np.argmax(extents)))
     if not np.isfinite(args.offset) or abs(args.offset) > extents[axis] / 2:
@@ -60,7 +60,7 @@ def add_commands(commands) -> None:
     sub = human.add_subparsers(dest="human_command", required=True)
     grasp = sub.add_parser("grasp", help="close the MyoHand on an object and evaluate the grasp",
                            description=HUMAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
-    grasp.add_argument("--object", required=True, help="a catalogue object (bimanual objects list) or a mesh file")
+    add_object_options(grasp)
     grasp.add_argument("--offset", type=number(), default=0.0, help="m along the object's axis from its centre (default 0)")
     grasp.add_argument("--axis", choices=("x", "y", "z"), default=None,
                        help="the object axis laid across the palm (default: its longest)")

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bimanual.cli.common import integer, number, number_list, pose_file, read_json, run_planner
+from bimanual.cli.common import (add_object_options, integer, number, number_list, object_of, pose_file, read_json,
+                                 run_planner)
 
 PLAN_HELP = """\
 With which two grasps should this robot pick up this object, placed here, for this task, and
@@ -76,7 +77,8 @@ def run(args) -> int:
         if output:
             refuse_overwriting_inputs(output, *inputs)
     setup = robot_setup(args.setup)
-    target = resolve_object(args.object)
+    obj = object_of(args)
+    target = resolve_object(obj)
     wrench = None
     if args.task_wrench is not None:
         wrench = np.array(number_list(args.task_wrench, "--task-wrench"))
@@ -94,9 +96,11 @@ def run(args) -> int:
 
     obstacles = [obstacle_body(mesh, pose_from_text(pose) if pose else np.eye(4))
                  for mesh, pose in zip(args.obstacle, args.obstacle_pose + [None] * len(args.obstacle))]
-    maps = {arm: ReachabilityMap.load(path) for arm, path in (("left", args.map_left), ("right", args.map_right))
-            if path is not None}
-    request = PlanRequest(setup.name, args.object, object_pose(args.object_pose, setup, target),
+    from bimanual.reachability.build import arm_identity
+
+    maps = {arm: ReachabilityMap.load(path, arm_identity(setup, arm))      # another robot's or arm's: refused
+            for arm, path in (("left", args.map_left), ("right", args.map_right)) if path is not None}
+    request = PlanRequest(setup.name, obj, object_pose(args.object_pose, setup, target),
                           args.db or default_db(), grasps=args.grasps, task_wrench=wrench, safety=args.safety,
                           weights=weights, fusion=args.fusion, top=args.top,
                           hands={arm: h for arm, h in (("left", args.hand_left), ("right", args.hand_right)) if h},
@@ -136,7 +140,7 @@ def add_commands(commands) -> None:
     parser = commands.add_parser("plan", help="plan a bimanual grasp: ranked pairs and a verified plan",
                                  description=PLAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--setup", required=True, help="a setup of 'bimanual robots list'")
-    parser.add_argument("--object", required=True, help="an object of 'bimanual objects list'")
+    add_object_options(parser)
     parser.add_argument("--object-pose", default=None,
                         help="x,y,z,roll,pitch,yaw (m, rad) or F.json with world_T_object (default: resting "
                              "on the setup's table, in front)")

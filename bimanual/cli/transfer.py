@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from bimanual.cli.common import add_ray_option, emit, integer, ray_cluster, run_planner
+from bimanual.cli.common import add_object_options, add_ray_option, emit, integer, object_of, ray_cluster, run_planner
 
 
 def _transfer_quality(args) -> int:
@@ -50,8 +50,9 @@ def _transfer_plan(args) -> int:
     from bimanual.transfer.plan import TransferRequest, plan_transfer
 
     setup = robot_setup(args.setup)
-    target = resolve_object(args.object)
-    request = TransferRequest(setup.name, args.object, object_pose(args.object_pose, setup, target), args.giver,
+    obj = object_of(args)
+    target = resolve_object(obj)
+    request = TransferRequest(setup.name, obj, object_pose(args.object_pose, setup, target), args.giver,
                               args.db or default_db(), grasps=args.grasps, measure=args.measure, points=args.points,
                               seed=args.seed)
     def draw(document, path):
@@ -99,7 +100,7 @@ def add_commands(commands) -> None:
     plan = actions.add_parser("plan", help="plan a hand-to-hand transfer: giver grasp, hand-over pose, receiver grasp",
                               description=TRANSFER_PLAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     plan.add_argument("--setup", required=True, help="a setup of 'bimanual robots list'")
-    plan.add_argument("--object", required=True, help="an object of 'bimanual objects list'")
+    add_object_options(plan)
     plan.add_argument("--from", dest="giver", required=True, choices=("left", "right"), help="the arm that gives")
     plan.add_argument("--object-pose", default=None,
                       help="x,y,z,roll,pitch,yaw (m, rad) or F.json with world_T_object (default: resting on the "

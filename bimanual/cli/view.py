@@ -37,6 +37,7 @@ def _view(args) -> int:
         raise InvalidInputError("--fused-with needs --grasp-left and --grasp-right (world_T_tcp files)")
     if args.db_only and not (args.hand and args.object):
         raise InvalidInputError("--db needs --hand and --object")
+    _check_address(args.host, args.port)
     viewer = Viewer(args.host, args.port)
     try:
         if document is not None:
@@ -71,6 +72,21 @@ def _wait() -> None:
             time.sleep(1.0)
     except KeyboardInterrupt:
         print("viewer stopped")
+
+
+def _check_address(host: str, port: int) -> None:
+    """InvalidInputError, at once, when the page cannot be served on host:port (an address
+    that is none of this machine's, a port in use or not ours to take)."""
+    import socket
+
+    try:
+        family = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0][0]
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            probe.bind((host, port))
+    except OSError as error:
+        raise InvalidInputError(f"cannot serve on {host}:{port} ({error.strerror or error}); give another "
+                                "--host or --port") from None
 
 
 def _plan_document(path: str) -> dict:

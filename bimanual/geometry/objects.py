@@ -186,11 +186,15 @@ def load_mesh_object(path: str | Path, *, scale: float = 1.0, mass: float | None
     if not np.isfinite(scale) or scale <= 0:
         raise InvalidInputError("the scale must be a number > 0")
     try:
-        mesh = trimesh.load(str(path), force="mesh")
+        mesh = trimesh.load(str(path), force="mesh", process=False)
     except Exception as error:  # trimesh raises many kinds for a bad file
         raise InvalidInputError(f"{path}: cannot read the mesh ({error})") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise InvalidInputError(f"{path}: the mesh is empty")
+    if not np.all(np.isfinite(mesh.vertices)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(mesh.vertices), axis=1))[0])
+        raise InvalidInputError(f"{path}: vertex {bad} is not finite (NaN or infinity); fix the mesh")
+    mesh.process()                                           # merge duplicate vertices, drop degenerate faces
     mesh.apply_scale(scale)
     diagonal = float(np.linalg.norm(mesh.extents))
     if not 0.005 <= diagonal <= 5.0:

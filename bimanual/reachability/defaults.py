@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from bimanual.errors import InvalidInputError
-from bimanual.reachability.maps import ReachabilityMap
+from bimanual.reachability.maps import MapFileError, ReachabilityMap
 from bimanual.resources import data_folder, user_cache
 
 
@@ -35,9 +35,16 @@ def default_map(robot: str, arm: str, progress_label: bool = True) -> Reachabili
     spec = default_spec()
     path = default_map_path(robot, arm)
     if path.exists():
-        cached = ReachabilityMap.load(path, arm_identity(robot_setup(robot), arm))
-        if cached.samples >= spec["samples"] or converged(cached.coverage):
-            return cached
+        try:
+            cached = ReachabilityMap.load(path, arm_identity(robot_setup(robot), arm))
+        except MapFileError as error:                 # it is only a cache: built again
+            import sys
+
+            print(f"bimanual: the cached map is unusable ({error}); building it again", file=sys.stderr)
+            path.unlink()
+        else:
+            if cached.samples >= spec["samples"] or converged(cached.coverage):
+                return cached
     path.parent.mkdir(parents=True, exist_ok=True)
     return _build_default(robot, arm, path, spec)
 

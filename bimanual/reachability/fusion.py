@@ -82,6 +82,8 @@ class FusionMaps:
             raise InvalidInputError("fusion needs two maps of the same voxel size and orientation bins")
         if first.identity.robot != second.identity.robot:
             raise InvalidInputError("fusion needs the two arms of one setup (one world frame)")
+        if first.identity.arm == second.identity.arm:
+            raise InvalidInputError(f"fusion needs the maps of two arms, not the {first.identity.arm} arm's twice")
         self.first, self.second = first, second
         self.bins = first.bins
         self.columns = (BinColumns.of(first), BinColumns.of(second))

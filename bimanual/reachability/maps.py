@@ -196,12 +196,38 @@ class ReachabilityMap:
             raise MapFileError(f"{path}: corrupt or unreadable map file ({error})") from None
         if reached.shape != bits_shape(grid.count, bins.count):
             raise MapFileError(f"{path}: the reached bits do not match the grid and bins; the file is corrupt")
+        _check_numbers(path, identity, grid, coverage, frontier)
         if expected is not None:
             expected.check(identity, path)
         if collided is not None and collided.shape != (grid.count * bins.directions,):
             raise MapFileError(f"{path}: the collided counts do not match the grid and bins; the file is corrupt")
         return cls(identity, grid, bins, reached, samples, coverage, self_collision, frontier, skip_after, collided,
                    source=path)
+
+
+def _check_numbers(path: Path, identity: MapIdentity, grid: VoxelGrid, coverage, frontier) -> None:
+    """MapFileError for a map whose numbers cannot be those of a map: a voxel that is not a
+    positive length, a grid corner or base pose that is not finite (a rigid transform), a
+    frontier of other joints or NaN, a coverage that is not increasing counts."""
+    from bimanual.errors import InvalidInputError
+    from bimanual.spatial import rigid_pose
+
+    problem = None
+    if not (np.isfinite(grid.voxel) and grid.voxel > 0):
+        problem = f"its voxel is {grid.voxel}"
+    elif np.asarray(grid.lower).shape != (3,) or not np.all(np.isfinite(grid.lower)) or min(grid.shape) < 1:
+        problem = "its grid corner or shape is not a grid's"
+    elif np.ndim(frontier) != 2 or np.shape(frontier)[1] != len(identity.joints) or not np.all(np.isfinite(frontier)):
+        problem = "its frontier is not finite joint values of its arm"
+    elif any(s < 0 or r < 0 for s, r in coverage) or any(b[0] < a[0] for a, b in zip(coverage, coverage[1:])):
+        problem = "its coverage is not counts growing with the samples"
+    else:
+        try:
+            rigid_pose(identity.world_T_base, "world_T_base")
+        except InvalidInputError:
+            problem = "its world_T_base is not a rigid transform"
+    if problem:
+        raise MapFileError(f"{path}: corrupt map file ({problem})")
 
 
 class _BitsInFile:

@@ -41,8 +41,9 @@ class ApproachParameters:
         if not (self.delta > 0 and self.azimuths >= 1 and all(0 <= a <= np.pi / 2 for a in self.alphas)):
             raise InvalidInputError("the approach grid spacing delta must be > 0 m, azimuths >= 1, and the "
                                     "tilts alpha within [0, pi/2] rad")
-        if not (self.standoffs and self.rolls and all(np.isfinite(v) for v in (*self.standoffs, *self.rolls))):
-            raise InvalidInputError("give at least one finite standoff (m) and one finite roll (rad)")
+        if not (self.standoffs and self.rolls and all(np.isfinite(v) for v in (*self.standoffs, *self.rolls))
+                and all(0 <= v <= 1.0 for v in self.standoffs)):
+            raise InvalidInputError("give at least one standoff from 0 to 1 m and one finite roll (rad)")
 
 
 @dataclass(frozen=True)
