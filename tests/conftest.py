@@ -107,10 +107,11 @@ def normal_force_limited_q_alpha(contacts, direction, kind, edges=256, groups=No
 
 # numba compiles the map build's kernels once per install (then its cache on disk serves every
 # process), in about a minute. On two workers, one runs the test files that build maps and
-# the other every other file, the planner's last: it builds maps too, and by then they are
-# compiled. No kernel is compiled twice at once.
-MAP_FILES = ["test_reachability", "test_ray", "test_view"]
-LAST_FILE = "test_planning"
+# the other every other file, the planner's and the viewer's last: they build maps too, and
+# by then they are compiled (no kernel is compiled twice at once), and the two workers end
+# about together (cold: 216 + 69 s of map files against 219 + 40 s of the others).
+MAP_FILES = ["test_reachability", "test_ray"]
+LAST_FILES = ["test_planning", "test_view"]
 
 
 def pytest_collection_modifyitems(config, items):
@@ -127,10 +128,14 @@ def pytest_collection_modifyitems(config, items):
             return "map_files"
         return "other_files" if workers <= 2 else module(item)
 
+    def order(item):
+        name = module(item)
+        return (name not in MAP_FILES, LAST_FILES.index(name) if name in LAST_FILES else -1,
+                MAP_FILES.index(name) if name in MAP_FILES else 0)
+
     for item in items:
         item.add_marker(pytest.mark.xdist_group(group(item)))
-    items.sort(key=lambda item: (module(item) not in MAP_FILES, module(item) == LAST_FILE,
-                                 MAP_FILES.index(module(item)) if module(item) in MAP_FILES else 0))
+    items.sort(key=order)
 
 
 @pytest.fixture(scope="session", autouse=True)
