@@ -38,6 +38,10 @@ UNLOADED = 1e-6
 N on a prismatic joint: a lever under a micrometre) is **passive**: it can only react."""
 
 
+EDGE_CAP = 100.0
+"""The largest multiple of a contact's whole-cone realizable force one cone edge is given."""
+
+
 def cone_loads(normals, jacobians, friction, rows) -> tuple[np.ndarray, np.ndarray]:
     """Per contact and torque row, the load of a unit normal push (n, m) and the largest load
     of a force of the contact's friction cone with unit normal component (n, m), >= 0.
@@ -94,13 +98,15 @@ def edge_normal_force_limits(normals, jacobians, friction, rows, limits, edges: 
 
     normals = np.asarray(normals, dtype=float).reshape(-1, 3)
     friction = np.broadcast_to(np.asarray(friction, dtype=float), (len(normals),))
-    realizable_normal_forces(normals, jacobians, friction, rows, limits)          # validates, refuses passive
+    whole_cone = realizable_normal_forces(normals, jacobians, friction, rows, limits)   # validates, refuses passive
     cone = linearized_cone_edges(normals, friction, edges) * np.sqrt(1.0 + friction ** 2)[:, None, None]
     loads = np.abs(np.einsum("nkq,mq,nek->nem", np.asarray(jacobians, dtype=float), np.asarray(rows, dtype=float),
                              cone))
     with np.errstate(divide="ignore"):
         bounds = np.where(loads > 0.0, np.asarray(limits, dtype=float)[None, None, :] / loads, np.inf)
-    return bounds.min(axis=2)
+    # an edge that loads no row at all is not bounded by the joints (the structure carries it):
+    # held at EDGE_CAP times the contact's whole-cone force, finite and below what it could do
+    return np.minimum(bounds.min(axis=2), EDGE_CAP * whole_cone[:, None])
 
 
 def budget_groups(loaded: np.ndarray) -> np.ndarray:

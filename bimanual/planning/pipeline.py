@@ -3,7 +3,8 @@
     grasps of each hand (database)  ->  2 pairs whose hands do not collide  ->  3 reachable by
     both arms (maps)  ->  4 clear of the table  ->  5 Q-alpha along the task wrench (both hands,
     block actuation)  ->  6 above the required wrench  ->  7 R^v and U^Q  ->  8 IK of both arms
-    in U^Q order, free of self-, arm-arm and arm-table collision: the first that passes is the plan.
+    in U^Q order, the hands at their grasp joints, free of self-, arm-arm, arm-table and
+    arm-object collision (only the grasping links touch it): the first that passes is the plan.
 
 Every step records how many pairs went in and out and its seconds; a step that leaves no
 pair raises NoPlanError naming it, with the counts so far.
