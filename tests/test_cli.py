@@ -254,3 +254,15 @@ def test_a_viewer_address_that_cannot_be_served_is_refused_at_once(host, tmp_pat
     assert main(["view", str(plan), "--host", host, "--port", "8765"]) == 2
     message = capsys.readouterr().err.strip()
     assert "cannot serve on" in message and len(message.splitlines()) == 1
+
+
+def test_the_readmes_analysis_example_runs_as_written(capsys):
+    """The README's first Python example, run as it is written there."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    example = re.findall(r"```python\n(.*?)```", readme, re.S)[0]
+    exec(compile(example, "README.md", "exec"), {})
+    printed = capsys.readouterr().out
+    assert printed.startswith("Q-epsilon") and "holds" in printed
