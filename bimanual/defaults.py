@@ -15,6 +15,9 @@ MAP_PLAIN_BATCHES = 200
 MAP_SKIP_AFTER = 8
 """A self-collision filtered build stops testing a voxel and approach direction with no cell
 reached after this many samples there collided (0: never)."""
+CONE_EDGES = 8
+"""Edges of the linearised friction cones everywhere the project computes wrench spaces (the
+grasp database's realizable forces per edge, the planner, the transfer and human measures)."""
 GRASP_BATCH = 16
 """Hypotheses per batch of a grasp build (one database transaction each)."""
 SPECIFIC_TENSION = 35.0e4

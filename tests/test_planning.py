@@ -421,6 +421,10 @@ def test_a_map_of_the_other_arm_is_refused_naming_the_mismatch(pandas_plan, tmp_
                              "--map-right", str(folder / "left.h5")], capture_output=True, text=True)
     assert result.returncode == 2 and "another arm" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+    result = subprocess.run([sys.executable, "-m", "bimanual.cli", "transfer", "plan", "--setup", "two_pandas",
+                             "--object", "cookie_box", "--from", "left", "--db", request.db, "--map-left",
+                             str(folder / "right.h5")], capture_output=True, text=True)
+    assert result.returncode == 2 and "another arm" in result.stderr
 
 
 @pytest.mark.slow
@@ -444,3 +448,19 @@ def test_the_users_mesh_plans_as_the_catalogue_object_does(pandas_plan, tmp_path
     assert result.returncode == 0, result.stderr
     document = json.loads(result.stdout)
     assert document["object"] == "my_box" and document["plan"]["q_alpha"] >= document["required"] > 0
+
+
+def test_a_hand_without_grasps_is_named_at_the_grasps_step():
+    """The planners stop at step 'grasps' (exit 3) naming the hand that cannot hold the object,
+    not later with a message about pairs or a hand spec printed whole."""
+    from bimanual.kinematics.hands import hand_model
+    from bimanual.planning.pipeline import NoPlanError, refuse_hands_without_grasps
+
+    hand = hand_model("baxter_gripper_left")
+    document = {"plan": None}
+    with pytest.raises(NoPlanError, match=r"step 'grasps': the giver hand \(baxter_gripper_left\) has no "
+                                          r"force-closure grasp of cookie_box"):
+        refuse_hands_without_grasps({"giver": [], "receiver": [{"id": 1}]}, {"giver": hand, "receiver": hand},
+                                    "cookie_box", document)
+    assert document["steps"] == [] and document["plan"] is None
+    refuse_hands_without_grasps({"left": [{"id": 1}]}, {"left": hand}, "cookie_box", document)     # grasps: no error

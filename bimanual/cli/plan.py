@@ -61,6 +61,21 @@ def object_pose(text: str | None, setup, target):
     return pose_from_text(text)
 
 
+def arm_maps(setup, args) -> dict:
+    """{arm: ReachabilityMap} of --map-left and --map-right (a map of another robot or arm is
+    refused, naming the mismatch); an arm without one gets the setup's default map."""
+    from bimanual.reachability.build import arm_identity
+    from bimanual.reachability.maps import ReachabilityMap
+
+    return {arm: ReachabilityMap.load(path, arm_identity(setup, arm))
+            for arm, path in (("left", args.map_left), ("right", args.map_right)) if path is not None}
+
+
+def add_map_options(parser) -> None:
+    parser.add_argument("--map-left", default=None, help="the left arm's map (default: the setup's default map)")
+    parser.add_argument("--map-right", default=None, help="the right arm's map (default: the setup's default map)")
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -68,7 +83,6 @@ def run(args) -> int:
     from bimanual.files import refuse_overwriting_inputs
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.pipeline import PlanRequest, plan
-    from bimanual.reachability.maps import ReachabilityMap
     from bimanual.synthesis.build import resolve_object
 
     inputs = [path for path in (args.db, args.map_left, args.map_right, args.hand_left, args.hand_right,
@@ -96,10 +110,7 @@ def run(args) -> int:
 
     obstacles = [obstacle_body(mesh, pose_from_text(pose) if pose else np.eye(4))
                  for mesh, pose in zip(args.obstacle, args.obstacle_pose + [None] * len(args.obstacle))]
-    from bimanual.reachability.build import arm_identity
-
-    maps = {arm: ReachabilityMap.load(path, arm_identity(setup, arm))      # another robot's or arm's: refused
-            for arm, path in (("left", args.map_left), ("right", args.map_right)) if path is not None}
+    maps = arm_maps(setup, args)
     request = PlanRequest(setup.name, obj, object_pose(args.object_pose, setup, target),
                           args.db or default_db(), grasps=args.grasps, task_wrench=wrench, safety=args.safety,
                           weights=weights, fusion=args.fusion, top=args.top,
@@ -151,8 +162,7 @@ def add_commands(commands) -> None:
     parser.add_argument("--hand-limits", default=None,
                         help="F.json {joint or motor joint: N m, or N if prismatic}: the user's torque limits for the hands "
                              "(a coupled hand's motor by its motor joint, e.g. hand_left_index_joint)")
-    parser.add_argument("--map-left", default=None, help="the left arm's map (default: the setup's default map)")
-    parser.add_argument("--map-right", default=None, help="the right arm's map (default: the setup's default map)")
+    add_map_options(parser)
     parser.add_argument("--obstacle", action="append", default=[], metavar="MESH",
                         help="an obstacle mesh (STL, OBJ, PLY, GLB, DAE; metres), repeatable")
     parser.add_argument("--obstacle-pose", action="append", default=[], metavar="POSE",

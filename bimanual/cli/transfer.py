@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from bimanual.cli.plan import add_map_options
 from bimanual.cli.common import add_object_options, add_ray_option, emit, integer, object_of, ray_cluster, run_planner
 
 
@@ -44,7 +45,7 @@ Exit status 0 with a plan, 3 when none is found (the message names the step), 2 
 
 
 def _transfer_plan(args) -> int:
-    from bimanual.cli.plan import default_db, object_pose
+    from bimanual.cli.plan import arm_maps, default_db, object_pose
     from bimanual.kinematics.robots import robot_setup
     from bimanual.synthesis.build import resolve_object
     from bimanual.transfer.plan import TransferRequest, plan_transfer
@@ -54,7 +55,7 @@ def _transfer_plan(args) -> int:
     target = resolve_object(obj)
     request = TransferRequest(setup.name, obj, object_pose(args.object_pose, setup, target), args.giver,
                               args.db or default_db(), grasps=args.grasps, measure=args.measure, points=args.points,
-                              seed=args.seed)
+                              seed=args.seed, maps=arm_maps(setup, args))
     def draw(document, path):
         from bimanual.viz import plot_transfer
 
@@ -101,6 +102,7 @@ def add_commands(commands) -> None:
                               description=TRANSFER_PLAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     plan.add_argument("--setup", required=True, help="a setup of 'bimanual robots list'")
     add_object_options(plan)
+    add_map_options(plan)
     plan.add_argument("--from", dest="giver", required=True, choices=("left", "right"), help="the arm that gives")
     plan.add_argument("--object-pose", default=None,
                       help="x,y,z,roll,pitch,yaw (m, rad) or F.json with world_T_object (default: resting on the "

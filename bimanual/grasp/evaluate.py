@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bimanual.defaults import CONE_EDGES
 from bimanual.errors import InvalidInputError
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.epsilon import epsilon_incremental
@@ -29,7 +30,6 @@ from bimanual.grasp.normalization import Normalizer
 from bimanual.grasp.ray_shooting import q_alpha, unit_direction
 from bimanual.grasp.wrench_space import KINDS, GraspWrenchSpace
 
-DEFAULT_CONE_EDGES = 8
 SET_KEYS = {"contacts", "friction", "center_of_mass", "torque_scale", "cone_edges", "force_limits",
             "force_limit_kind", "direction", "wrench", "object", "torsional_friction", "name"}
 MAX_EDGES = 4096            # friction cone edges of a contact set: a finer cone changes nothing measurable
@@ -125,7 +125,7 @@ def contact_set_from_json(spec) -> QualityRequest:
     if given and len(given) != len(actuators):
         raise InvalidInputError("give an actuator for every contact or for none")
     center = _vector(spec.get("center_of_mass", [0.0, 0.0, 0.0]), 3, "center_of_mass")
-    edges = spec.get("cone_edges", DEFAULT_CONE_EDGES)
+    edges = spec.get("cone_edges", CONE_EDGES)
     if isinstance(edges, bool) or not isinstance(edges, int) or edges < 0 or edges in (1, 2) or edges > MAX_EDGES:
         raise InvalidInputError(f"cone_edges must be an integer from 3 to {MAX_EDGES}, or 0 for the exact cones")
     if np.max(np.abs(positions)) > MAX_COORDINATE or np.max(np.abs(center)) > MAX_COORDINATE:
@@ -155,7 +155,7 @@ def finger_points(contacts: ContactSet, fingers) -> np.ndarray:
     return np.array([contacts.positions[labels == k].mean(axis=0) for k in range(len(order))])
 
 
-def evaluate(contacts: ContactSet, edges: int | None = DEFAULT_CONE_EDGES,
+def evaluate(contacts: ContactSet, edges: int | None = CONE_EDGES,
              direction: np.ndarray | None = None, wrench: np.ndarray | None = None,
              object_model=None, fingers=()) -> dict:
     """Force closure, epsilon and Q-alpha of GWS_S/F/U, the contact-set metrics and grades;
@@ -164,9 +164,9 @@ def evaluate(contacts: ContactSet, edges: int | None = DEFAULT_CONE_EDGES,
     tolerance = 1e-10 if edges else 1e-6
     epsilon = {kind: epsilon_incremental(space, tolerance=tolerance).value for kind, space in spaces.items()}
     points = finger_points(contacts, fingers) if fingers else None
-    metrics = contact_set_metrics(contacts, edges or DEFAULT_CONE_EDGES, finger_points=points)
+    metrics = contact_set_metrics(contacts, edges or CONE_EDGES, finger_points=points)
     if wrench is not None:
-        metrics["Q_C3"] = q_c3(contacts, wrench, edges or DEFAULT_CONE_EDGES)
+        metrics["Q_C3"] = q_c3(contacts, wrench, edges or CONE_EDGES)
     report = {
         "force_closure": bool(epsilon["S"] > 0.0),
         "epsilon": epsilon,

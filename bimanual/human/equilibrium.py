@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bimanual.defaults import CONE_EDGES
 from bimanual.errors import InvalidInputError
 
-CONE_EDGES = 8
 SKIN_FRICTION = 0.5            # skin on common objects; seed 000 takes its value from its ref. [29]
 TORSIONAL_LENGTH = 0.005       # m: gamma of |tau_n| <= gamma f_n for a fingertip pad (about its contact radius)
 OBJECT_ROWS = 6                # the equations' first rows: the object's balance; then the hand's joints

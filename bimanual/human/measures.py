@@ -19,6 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from bimanual.defaults import CONE_EDGES
 from bimanual.errors import InvalidInputError
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.metrics import (STANDARD_GRAVITY, contact_set_metrics, grasp_polygon, polygon_area, q_b2, q_d1,
@@ -28,7 +29,6 @@ from bimanual.human.equilibrium import (SKIN_FRICTION, GraspEquations, HumanCont
                                         least_normal_forces, normalised_fatigue)
 from bimanual.human.muscles import FINGERTIPS
 
-CONE_EDGES = 8
 TOUCH = 1e-3          # m: a contact of the closed hand counts up to this far from the object
 
 

@@ -85,6 +85,17 @@ def hand_grasps(hands: dict, object_spec, db: str, count: int, seed: int = 0, pr
     return {key: by_hand[hand.spec.name] for key, hand in hands.items()}
 
 
+def refuse_hands_without_grasps(rows: dict, hands: dict, object_name: str, document: dict) -> None:
+    """NoPlanError (exit 3) naming the hand when one of the hands ({key: HandModel}) has no
+    force-closure grasp of the object (rows: {key: its stored grasps}): its build went
+    through every hypothesis and found none."""
+    for key, grasps in rows.items():
+        if not grasps:
+            document["steps"] = []
+            raise NoPlanError(f"step 'grasps': the {key} hand ({hands[key].spec.name}) has no force-closure "
+                              f"grasp of {object_name} (every approach hypothesis was tried)", document)
+
+
 def arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm: np.ndarray) -> dict:
     """One arm's part of a plan: its grasp (id, hand, object_T_hand, hand joints, contacts in
     the object frame with their realizable normal force, N), world_T_tcp and arm joints
@@ -169,6 +180,7 @@ def plan(request: PlanRequest, progress=None) -> dict:
     # 1. unimanual grasps, built where the database has too few
     rows = hand_grasps({arm: hands[arm][0] for arm in arms}, request.object, request.db, request.grasps,
                        request.seed, progress)
+    refuse_hands_without_grasps(rows, {arm: hands[arm][0] for arm in arms}, target.name, document)
     object_T_hands = {arm: np.array([g["object_T_hand"] for g in rows[arm]]).reshape(-1, 4, 4) for arm in arms}
     placed = {arm: PlacedHands.of(hands[arm][0], object_T_hands[arm], [g["joints"] for g in rows[arm]])
               for arm in arms}

@@ -21,12 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bimanual.defaults import CONE_EDGES
 from bimanual.errors import InvalidInputError
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.ray_shooting import q_alpha
 from bimanual.grasp.wrench_space import GraspWrenchSpace, SupportSum
 
-CONE_EDGES = 8
 
 
 def pair_contacts(left: ContactSet, right: ContactSet) -> ContactSet:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bimanual.defaults import CONE_EDGES
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.epsilon import epsilon_incremental
 from bimanual.grasp.metrics import (STANDARD_GRAVITY, contact_set_metrics, grasp_polygon, polygon_area, q_b2, q_c3,
@@ -18,7 +19,6 @@ from bimanual.grasp.wrench_space import GraspWrenchSpace
 from bimanual.synthesis.approach import Hypothesis
 from bimanual.synthesis.closure import HandContact, close_hand
 
-CONE_EDGES = 8
 
 
 @dataclass

@@ -52,7 +52,8 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
         grasps = database.grasps(data["name"], target.name)
         if not grasps:
             raise InvalidInputError(f"{db_path}: no grasps of {data['name']} on {target.name}; build them first "
-                                    f"(bimanual grasps build --hand {hand} --object {target.name} --db {db_path})")
+                                    f"(bimanual grasps build --hand {data['name']} --object {target.name} --db "
+                                    f"{db_path})")
         object_row = database.object_row(target.name)
         if isinstance(object_spec, str):       # the catalogue object with the friction its grasps were built for
             object_spec = {"catalogue": object_spec, "friction": object_row["friction"]}

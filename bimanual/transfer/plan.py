@@ -50,7 +50,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.hands import arm_hand
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
-    from bimanual.planning.pipeline import arm_plan, hand_grasps
+    from bimanual.planning.pipeline import arm_plan, hand_grasps, refuse_hands_without_grasps
     from bimanual.planning.scene import Table, hands_touch
     from bimanual.planning.verify import verify_pair
     from bimanual.reachability.defaults import default_map
@@ -81,6 +81,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
 
     rows = hand_grasps({role: hand for role, (hand, _) in hands.items()}, request.object, request.db,
                        request.grasps, request.seed, progress)
+    refuse_hands_without_grasps(rows, {role: hand for role, (hand, _) in hands.items()}, target.name, document)
     values, _ = transfer_qualities(request.db, hands["giver"][0].spec.data, request.object,
                                    hands["receiver"][0].spec.name, request.points, request.seed)
     tq = {v["id"]: v for v in values}

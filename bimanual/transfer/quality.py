@@ -23,13 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bimanual.defaults import CONE_EDGES
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.epsilon import epsilon_incremental
 from bimanual.grasp.ows import object_wrenches
 from bimanual.grasp.wrench_space import GraspWrenchSpace, PointSet
 from bimanual.transfer.clouds import Box, area_outside, hand_box, object_cloud
 
-CONE_EDGES = 8
 MEASURES = ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP")
 
 
