@@ -352,7 +352,15 @@ def test_a_transfer_plan_passes_between_hands_that_do_not_meet(pandas_plan):
     maps = request.maps
     document = plan_transfer(TransferRequest("two_pandas", "cookie_box", request.world_T_object, "left",
                                              request.db, grasps=30, points=800, maps=maps))
-    assert [s["step"] for s in document["steps"]] == ["giver grasps", "receiver grasps", "hand-over and ik"]
+    assert [s["step"] for s in document["steps"]] == ["giver grasps", "receiver grasps", "hand-over pose", "ik"]
+    # the giver holds the box alone, as the receiver does; the receiver is the top of a ranking
+    # by U^Q of its Q-alpha and the reachability index (eq. 22 recomputed here)
+    assert document["giver"]["q_alpha"] >= document["required"] and document["receiver"]["q_alpha"] >= document["required"]
+    ranked = document["receivers"]
+    passed = next(k for k, r in enumerate(ranked) if r["ik"] == "ok")     # the first the IK check lets through
+    assert ranked[passed]["grasp"] == document["receiver"]["grasp"]
+    assert all(r["ik"] in ("no solution", "collision") for r in ranked[:passed])
+    assert [r["u_q"] for r in ranked] == sorted((r["u_q"] for r in ranked), reverse=True)
     start, handover = np.asarray(document["world_T_object"]), np.asarray(document["world_T_object_handover"])
     np.testing.assert_allclose(handover[:3, :3], start[:3, :3], atol=1e-12)
     assert document["giver"]["arm"] == "left" and document["receiver"]["arm"] == "right"

@@ -5,7 +5,8 @@ from __future__ import annotations
 import sys
 
 from bimanual.cli.plan import add_map_options
-from bimanual.cli.common import add_object_options, add_ray_option, emit, integer, object_of, ray_cluster, run_planner
+from bimanual.cli.common import (add_object_options, add_ray_option, emit, integer, number, number_list, object_of,
+                                 ray_cluster, run_planner)
 
 
 def _transfer_quality(args) -> int:
@@ -33,12 +34,16 @@ def _transfer_quality(args) -> int:
 
 TRANSFER_PLAN_HELP = """\
 Pass the object from one hand to the other. The giver's grasps (from the database, built when
-missing) that its arm reaches where the object is, clear of the table, are ranked by a
-transfer quality of the transfer paper (--measure); for each, the receiver's grasps whose
-hand does not meet the giver's, best quality first; for such a pair the hand-over pose is the
-translation of the object at which both arms reach their grasps (the constrained fusion of
-the two maps) with the highest smaller reachability index of the two, clear of the table;
-both arms' IK there, free of collision, makes the plan.
+missing) that its arm reaches where the object is, clear of the table and strong enough alone
+(Q-alpha along the weight at least --safety times it, as `plan` asks of a pair) are ranked by
+a transfer quality of the transfer paper (--measure; default SA: the share of the object's
+surface the giver's hand leaves free for the receiver, in area; MQ and GQ are ratios to the
+giver's own quality, and MQ barely varies, NP counts points where SA measures area). For such
+a giver grasp, the receiver's grasps as strong whose hand does not meet the giver's each get
+the hand-over pose at which both arms reach their grasps (the constrained fusion of the two
+maps) with the highest smaller reachability index of the two, clear of the table, and are
+ranked by U^Q of their Q-alpha and that index (--weights); both arms' IK there, free of
+collision, makes the plan.
 
 Exit status 0 with a plan, 3 when none is found (the message names the step), 2 on bad input.
 """
@@ -55,7 +60,8 @@ def _transfer_plan(args) -> int:
     target = resolve_object(obj)
     request = TransferRequest(setup.name, obj, object_pose(args.object_pose, setup, target), args.giver,
                               args.db or default_db(), grasps=args.grasps, measure=args.measure, points=args.points,
-                              seed=args.seed, maps=arm_maps(setup, args))
+                              seed=args.seed, maps=arm_maps(setup, args), safety=args.safety,
+                              weights=tuple(number_list(args.weights, "--weights")))
     def draw(document, path):
         from bimanual.viz import plot_transfer
 
@@ -73,7 +79,8 @@ def _transfer_summary(document: dict) -> str:
         where = document["world_T_object_handover"]
         lines.append(f"giver grasp {giver['grasp']} ({document['measure']} "
                      f"{giver['transfer_quality'][document['measure']] or float('inf'):.3f}), receiver grasp "
-                     f"{receiver['grasp']} (Q {receiver['quality']:.3f}); hand-over at "
+                     f"{receiver['grasp']} (Q-alpha {receiver['q_alpha']:.2f} N, the best of "
+                     f"{len(document['receivers'])} ranked); hand-over at "
                      f"({where[0][3]:.2f}, {where[1][3]:.2f}, {where[2][3]:.2f}) m, reachability "
                      f"{document['reachability_index']['giver']:.2f} / {document['reachability_index']['receiver']:.2f}")
     return "\n".join(lines)
@@ -109,8 +116,11 @@ def add_commands(commands) -> None:
                            "setup's table, in front)")
     plan.add_argument("--db", default=None, help="grasp database (default: the user's cache folder)")
     plan.add_argument("--grasps", type=integer(1, 100_000), default=200, help="grasps per hand (default 200)")
-    plan.add_argument("--measure", choices=("MQ", "GQ", "SA", "NP"), default="GQ",
-                      help="the transfer quality ranking the giver's grasps (default GQ)")
+    plan.add_argument("--measure", choices=("MQ", "GQ", "SA", "NP"), default="SA",
+                      help="the transfer quality ranking the giver's grasps (default SA)")
+    plan.add_argument("--safety", type=number(0, above=True), default=1.5,
+                      help="each hand alone must hold the weight times this (default 1.5)")
+    plan.add_argument("--weights", default="0.5,0.5", help="x1,x2 of the receivers' U^Q: Q-alpha, reachability")
     plan.add_argument("--points", type=integer(10, 1_000_000), default=5000, help="object points of the transfer qualities (default 5000)")
     plan.add_argument("--seed", type=integer(0), default=0)
     plan.add_argument("--json", action="store_true", help="print the plan document as JSON")

@@ -1,20 +1,24 @@
 """Planning a hand-to-hand transfer: which grasp the giver takes, where the object is passed,
 and which grasp the receiver takes there, checked by IK and collision.
 
-    1 giver grasps reachable at the object's pose (the giver's map) and clear of the table,
-      ranked by a transfer quality of seed 002 (--measure)  ->  2 receiver grasps whose hand
-    does not meet the giver's (python-fcl, all links)  ->  3 a hand-over pose: constrained
-    fusion of the two arms' maps for the pair gives every translation of the object at which
-    both arms reach their grasps; the one whose smaller reachability index of the two arms is
-    highest, with the object and both hands clear of the table  ->  4 IK of both arms there,
-    joint limits, no self-, arm-arm or arm-table collision: the first pair that passes, giver
-    grasps in TQ order and for each its receiver grasps by quality, is the plan.
+    1 giver grasps reachable at the object's pose (the giver's map), clear of the table and
+      strong enough alone (Q-alpha along the weight, N, at least the weight times the safety
+      factor, as the planner's), ranked by a transfer measure of the transfer-quality paper
+      (--measure; default TQ_SA, the share of the object's surface the giver leaves free: not a
+      ratio to the giver's own quality)  ->  2 receiver grasps as strong, whose hand does not
+      meet the giver's (python-fcl, all links)  ->  3 a hand-over pose per pair: constrained
+      fusion of the two arms' maps gives every translation of the object at which both arms
+      reach their grasps; the one whose smaller reachability index of the two arms is highest,
+      with the object and both hands clear of the table; for the first giver grasp with such
+      poses, its receivers ranked by U^Q of their Q-alpha and that index  ->  4 IK of both arms
+      there (the scene as the planner's IK check sees it), receivers in U^Q order.
 
-The receiver's quality is Q (eq. 1 on unit frictional forces, the scale of the TQ).
+A step that leaves nothing raises NoPlanError naming it (exit 3).
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,12 +41,16 @@ class TransferRequest:
     giver: str
     db: str
     grasps: int = 200
-    measure: str = "GQ"
+    measure: str = "SA"
     points: int = 5000
     seed: int = 0
     attempts: int = 30
     handover_candidates: int = 5
     maps: dict = field(default_factory=dict)        # {arm: ReachabilityMap}; default: the default maps
+    safety: float = 1.5                             # the weight times this: what each hand must hold alone
+    weights: tuple[float, float] = (0.5, 0.5)       # U^Q of a receiver: its Q-alpha, the reachability there
+    ik_attempts: int = 100                          # receivers tried by IK at most
+    top: int = 10                                   # ranked receivers in the document
 
 
 def plan_transfer(request: TransferRequest, progress=None) -> dict:
@@ -58,7 +66,11 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     from bimanual.spatial import rigid_pose
     from bimanual.synthesis.build import resolve_object
     from bimanual.transfer.build import transfer_qualities
-    from bimanual.transfer.quality import unit_grasp_quality
+    from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
+    from bimanual.planning.pipeline import actuated_contacts
+    from bimanual.planning.ranking import unified_quality
+    from bimanual.planning.task import hand_space, task_direction
+    from bimanual.synthesis.grasps import weight_wrench          # (0, 0, -m g): here in the world frame
 
     setup = robot_setup(request.setup)
     target = resolve_object(request.object)
@@ -86,7 +98,8 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
                                    hands["receiver"][0].spec.name, request.points, request.seed)
     tq = {v["id"]: v for v in values}
 
-    # 1. the giver's grasps: reachable where the object is, clear of the table, by TQ
+    # 1. the giver's grasps: reachable where the object is, clear of the table, strong enough
+    # alone (Q-alpha along the weight, as the planner's), ranked by the transfer measure
     steps.begin()
     maps = {role: request.maps.get(arm) or default_map(setup.name, arm) for role, arm in arms.items()}
     object_T_hands = {role: np.array([g["object_T_hand"] for g in rows[role]]).reshape(-1, 4, 4) for role in rows}
@@ -94,49 +107,82 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
               for role in rows}
     giver_tcp = world_T_object @ object_T_hands["giver"] @ hands["giver"][1]
     touching = hands_touch(hands["giver"][0], world_T_object @ placed["giver"].poses, obstacles)
-    reachable = maps["giver"].query(giver_tcp)[0] & ~touching
+    direction, magnitude = task_direction(world_T_object, weight_wrench(target.mass), target.radius)
+    required = request.safety * magnitude
+    alone = {role: single_q_alphas(PackedSpaces.of([hand_space(actuated_contacts(
+        g, target.friction, target.center_of_mass, target.radius)) for g in rows[role]]),
+        np.arange(len(rows[role])), direction) for role in rows}
+    document["required"] = required
+    usable = maps["giver"].query(giver_tcp)[0] & ~touching & (alone["giver"] >= required)
     score = np.array([_score(tq[g["id"]][MEASURES[request.measure]]) for g in rows["giver"]])
-    givers = [int(k) for k in np.flatnonzero(reachable)[np.argsort(-score[reachable], kind="stable")]]
+    givers = [int(k) for k in np.flatnonzero(usable)[np.argsort(-score[usable], kind="stable")]]
     steps.end("giver grasps", len(rows["giver"]), len(givers), document)
 
-    # 2. receiver grasps whose hand does not meet the giver's
+    # 2. receiver grasps strong enough alone whose hand does not meet the giver's
     steps.begin()
     collide = colliding_pairs(hands["giver"][0], placed["giver"], hands["receiver"][0], placed["receiver"])
-    quality = np.array([unit_grasp_quality(target, g["contacts"]) for g in rows["receiver"]])
-    pairs = [(i, int(j)) for i in givers for j in np.argsort(-quality, kind="stable") if not collide[i, j]]
-    steps.end("receiver grasps", len(givers) * len(rows["receiver"]), len(pairs), document)
+    strong = alone["receiver"] >= required
+    receivers = {i: [int(j) for j in np.flatnonzero(strong & ~collide[i])] for i in givers}
+    steps.end("receiver grasps", len(givers) * len(rows["receiver"]), sum(map(len, receivers.values())), document)
 
-    # 3. and 4. a hand-over pose for each pair in turn, and IK there
+    # 3. hand-over poses: per giver grasp in measure order, each receiver's best pose from the
+    # fused maps; the receivers ranked by U^Q of their own Q-alpha and the smaller reachability
+    # index of the two arms there (the planner's weights)  ->  4. IK in that order
     steps.begin()
-    handovers, tried, chosen = 0, [], None
-    rng = np.random.default_rng(request.seed)
     fusion = FusionMaps(maps["giver"], maps["receiver"])
-    for i, j in pairs[:request.attempts]:
-        grasp = {"giver": i, "receiver": j}
-        candidates = handover_poses(fusion, hands, {role: placed[role].poses[k] for role, k in grasp.items()},
-                                    {role: object_T_hands[role][k] for role, k in grasp.items()}, world_T_object,
-                                    target.mesh, table, obstacles, request.handover_candidates)
-        handovers += bool(candidates)
-        verdict = "no hand-over pose"
-        for world_T_handover, indices in candidates:
-            tcps = {arms[role]: world_T_handover @ object_T_hands[role][k] @ hands[role][1]
-                    for role, k in grasp.items()}
-            held = target.collision_body()
-            held.move(world_T_handover)
-            grasps = {arms[role]: rows[role][k] for role, k in grasp.items()}
-            verdict, joints = verify_pair(setup, tcps, obstacles, rng,
-                                          hand_joints={arm: g["joints"] for arm, g in grasps.items()},
-                                          held=(held, {arm: {c["link"] for c in g["contacts"]}
-                                                       for arm, g in grasps.items()}))
-            if verdict == "ok":
-                chosen = (i, j, world_T_handover, indices, tcps, joints)
+    rng = np.random.default_rng(request.seed)
+    examined, with_pose, tried, chosen, ik_seconds = 0, 0, [], None, 0.0
+    for i in givers[:request.attempts]:
+        found = {}
+        for j in receivers[i]:
+            grasp = {"giver": i, "receiver": j}
+            poses = handover_poses(fusion, hands, {role: placed[role].poses[k] for role, k in grasp.items()},
+                                   {role: object_T_hands[role][k] for role, k in grasp.items()}, world_T_object,
+                                   target.mesh, table, obstacles, request.handover_candidates)
+            examined += 1
+            if poses:
+                found[j] = poses
+        with_pose += len(found)
+        if not found:
+            continue
+        candidates = list(found)
+        index = np.array([min(found[j][0][1]) for j in candidates])
+        u_q = unified_quality(alone["receiver"][candidates], index, request.weights)
+        order = np.argsort(-u_q, kind="stable")
+        ranked = [{"grasp": rows["receiver"][candidates[k]]["id"], "q_alpha": float(alone["receiver"][candidates[k]]),
+                   "reachability_index": float(index[k]), "u_q": float(u_q[k]), "ik": None} for k in order]
+        started = time.perf_counter()
+        for entry, k in zip(ranked, order):
+            j = candidates[k]
+            grasp = {"giver": i, "receiver": j}
+            grasps = {arms[role]: rows[role][g] for role, g in grasp.items()}
+            for world_T_handover, indices in found[j]:
+                tcps = {arms[role]: world_T_handover @ object_T_hands[role][g] @ hands[role][1]
+                        for role, g in grasp.items()}
+                held = target.collision_body()
+                held.move(world_T_handover)
+                verdict, joints = verify_pair(setup, tcps, obstacles, rng,
+                                              hand_joints={arm: g["joints"] for arm, g in grasps.items()},
+                                              held=(held, {arm: {c["link"] for c in g["contacts"]}
+                                                           for arm, g in grasps.items()}))
+                if verdict == "ok":
+                    chosen = (i, j, world_T_handover, indices, tcps, joints)
+                    break
+            entry["ik"] = verdict
+            tried.append({"giver": rows["giver"][i]["id"], "receiver": entry["grasp"], "result": verdict})
+            if chosen is not None or len(tried) >= request.ik_attempts:
                 break
-        tried.append({"giver": rows["giver"][i]["id"], "receiver": rows["receiver"][j]["id"], "result": verdict})
-        if chosen is not None:
+        ik_seconds += time.perf_counter() - started
+        document["receivers"] = ranked[:request.top]
+        if chosen is not None or len(tried) >= request.ik_attempts:
             break
     document["tried"] = tried
-    document["pairs_with_handover_pose"] = handovers
-    steps.end("hand-over and ik", min(len(pairs), request.attempts), int(chosen is not None), document)
+    document["pairs_with_handover_pose"] = with_pose
+    steps.end("hand-over pose", examined, with_pose, document)
+    steps.records[-1]["seconds"] = round(steps.records[-1]["seconds"] - ik_seconds, 4)
+    steps.begin()
+    steps.end("ik", len(tried), int(chosen is not None), document)
+    steps.records[-1]["seconds"] = round(ik_seconds, 4)
     document["steps"] = steps.records
 
     i, j, world_T_handover, indices, tcps, joints = chosen
@@ -146,7 +192,8 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
         arm = arms[role]
         document[role] = {"arm": arm, **arm_plan(setup, arm, hands[role][0], rows[role][k], tcps[arm], joints[arm])}
     document["giver"]["transfer_quality"] = {m: tq[rows["giver"][i]["id"]][m] for m in MEASURES.values()}
-    document["receiver"]["quality"] = float(quality[j])
+    document["giver"]["q_alpha"] = float(alone["giver"][i])
+    document["receiver"]["q_alpha"] = float(alone["receiver"][j])
     return document
 
 
