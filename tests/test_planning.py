@@ -357,6 +357,19 @@ def test_a_transfer_plan_passes_between_hands_that_do_not_meet(pandas_plan):
     # by U^Q of its Q-alpha and the reachability index (eq. 22 recomputed here)
     assert document["giver"]["q_alpha"] >= document["required"] and document["receiver"]["q_alpha"] >= document["required"]
     ranked = document["receivers"]
+    # the giver's grasp is among the stronger half of its hand's grasps (U^Q of Q-alpha and TQ_SA)
+    from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
+    from bimanual.planning.pipeline import actuated_contacts
+    from bimanual.planning.task import hand_space, task_direction
+    from bimanual.synthesis.build import resolve_object
+
+    box = resolve_object("cookie_box")
+    with GraspDatabase(request.db, create=False) as database:
+        grasps = database.grasps("panda_gripper", "cookie_box")[:30]
+    direction, _ = task_direction(request.world_T_object, [0, 0, -9.80665 * box.mass, 0, 0, 0], box.radius)
+    packed = PackedSpaces.of([hand_space(actuated_contacts(g, box.friction, box.center_of_mass, box.radius))
+                              for g in grasps])
+    assert document["giver"]["q_alpha"] >= np.median(single_q_alphas(packed, np.arange(len(grasps)), direction))
     passed = next(k for k, r in enumerate(ranked) if r["ik"] == "ok")     # the first the IK check lets through
     assert ranked[passed]["grasp"] == document["receiver"]["grasp"]
     assert all(r["ik"] in ("no solution", "collision") for r in ranked[:passed])

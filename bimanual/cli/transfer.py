@@ -36,7 +36,8 @@ TRANSFER_PLAN_HELP = """\
 Pass the object from one hand to the other. The giver's grasps (from the database, built when
 missing) that its arm reaches where the object is, clear of the table and strong enough alone
 (Q-alpha along the weight at least --safety times it, as `plan` asks of a pair) are ranked by
-a transfer quality of the transfer paper (--measure; default SA: the share of the object's
+U^Q (--weights) of that Q-alpha and a transfer quality of the transfer paper (--measure;
+default SA: the share of the object's
 surface the giver's hand leaves free for the receiver, in area; MQ and GQ are ratios to the
 giver's own quality, and MQ barely varies, NP counts points where SA measures area). For such
 a giver grasp, the receiver's grasps as strong whose hand does not meet the giver's each get

@@ -3,9 +3,10 @@ and which grasp the receiver takes there, checked by IK and collision.
 
     1 giver grasps reachable at the object's pose (the giver's map), clear of the table and
       strong enough alone (Q-alpha along the weight, N, at least the weight times the safety
-      factor, as the planner's), ranked by a transfer measure of the transfer-quality paper
-      (--measure; default TQ_SA, the share of the object's surface the giver leaves free: not a
-      ratio to the giver's own quality)  ->  2 receiver grasps as strong, whose hand does not
+      factor, as the planner's), ranked by U^Q of their own Q-alpha and a transfer measure of
+      the transfer-quality paper (--measure; default TQ_SA, the share of the object's surface
+      the giver leaves free: not a ratio to the giver's own quality): good for the giver, and
+      room for the receiver  ->  2 receiver grasps as strong, whose hand does not
       meet the giver's (python-fcl, all links)  ->  3 a hand-over pose per pair: constrained
       fusion of the two arms' maps gives every translation of the object at which both arms
       reach their grasps; the one whose smaller reachability index of the two arms is highest,
@@ -113,9 +114,11 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
         g, target.friction, target.center_of_mass, target.radius)) for g in rows[role]]),
         np.arange(len(rows[role])), direction) for role in rows}
     document["required"] = required
-    usable = maps["giver"].query(giver_tcp)[0] & ~touching & (alone["giver"] >= required)
-    score = np.array([_score(tq[g["id"]][MEASURES[request.measure]]) for g in rows["giver"]])
-    givers = [int(k) for k in np.flatnonzero(usable)[np.argsort(-score[usable], kind="stable")]]
+    usable = np.flatnonzero(maps["giver"].query(giver_tcp)[0] & ~touching & (alone["giver"] >= required))
+    measure = np.array([_score(tq[g["id"]][MEASURES[request.measure]]) for g in rows["giver"]])
+    finite = np.where(np.isfinite(measure), measure, np.max(measure[np.isfinite(measure)], initial=0.0))
+    score = unified_quality(alone["giver"][usable], finite[usable], request.weights) if len(usable) else usable
+    givers = [int(k) for k in usable[np.argsort(-score, kind="stable")]]
     steps.end("giver grasps", len(rows["giver"]), len(givers), document)
 
     # 2. receiver grasps strong enough alone whose hand does not meet the giver's
