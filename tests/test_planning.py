@@ -1,5 +1,7 @@
 """The planner's steps against independent computations."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -469,6 +471,11 @@ def test_the_users_mesh_plans_as_the_catalogue_object_does(pandas_plan, tmp_path
     assert result.returncode == 0, result.stderr
     document = json.loads(result.stdout)
     assert document["object"] == "my_box" and document["plan"]["q_alpha"] >= document["required"] > 0
+    # the document keeps the mesh (its absolute path) so that the viewer can draw it again
+    from bimanual.synthesis.build import resolve_object
+
+    assert Path(document["object_spec"]["mesh"]).is_absolute()
+    assert resolve_object(document["object_spec"]).name == "my_box"
 
 
 def test_a_hand_without_grasps_is_named_at_the_grasps_step():

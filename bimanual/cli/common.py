@@ -31,10 +31,10 @@ def object_spec(name: str, scale: float = 1.0, mass=None, density=None, friction
     return name if friction is None else {"catalogue": name, "friction": friction}
 
 
-def add_object_options(parser, what: str = "the object") -> None:
+def add_object_options(parser, what: str = "the object", required: bool = True) -> None:
     """--object (a catalogue name or a mesh file) and the mesh file's --scale, --mass,
     --density and --friction; read them with :func:`object_of`."""
-    parser.add_argument("--object", required=True,
+    parser.add_argument("--object", required=required, default=None,
                         help=f"{what}: an object of 'bimanual objects list', or a mesh file (STL, OBJ, PLY, GLB, DAE)")
     parser.add_argument("--scale", type=number(0, above=True), default=1.0,
                         help="mesh file units to metres (e.g. 0.001 for mm)")

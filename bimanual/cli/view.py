@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bimanual.cli.common import integer
+from bimanual.cli.common import add_object_options, integer, object_of
 from bimanual.errors import InvalidInputError
 
 VIEW_HELP = """\
@@ -52,7 +52,7 @@ def _view(args) -> int:
                 hands = [pose_file(Path(p), "world_T_tcp") for p in (args.grasp_left, args.grasp_right)]
             show_map(viewer, args.map, args.fused_with, hands)
         else:
-            show_database(viewer, args.db_only, args.hand, args.object)
+            show_database(viewer, args.db_only, args.hand, object_of(args))
         if args.screenshot:
             viewer.screenshot(args.screenshot, args.width, args.height)
             print(f"view written to {args.screenshot}")
@@ -115,7 +115,7 @@ def add_commands(commands) -> None:
     view.add_argument("--grasp-right", default=None, help="G2.json: world_T_tcp of the other hand")
     view.add_argument("--db", dest="db_only", default=None, help="a grasp database to browse")
     view.add_argument("--hand", default=None)
-    view.add_argument("--object", default=None)
+    add_object_options(view, "with --db, the object of the grasps", required=False)
     view.add_argument("--host", default="127.0.0.1", help="interface to serve on (default 127.0.0.1: this machine only)")
     view.add_argument("--port", type=integer(1, 65535), default=8080)
     view.add_argument("--screenshot", default=None, help="render one view to this PNG (headless Chromium) and exit")

@@ -108,6 +108,17 @@ def arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm:
                           "force_limit": c.get("force_limit")} for c in grasp["contacts"]]}
 
 
+def document_object_spec(spec, target):
+    """The object spec as a plan document keeps it, to be drawn again (bimanual view): a
+    catalogue name or spec as given, a user mesh's spec with its file's absolute path; an
+    object model given whole by name."""
+    from pathlib import Path
+
+    if isinstance(spec, dict) and "mesh" in spec:
+        return {**spec, "mesh": str(Path(spec["mesh"]).resolve())}
+    return spec if isinstance(spec, (str, dict)) else target.name
+
+
 def one_hand(left: float, right: float, required: float) -> str | None:
     """Which hand alone resists the required wrench (seed 003's first question): "left",
     "right", "either", or None when both are needed."""
@@ -173,7 +184,8 @@ def plan(request: PlanRequest, progress=None) -> dict:
         else np.asarray(request.task_wrench, dtype=float)
     direction, magnitude = task_direction(world_T_object, wrench, target.radius)
     required = request.safety * magnitude
-    document = {"setup": setup.name, "object": target.name, "world_T_object": world_T_object.tolist(),
+    document = {"setup": setup.name, "object": target.name, "object_spec": document_object_spec(request.object, target),
+                "world_T_object": world_T_object.tolist(),
                 "task_wrench": wrench.tolist(), "required": required, "plan": None}
     steps = Steps()
 

@@ -59,7 +59,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.hands import arm_hand
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
-    from bimanual.planning.pipeline import arm_plan, hand_grasps, refuse_hands_without_grasps
+    from bimanual.planning.pipeline import arm_plan, document_object_spec, hand_grasps, refuse_hands_without_grasps
     from bimanual.planning.scene import Table, hands_touch
     from bimanual.planning.verify import verify_pair
     from bimanual.reachability.defaults import default_map
@@ -87,7 +87,9 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     hands = {role: arm_hand(setup, arm) for role, arm in arms.items()}
     table = Table.of(setup)
     obstacles = [table.body()]
-    document = {"setup": setup.name, "object": target.name, "from": request.giver, "to": receiver,
+    document = {"setup": setup.name, "object": target.name, "object_spec": document_object_spec(request.object, target),
+                "from": request.giver,
+                "to": receiver,
                 "measure": MEASURES[request.measure], "world_T_object": world_T_object.tolist(),
                 "world_T_object_handover": None, "giver": None, "receiver": None}
     steps = Steps()

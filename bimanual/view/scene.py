@@ -199,7 +199,7 @@ def plan_parts(document: dict) -> list[Part]:
         if key not in document:
             raise InvalidInputError(f"not a plan document: no {key!r} (give the output of bimanual plan or transfer plan)")
     setup = robot_setup(document["setup"])
-    target = resolve_object(document["object"])
+    target = resolve_object(document.get("object_spec", document["object"]))
     roles = _roles(document)
     world_T_object = np.asarray(document.get("world_T_object_handover") or document["world_T_object"], dtype=float)
     parts = robot_parts(setup, {entry["arm"]: entry["arm_joints"] for entry in roles.values()})

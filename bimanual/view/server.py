@@ -192,7 +192,7 @@ def _plan_grasps(document: dict, db: str) -> dict:
     from bimanual.db import GraspDatabase
     from bimanual.synthesis.build import resolve_object
 
-    name = resolve_object(document["object"]).name
+    name = resolve_object(document.get("object_spec", document["object"])).name
     with GraspDatabase(db, create=False) as database:
         return {arm: {g["id"]: g for g in database.grasps(document["plan"][arm]["hand"], name)}
                 for arm in ("left", "right")}
@@ -203,7 +203,7 @@ def _show_pair_grasps(viewer: Viewer, document: dict, stored: dict, pair: dict, 
     from bimanual.synthesis.build import resolve_object
     from bimanual.view.scene import cone_parts, hand_parts
 
-    target = resolve_object(document["object"])
+    target = resolve_object(document.get("object_spec", document["object"]))
     viewer.remove("/plan/hands")
     viewer.remove("/plan/contacts")
     parts = []
@@ -275,16 +275,17 @@ def _colour_scale() -> str:
 
 
 # -- grasp databases --------------------------------------------------------------------
-def show_database(viewer: Viewer, db: str, hand_name: str, object_name: str) -> None:
-    """The grasps of a hand on an object, one at a time (a slider), with their metrics and,
-    where computed, their four transfer qualities."""
+def show_database(viewer: Viewer, db: str, hand_name: str, object_spec) -> None:
+    """The grasps of a hand on an object (a catalogue name or an object spec of
+    bimanual.synthesis.build.resolve_object), one at a time (a slider), with their metrics
+    and, where computed, their four transfer qualities."""
     from bimanual.db import GraspDatabase
     from bimanual.human.build import HUMAN_HAND
     from bimanual.kinematics.hands import hand_model
     from bimanual.synthesis.build import resolve_object
     from bimanual.view.scene import cone_parts, hand_parts, human_hand_parts, placed
 
-    target = resolve_object(object_name)
+    target = resolve_object(object_spec)
     hand = None if hand_name == HUMAN_HAND else hand_model(hand_name)
     with GraspDatabase(db, create=False) as database:
         grasps = database.grasps(HUMAN_HAND if hand is None else hand.spec.name, target.name)
