@@ -762,3 +762,31 @@ def test_a_damaged_cached_default_map_is_built_again(monkeypatch, capsys):
     rebuilt = defaults.default_map("baxter", "left")
     assert rebuilt.samples >= 20_000 and ReachabilityMap.load(path).samples == rebuilt.samples
     assert "building it again" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_two_commands_needing_one_missing_default_map_build_it_once(monkeypatch):
+    """Two threads (each its own lock on the file, as two processes) ask for the same missing
+    default map at once: one builds it, the other waits and reads it."""
+    import threading
+
+    from bimanual.reachability import defaults
+
+    small = {**defaults.default_spec(), "voxel": 0.2, "directions": 10, "rolls": 4, "samples": 20_000}
+    monkeypatch.setattr(defaults, "default_spec", lambda: small)
+    builds, original = [], defaults._build_default
+
+    def counted(*args):
+        builds.append(args)
+        return original(*args)
+
+    monkeypatch.setattr(defaults, "_build_default", counted)
+    results = []
+    threads = [threading.Thread(target=lambda: results.append(defaults.default_map("baxter", "right")))
+               for _ in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert len(builds) == 1 and len(results) == 2
+    np.testing.assert_array_equal(results[0].reached, results[1].reached)

@@ -28,25 +28,47 @@ def default_map_path(robot: str, arm: str) -> Path:
 
 
 def default_map(robot: str, arm: str, progress_label: bool = True) -> ReachabilityMap:
-    """The default map of an arm, building (or finishing) it in the cache when needed."""
+    """The default map of an arm, building (or finishing) it in the cache when needed. Two
+    commands that need the same missing map do not both build it: the second waits for the
+    first's (a lock beside the map) and then reads it."""
+    import fcntl
+
+    path = default_map_path(robot, arm)
+    ready = _cached_default(robot, arm, path)
+    if ready is not None:
+        return ready
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_name(path.name + ".lock"), "w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            import sys
+
+            print(f"bimanual: another command is building the default map of {robot} {arm}; waiting for it",
+                  file=sys.stderr)
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        ready = _cached_default(robot, arm, path)             # built while we waited
+        return ready if ready is not None else _build_default(robot, arm, path, default_spec())
+
+
+def _cached_default(robot: str, arm: str, path) -> ReachabilityMap | None:
+    """The cached default map when it is complete; None when it is missing or unfinished (a
+    damaged one is removed: it is only a cache, built again)."""
     from bimanual.kinematics.robots import robot_setup
     from bimanual.reachability.build import arm_identity, converged
 
-    spec = default_spec()
-    path = default_map_path(robot, arm)
-    if path.exists():
-        try:
-            cached = ReachabilityMap.load(path, arm_identity(robot_setup(robot), arm))
-        except MapFileError as error:                 # it is only a cache: built again
-            import sys
+    if not path.exists():
+        return None
+    try:
+        cached = ReachabilityMap.load(path, arm_identity(robot_setup(robot), arm))
+    except MapFileError as error:
+        import sys
 
-            print(f"bimanual: the cached map is unusable ({error}); building it again", file=sys.stderr)
-            path.unlink()
-        else:
-            if cached.samples >= spec["samples"] or converged(cached.coverage):
-                return cached
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return _build_default(robot, arm, path, spec)
+        print(f"bimanual: the cached map is unusable ({error}); building it again", file=sys.stderr)
+        path.unlink(missing_ok=True)
+        return None
+    spec = default_spec()
+    return cached if cached.samples >= spec["samples"] or converged(cached.coverage) else None
 
 
 def _build_default(robot: str, arm: str, path, spec: dict) -> ReachabilityMap:
