@@ -389,3 +389,18 @@ def test_a_sqlite_file_that_is_not_a_grasp_database_is_refused_and_left_as_it_wa
             assert "not a grasp database" in result.stderr and len(result.stderr.strip().splitlines()) == 1
             assert path.read_bytes() == before
         assert not (tmp_path / "out.json").exists()
+
+
+@pytest.mark.slow
+def test_more_grasps_than_hypotheses_stops_at_the_last_and_says_so(tmp_path):
+    """--grasps 10**12 is accepted: the build ends when every hypothesis is tried and says how
+    many there were."""
+    db = tmp_path / "g.db"
+    result = subprocess.run([sys.executable, "-m", "bimanual.cli", "grasps", "build", "--hand", "panda_gripper",
+                             "--object", "cylinder_193g", "--db", str(db), "--grasps", str(10**12), "--delta", "0.05",
+                             "--alphas", "0", "--rolls", "0", "--standoffs", "0.01", "--workers", "1", "--json"],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["hypotheses"] == summary["hypotheses_total"] > 0
+    assert f"{summary['hypotheses_total']:,} approach hypotheses" in result.stderr and "fewer than" in result.stderr

@@ -32,6 +32,12 @@ def _grasps_build(args) -> int:
                                         f"of {s['hypotheses']} hypotheses (of {s['hypotheses_total']}), "
                                         f"{s['seconds']:.1f} s of work"
                                         + (f", {s['ray_workers']} Ray workers" if "ray_workers" in s else "")))
+    if summary["force_closure"] < args.grasps and summary["hypotheses"] >= summary["hypotheses_total"]:
+        import sys
+
+        print(f"bimanual: the hand has {summary['hypotheses_total']:,} approach hypotheses on this object, all "
+              f"tried: {summary['force_closure']:,} force-closure grasps, fewer than the {args.grasps:,} asked "
+              "(a finer --delta or more --alphas, --rolls or --standoffs make more)", file=sys.stderr)
     return 0
 
 
