@@ -762,6 +762,12 @@ def test_a_damaged_cached_default_map_is_built_again(monkeypatch, capsys):
     rebuilt = defaults.default_map("baxter", "left")
     assert rebuilt.samples >= 20_000 and ReachabilityMap.load(path).samples == rebuilt.samples
     assert "building it again" in capsys.readouterr().err
+    # its compact columns for fusion are written with it, and match the file's bits
+    from bimanual.reachability.columns import BinColumns
+
+    assert len(list(path.parent.glob(f"{path.name}.*.columns.npz"))) == 1
+    loaded = ReachabilityMap.load(path)
+    np.testing.assert_array_equal(BinColumns.of(loaded).to_reached(), loaded.reached)
 
 
 @pytest.mark.slow

@@ -77,5 +77,11 @@ def _build_default(robot: str, arm: str, path, spec: dict) -> ReachabilityMap:
     from bimanual.reachability.build import build_map
 
     with Progress(-(-spec["samples"] // MAP_BATCH_SIZE), f"building the default map of {robot} {arm} (once)") as bar:
-        return build_map(robot, arm, path, voxel=spec["voxel"], directions=spec["directions"], rolls=spec["rolls"],
-                         samples=spec["samples"], progress=bar, restart_other_plan=True)   # it is only a cache
+        built = build_map(robot, arm, path, voxel=spec["voxel"], directions=spec["directions"], rolls=spec["rolls"],
+                          samples=spec["samples"], progress=bar, restart_other_plan=True)   # it is only a cache
+    # the compact columns of fusion written now, beside the map, not by the next plan
+    from bimanual.reachability.columns import BinColumns
+
+    built.source = Path(path)                     # the build's last act was to save these bits there
+    BinColumns.of(built)
+    return built
