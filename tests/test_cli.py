@@ -152,7 +152,7 @@ def test_every_subpackage_is_packaged():
     ["grasps", "export", "--db", "g.db", "--hand", "h", "--object", "o", "--output", "{folder}/g.txt"],
     ["grasps", "stats", "--db", "g.db", "--plot", "{folder}/m.gif"],
     ["grasps", "stats", "--db", "g.db", "--plot", "{missing}/m.png"],
-    ["maps", "build", "--robot", "baxter", "--arm", "left", "--output", "{missing}/m.h5"],
+    ["maps", "build", "--setup", "baxter", "--arm", "left", "--output", "{missing}/m.h5"],
     ["maps", "build", "--robot", "baxter", "--arm", "left", "--output", "{folder}/m.txt"],
     ["maps", "query", "m.h5", "p.npy", "--output", "{folder}/q.csv"],
     ["maps", "fuse", "a.h5", "b.h5", "--grasp-left", "l.json", "--grasp-right", "r.json", "--output", "{folder}"],

@@ -153,7 +153,8 @@ def add_commands(commands) -> None:
                                             "(voxel, approach direction, roll) cells the TCP reaches, until converged "
                                             "(the samples after the first quarter added under 1 % of the cells) or "
                                             "--samples; checkpoints to --output, so an interrupted build resumes.")
-    build_map.add_argument("--robot", required=True, help="a setup of 'bimanual robots list'")
+    build_map.add_argument("--setup", "--robot", dest="robot", metavar="SETUP", required=True,
+                           help="a setup of 'bimanual robots list' (--robot: the same)")
     build_map.add_argument("--arm", required=True, help="left or right")
     build_map.add_argument("--voxel", type=number(0.001, 1.0), default=defaults.MAP_VOXEL, help=f"voxel side, m (default {defaults.MAP_VOXEL})")
     build_map.add_argument("--directions", type=integer(1, 10_000), default=defaults.MAP_DIRECTIONS,
