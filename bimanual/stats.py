@@ -1,4 +1,4 @@
-"""The variability and correlation analyses of a grasp database (seed 001 sections 4-5)."""
+"""The variability and correlation analyses of a grasp database (the characterisation paper sections 4-5)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from bimanual.grasp.normalization import Statistics
 
 
 def metric_table(database: GraspDatabase, hand: str | None = None, object_name: str | None = None) -> dict[str, np.ndarray]:
-    """{metric: values over the stored grasps} for seed 001's ten metrics that are present."""
+    """{metric: values over the stored grasps} for the characterisation paper's ten metrics that are present."""
     grasps = database.grasps(hand, object_name)
     if not grasps:
         raise InvalidInputError(f"{database.path}: no grasps to analyse")

@@ -20,7 +20,7 @@ def pyplot():
 def plot_metric_distributions(table: dict[str, np.ndarray], thresholds: dict[str, tuple[float, float]],
                               output: str | Path, title: str = "") -> None:
     """Box plots of each metric normalised by its (10th, 90th percentile) thresholds, with the
-    median marked, like seed 001 Fig. 7."""
+    median marked, like the characterisation paper Fig. 7."""
     plt = pyplot()
     names = [n for n in table if n in thresholds]
     values = [(v[np.isfinite(v)] - thresholds[n][0]) / (thresholds[n][1] - thresholds[n][0])

@@ -1,4 +1,4 @@
-"""`bimanual human grasp`: seed 000's measures of a human grasp, on MyoSuite's MyoHand."""
+"""`bimanual human grasp`: León et al.'s measures of a human grasp, on MyoSuite's MyoHand."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from bimanual.cli.common import add_object_options, emit, number, object_of
 
 HUMAN_HELP = """\
 Close MyoSuite's musculoskeletal right hand (MyoHand, 23 joints, 39 muscles) on an object
-and evaluate the grasp with seed 000's twelve measures: Q_A1-3, Q_B1-3, Q_C1-3, Q_D1-2 and
+and evaluate the grasp with León et al.'s twelve measures: Q_A1-3, Q_B1-3, Q_C1-3, Q_D1-2 and
 the fatigue index Q_E1 (with Q_E1N). The object lies across the palm, its longest axis (or
 --axis) across the fingers, moved by --offset along it (0: centred grasp; near half the
 length: an extreme grasp); every digit closes until it touches. Q_C3 and Q_E1 take the
@@ -56,7 +56,7 @@ def add_commands(commands) -> None:
 
     from bimanual.defaults import SPECIFIC_TENSION
 
-    human = commands.add_parser("human", help="the human hand (MyoSuite's MyoHand): seed 000's measures")
+    human = commands.add_parser("human", help="the human hand (MyoSuite's MyoHand): León et al.'s measures")
     sub = human.add_subparsers(dest="human_command", required=True)
     grasp = sub.add_parser("grasp", help="close the MyoHand on an object and evaluate the grasp",
                            description=HUMAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -1,4 +1,4 @@
-"""`bimanual transfer quality`: the hand-to-hand transfer qualities of seed 002."""
+"""`bimanual transfer quality`: the hand-to-hand transfer qualities of the transfer-quality paper."""
 
 from __future__ import annotations
 

@@ -5,11 +5,11 @@ Modules, one concept each:
   cones         friction cones, linearised and exact (closed-form support)
   wrench_space  GWS_S, GWS_F, GWS_U and point sets (OWS) as support functions
   epsilon       Q-epsilon: incremental hull growth, and a plain qhull reference
-  ray_shooting  Q-alpha along a task direction (seed 003, Alg. 1 and 2)
+  ray_shooting  Q-alpha along a task direction (Sundaram et al., Alg. 1 and 2)
   realizable    largest normal force per contact from finger Jacobians and torque limits
   ows           Object Wrench Space and Q-alpha - Q-alpha_OWS
-  metrics       Q_A1..Q_D2 (seed 001) and Q_C3 (seed 000)
-  volume_max    Monte Carlo Volume_max of Q_C2 (seed 000, Appendix 2)
-  normalization thresholds (seed 001 Table 7) and grades (Table 5)
+  metrics       Q_A1..Q_D2 (the characterisation paper) and Q_C3 (León et al.)
+  volume_max    Monte Carlo Volume_max of Q_C2 (León et al., Appendix 2)
+  normalization thresholds (the characterisation paper Table 7) and grades (Table 5)
   analysis      correlation matrices and sensitivity indices SI, GSI, GSI_N
 """

@@ -1,4 +1,4 @@
-"""Analyses of a table of grasps and metrics (seed 001 sections 5-6, seed 000 Table 2).
+"""Analyses of a table of grasps and metrics (the characterisation paper sections 5-6, León et al. Table 2).
 
 * Pearson and Spearman correlation matrices between metrics.
 * Sensitivity: for a reference grasp x_0 and its n_v perturbed variants x_i,
@@ -45,7 +45,7 @@ def correlation_matrices(table: dict[str, np.ndarray]) -> Correlations:
 
 
 def variation_deviation(reference: float, variants) -> float:
-    """sigma_x = (1 / n_v) sqrt(sum_i (x_i - x_0)^2), seed 001 section 6.1."""
+    """sigma_x = (1 / n_v) sqrt(sum_i (x_i - x_0)^2), the characterisation paper section 6.1."""
     variants = np.asarray(variants, dtype=float)
     if variants.ndim != 1 or len(variants) == 0:
         raise InvalidInputError("a reference grasp needs at least one variant")

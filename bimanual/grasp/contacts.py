@@ -48,9 +48,9 @@ class ContactSet:
         torsional_friction: (n,) soft-finger torsional coefficients gamma >= 0 (metres):
             the contact may apply a moment about its normal up to gamma * f_n. 0 = hard finger.
         force_limits: (n,) force limit per contact, newtons: by default the largest
-            **normal** component of the contact force (seed 003 III-B: the realizable normal
+            **normal** component of the contact force (Sundaram et al. III-B: the realizable normal
             force); with ``limit_kind="magnitude"`` the largest force magnitude (the unit-force
-            convention of seeds 000/001, "magnitudes upper-bounded to 1").
+            convention of León et al. and the characterisation paper, "magnitudes upper-bounded to 1").
         actuators: (n,) integer label of the actuator that drives each contact.
         center_of_mass: (3,) the torque reference point c, metres.
         torque_scale: rho in metres, > 0.
@@ -154,7 +154,7 @@ class ContactSet:
 
     @property
     def actuation_matrix(self) -> np.ndarray:
-        """M in {0, 1}^(n_a x n_c) of seed 003: M[a, i] = 1 when actuator a drives contact i."""
+        """M in {0, 1}^(n_a x n_c) of Sundaram et al.: M[a, i] = 1 when actuator a drives contact i."""
         labels = np.unique(self.actuators)
         return (self.actuators[None, :] == labels[:, None]).astype(float)
 
@@ -212,7 +212,7 @@ def default_torque_scale(positions: np.ndarray, center_of_mass: np.ndarray) -> f
     """Default rho (metres) for a contact set alone: the largest distance from c to a contact.
 
     With an object at hand, use the largest distance from c to the object's surface instead
-    (seeds 000, 001); both are reported. Falls back to 1 m when every contact sits on c.
+    (León et al., the characterisation paper); both are reported. Falls back to 1 m when every contact sits on c.
     """
     distance = float(np.max(np.linalg.norm(np.asarray(positions) - center_of_mass, axis=1)))
     return distance if distance > 1e-9 else 1.0

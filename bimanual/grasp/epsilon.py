@@ -5,7 +5,7 @@ and 0 otherwise (no force closure). Two ways to get it:
 
 * :func:`epsilon_incremental` grows an inner hull P of K with support queries along the normal
   of P's weakest facet until that facet also supports K (in the spirit of the incremental GWS
-  algorithm, seed 003 ref. [16]). P is inside K, so its weakest facet offset b is a lower bound;
+  algorithm, Sundaram et al. ref. [16]). P is inside K, so its weakest facet offset b is a lower bound;
   when h_K(u) = b the bound is tight. For linearised cones K is a polytope and the loop ends
   exactly at a vertex set; for exact cones it converges to the tolerance.
 * :func:`epsilon_qhull` takes every point explicitly (qhull), the reference for tests.
@@ -59,7 +59,7 @@ class _InnerHull:
     outward unit normals and offsets. A new point removes the facets it sees and joins the
     horizon, the ridges those facets share with the rest, to itself (compiled:
     :func:`bimanual.grasp.hull_kernels.insert_point`, in arrays with room to grow), instead
-    of a qhull rebuild of every vertex (seed 002's Q_p and the GWS in newtons grow by 1-5
+    of a qhull rebuild of every vertex (the transfer-quality paper's Q_p and the GWS in newtons grow by 1-5
     vertices a step on hulls of thousands of facets). An insertion whose result is not a
     closed hull with every vertex beneath every new facet (rounding on a nearly flat horizon)
     falls back to a qhull rebuild, as does qhull's own refusal (then with joggled input,

@@ -1,6 +1,6 @@
-"""The ten quality metrics of seed 001 (Table 1, Appendix A) and Q_C3 of seed 000 (eq. 9).
+"""The ten quality metrics of the characterisation paper (Table 1, Appendix A) and Q_C3 of León et al. (eq. 9).
 
-Each metric is given in the normalised form of seed 001's Table 1 (best value 1 where the
+Each metric is given in the normalised form of the characterisation paper's Table 1 (best value 1 where the
 seed defines one). Metrics that need a hand take its data as inputs: Q_B2 needs Area_max,
 Q_D1 the joint values and limits, Q_D2 the hand Jacobian.
 
@@ -23,13 +23,13 @@ from bimanual.grasp.wrench_space import GraspWrenchSpace, contact_wrench_generat
 from bimanual.spatial import skew
 
 METRIC_NAMES = ("Q_A1", "Q_A2", "Q_A3", "Q_B1", "Q_B2", "Q_B3", "Q_C1", "Q_C2", "Q_C3", "Q_D1", "Q_D2")
-"""Seed 001's ten metrics and seed 000's Q_C3, in the seeds' order."""
+"""The characterisation paper's ten metrics and León et al.'s Q_C3, in the papers' order."""
 
 STANDARD_GRAVITY = 9.80665
 """m/s^2, for the weight of an object."""
 
 VOLUME_MAX_SEED_000 = 0.7673
-"""Volume_max of Q_C2 found by seed 000 (Appendix 2, 40 million Monte Carlo iterations)."""
+"""Volume_max of Q_C2 found by León et al. (Appendix 2, 40 million Monte Carlo iterations)."""
 
 
 def grasp_matrix(contacts: ContactSet) -> np.ndarray:
@@ -73,11 +73,11 @@ def q_b1(contacts: ContactSet, distance_max: float | None = None) -> float:
 
 
 def grasp_polygon(points: np.ndarray, plane_points: tuple[int, int, int] = (0, 1, 2)) -> np.ndarray:
-    """The grasp polygon in 2D, (k, 2) vertices in counter-clockwise order (seed 001, eq. 8).
+    """The grasp polygon in 2D, (k, 2) vertices in counter-clockwise order (the characterisation paper, eq. 8).
 
     Args:
         points: (n, 3) one contact point per finger, metres.
-        plane_points: the three fingers whose points span the plane (seed 000: thumb, index,
+        plane_points: the three fingers whose points span the plane (León et al.: thumb, index,
             middle; the callers put the hand's chosen fingers first). The other points are
             projected onto it perpendicularly and the polygon is the convex hull of all.
 
@@ -161,7 +161,7 @@ def q_b3(finger_points: np.ndarray) -> float:
 
 
 def unit_force_contacts(contacts: ContactSet) -> ContactSet:
-    """The contacts with unit force magnitudes, as the Group C metrics assume (seed 001,
+    """The contacts with unit force magnitudes, as the Group C metrics assume (the characterisation paper,
     Appendix A: "magnitudes upper-bounded to 1"), whatever limits the contact set carries."""
     return contacts.with_force_limits(np.ones(contacts.count), limit_kind="magnitude")
 
@@ -220,7 +220,7 @@ def least_normal_force(contacts: ContactSet, external_wrench, edges: int = 8) ->
 
     LP over the linearised cones' edge magnitudes a >= 0: the contact forces are
     f_i = sum_k a_ik e_ik, their wrench G f must cancel w_o (force N, torque N m about c),
-    and sum_i f_i . n_i is minimised. Force limits are not applied (seed 000, eq. 9).
+    and sum_i f_i . n_i is minimised. Force limits are not applied (León et al., eq. 9).
     Returns inf when no contact forces can balance w_o. Solved by :mod:`bimanual.grasp.simplex`
     (scipy's HiGHS when its pivots do not settle).
     """
@@ -245,7 +245,7 @@ def least_normal_force(contacts: ContactSet, external_wrench, edges: int = 8) ->
 def q_c3(contacts: ContactSet, external_wrench, edges: int = 8) -> float:
     """Q_C3 = 1 / (least total normal force balancing w_o), 1/N; 0 when it cannot be balanced.
 
-    Seed 000 writes min 1 / sum f_n over the forces that resist w_o: the forces are those of
+    León et al. writes min 1 / sum f_n over the forces that resist w_o: the forces are those of
     least total normal force, so Q_C3 is the inverse of that total.
     """
     total = least_normal_force(contacts, external_wrench, edges)
@@ -263,7 +263,7 @@ def q_d1(joints, reference, lower, upper) -> float:
 
 
 def q_d2(contacts: ContactSet, hand_jacobian) -> float:
-    """sigma_min(H) / sigma_max(H), H = (G^+)^T J_h (seed 000, eq. 16).
+    """sigma_min(H) / sigma_max(H), H = (G^+)^T J_h (León et al., eq. 16).
 
     Args:
         hand_jacobian: J_h (3n, q) (4n with soft fingers), contact velocities of the hand
@@ -285,7 +285,7 @@ def contact_set_metrics(contacts: ContactSet, edges: int = 8, volume_max: float 
     Args:
         contacts: the contact set (its force limits are not used: Group C takes unit forces).
         edges: friction cone edges.
-        volume_max: Volume_max of Q_C2 (the hand's own, or seed 000's 0.7673).
+        volume_max: Volume_max of Q_C2 (the hand's own, or León et al.'s 0.7673).
         distance_max: of Q_B1, m; defaults to the torque scale rho (the largest distance from
             c to the object's surface when the contact set came with an object).
         epsilon_s: the unit-force GWS_S epsilon of :func:`unit_epsilon_s`, when the caller has it.

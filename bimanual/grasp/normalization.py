@@ -1,4 +1,4 @@
-"""Normalisation thresholds and grades of the quality metrics (seed 001, section 4).
+"""Normalisation thresholds and grades of the quality metrics (the characterisation paper, section 4).
 
 Q_N = (Q - T_min) / (T_max - T_min) (eq. 1) with thresholds from one of three methods:
 "full_range" (min, max), "soft_statistics" (mean - sd, mean + sd) or "percentiles"
@@ -18,7 +18,7 @@ from bimanual.errors import InvalidInputError
 METHODS = ("full_range", "soft_statistics", "percentiles")
 GRADES = ("bad", "fair", "good", "great")
 
-# Seed 001, Table 7: median, mean, sd, min, max, 10th and 90th percentiles per metric.
+# The characterisation paper, Table 7: median, mean, sd, min, max, 10th and 90th percentiles per metric.
 TABLE_7 = {
     "Q_A1": (0.3137, 0.4218, 0.3747, 0.0000, 1.8773, 0.0398, 0.9820),
     "Q_A2": (3.4270, 12.9225, 24.4199, 0.0000, 735.5761, 0.0671, 35.6456),
@@ -32,7 +32,7 @@ TABLE_7 = {
     "Q_D2": (0.0021, 0.0528, 0.1381, 0.0000, 0.9954, 0.0000, 0.1839),
 }
 
-# Seed 001, Table 5: the fair/good boundary of the normalised value per metric.
+# The characterisation paper, Table 5: the fair/good boundary of the normalised value per metric.
 TABLE_5_FAIR_GOOD = {
     "Q_A1": 0.2887, "Q_A2": 0.0944, "Q_A3": 0.3018, "Q_B1": 0.6103, "Q_B2": 0.3092,
     "Q_B3": 0.4679, "Q_C1": 0.1684, "Q_C2": 0.1886, "Q_D1": 0.3015, "Q_D2": 0.0147,

@@ -1,7 +1,7 @@
-"""The Object Wrench Space and the OWS-relative quality of seed 003 (Alg. 1 and 2).
+"""The Object Wrench Space and the OWS-relative quality of Sundaram et al. (Alg. 1 and 2).
 
 The OWS is the convex hull of the wrenches of unit normal forces at every potential contact
-point on the object's surface, ``(n_i, (p_i - c) x n_i / rho)`` (seed 003); seed 002's lets
+point on the object's surface, ``(n_i, (p_i - c) x n_i / rho)`` (Sundaram et al.); the transfer-quality paper's lets
 each point push with a unit force anywhere in its friction cone. Ray shooting in it gives
 Q-alpha_OWS, the largest wrench along a direction that some normal push on the object could
 cause; the seed's grasp quality is Q-alpha - Q-alpha_OWS.
@@ -20,7 +20,7 @@ def object_wrenches(points, normals, center_of_mass, torque_scale: float, fricti
                     edges: int = 8) -> np.ndarray:
     """Unit-force wrenches of surface points: (N, 6) of normal pushes, or, given a friction
     coefficient, (N, edges, 6) of unit forces along the edges of each point's linearised
-    friction cone (seed 002's OWS, as Simox builds it).
+    friction cone (the transfer-quality paper's OWS, as Simox builds it).
 
     Args:
         points: (N, 3) surface points, metres, object frame.
@@ -52,7 +52,7 @@ def object_wrenches(points, normals, center_of_mass, torque_scale: float, fricti
 def object_wrench_space(points, normals, center_of_mass, torque_scale: float, friction: float | None = None,
                         edges: int = 8) -> PointSet:
     """The OWS as a support object (the zero push is included: the origin is in it); normal
-    pushes (seed 003), or unit forces in friction cones given ``friction`` (seed 002)."""
+    pushes (Sundaram et al.), or unit forces in friction cones given ``friction`` (the transfer-quality paper)."""
     wrenches = object_wrenches(points, normals, center_of_mass, torque_scale, friction, edges)
     return PointSet(wrenches.reshape(-1, 6), include_origin=True)
 

@@ -1,5 +1,5 @@
 """Q-alpha of many grasp pairs at once: the ray shooting of :mod:`bimanual.grasp.ray_shooting`
-compiled, over GWS_U of two hands together (seed 003, III-C, with the block actuation matrix).
+compiled, over GWS_U of two hands together (Sundaram et al., III-C, with the block actuation matrix).
 
 A hand's GWS_U with linearised cones is a Minkowski sum over its actuators a of
 conv({0} U G_a), G_a the primitive wrenches of the contacts a drives, so its support along u

@@ -1,4 +1,4 @@
-"""Q-alpha: the largest wrench a grasp resists along a task direction (seed 003, III-C).
+"""Q-alpha: the largest wrench a grasp resists along a task direction (Sundaram et al., III-C).
 
 Q-alpha is the largest s >= 0 with s d/|d| in the wrench space K. The enhanced ray-shooting
 algorithm (Alg. 1 and 2, eqs. 4-16) keeps a simplex V of points of K crossed by the ray,

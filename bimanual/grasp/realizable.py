@@ -1,4 +1,4 @@
-"""Realizable contact forces from the hand Jacobian and the joint and motor limits (seed 003,
+"""Realizable contact forces from the hand Jacobian and the joint and motor limits (Sundaram et al.,
 III-B, made exact for contact patches and coupled motors).
 
 A hand's forces are bounded by its **torque constraints**: each joint no motor drives,

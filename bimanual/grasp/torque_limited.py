@@ -1,5 +1,5 @@
 """Q-alpha as the joints bound it: the torque-limited linear program (the reference for
-seed 003's GWS_U with realizable forces, see bimanual.grasp.realizable).
+Sundaram et al.'s GWS_U with realizable forces, see bimanual.grasp.realizable).
 
 For one or more hands, the largest s >= 0 such that contact forces f_i inside linearised
 friction cones (edges e_ik with unit normal component, f_i = sum_k lam_ik e_ik, lam >= 0)

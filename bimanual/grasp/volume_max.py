@@ -1,4 +1,4 @@
-"""Volume_max of Q_C2 by the Monte Carlo method of seed 000 (Appendix 2) and seed 001 (A.0.8).
+"""Volume_max of Q_C2 by the Monte Carlo method of León et al. (Appendix 2) and the characterisation paper (A.0.8).
 
 Contacts sit at fixed points on the boundary of the cube [-1, 1]^3 (the seeds found the volume
 largest there), and every iteration draws random unit normals by the seeds' parametrisation
@@ -6,8 +6,8 @@ n = (n_x, sqrt(1 - n_x^2) cos t, sqrt(1 - n_x^2) sin t), n_x ~ U[-1, 1], t ~ U[0
 (uniform on the sphere, eqs. 16-19). The GWS_S of those contacts (unit force magnitudes,
 linearised friction cones) has a 6D volume; Volume_max is the largest seen.
 
-The seeds leave parts of the set-up open: seed 000 writes rho = cbrt(3) "from the centre of
-the cube to one of the corners" (which is sqrt(3), the value seed 001 writes), and neither
+The papers leave parts of the set-up open: León et al. writes rho = cbrt(3) "from the centre of
+the cube to one of the corners" (which is sqrt(3), the value the characterisation paper writes), and neither
 gives the contact points (a figure), the friction or the cone model. A
 :class:`VolumeMaxSetup` names one reading; ``scripts/reproduce_volume_max.py`` compares them.
 Besides the Monte Carlo estimate, :func:`climb_volume_max` climbs from the best random
@@ -67,7 +67,7 @@ class VolumeMaxSetup:
 
 def corners_setup(contacts: int, torque_scale: float = np.sqrt(3.0), friction: float = 0.4,
                   edges: int = 8) -> VolumeMaxSetup:
-    """``contacts`` contacts at cube corners (a tetrahedron first), seed 001's rho and mu."""
+    """``contacts`` contacts at cube corners (a tetrahedron first), the characterisation paper's rho and mu."""
     if not 1 <= contacts <= len(CUBE_CORNERS):
         raise InvalidInputError(f"contacts must be 1..{len(CUBE_CORNERS)} (one per cube corner)")
     return VolumeMaxSetup(CUBE_CORNERS[:contacts], float(torque_scale), float(friction), int(edges),

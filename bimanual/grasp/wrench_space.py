@@ -1,4 +1,4 @@
-"""Grasp wrench spaces represented by their support functions (seed 003, section III-A).
+"""Grasp wrench spaces represented by their support functions (Sundaram et al., section III-A).
 
 Each contact i gives a convex wrench set W_i containing the origin:
 ``W_i = {(f, (r_i x f + lam n_i) / rho) : f in s_i F_i, |lam| <= gamma_i f.n_i}``
@@ -42,7 +42,7 @@ class Support(Protocol):
 
 
 class PointSet:
-    """conv(points): the support is a max over the points (e.g. the OWS of seed 003)."""
+    """conv(points): the support is a max over the points (e.g. the OWS of Sundaram et al.)."""
 
     def __init__(self, points: np.ndarray, include_origin: bool = False):
         points = np.asarray(points, dtype=float)

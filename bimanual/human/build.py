@@ -10,7 +10,7 @@ same guarantees as the robot builds.
 
 Each contact carries its realizable normal force (N): the largest normal force the muscles
 can press that contact alone with (0 <= F <= F_max, the joints on a limit of their range
-holding what they can), like a robot hand's torque-limited force (seed 003 III-B). A contact
+holding what they can), like a robot hand's torque-limited force (Sundaram et al. III-B). A contact
 no thumb or finger joint moves (the palm) is passive, with none.
 """
 

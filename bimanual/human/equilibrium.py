@@ -1,9 +1,9 @@
 """The forces of a human grasp: contact forces and muscle tensions that hold the object and
-the hand in static equilibrium (seed 000 §2.3), and the two measures that need them.
+the hand in static equilibrium (León et al. §2.3), and the two measures that need them.
 
 Unknowns: per contact the force on the object as a non-negative combination of its linearised
 friction cone's unit edges (friction mu), and a torsional moment about its normal bounded by
-the soft-finger model |tau_n| <= gamma f_n (seed 000 §2.3.2: human fingertips conform, so a
+the soft-finger model |tau_n| <= gamma f_n (León et al. §2.3.2: human fingertips conform, so a
 contact also resists turning about its normal; gamma, m, a torsional friction length); and
 the tensions F of the hand's muscles, 0 <= F <= F_max. Equations:
 
@@ -15,7 +15,7 @@ the tensions F of the hand's muscles, 0 <= F <= F_max. Equations:
   size, towards the inside of the range; zero for a joint inside its range). The segments'
   own weight is left out (grams against the object's hundreds).
 
-Q_C3 (seed 000 eq. 9) takes the forces of least total normal force (a linear program, HiGHS);
+Q_C3 (León et al. eq. 9) takes the forces of least total normal force (a linear program, HiGHS);
 Q_E1 (eq. 13) the tensions of least sum (F_j / PCSA_j)^2 (a convex quadratic program, Clarabel),
 normalised as Q_E1N = 1 - Q_E1 / (m S_max^2) with S_max the specific tension (the stress a
 muscle bears at F_max, the same for all muscles as the seed assumes).
@@ -30,7 +30,7 @@ import numpy as np
 from bimanual.defaults import CONE_EDGES
 from bimanual.errors import InvalidInputError
 
-SKIN_FRICTION = 0.5            # skin on common objects; seed 000 takes its value from its ref. [29]
+SKIN_FRICTION = 0.5            # skin on common objects; León et al. takes its value from its ref. [29]
 TORSIONAL_LENGTH = 0.005       # m: gamma of |tau_n| <= gamma f_n for a fingertip pad (about its contact radius)
 OBJECT_ROWS = 6                # the equations' first rows: the object's balance; then the hand's joints
 LIMIT_TOLERANCE = 1e-3         # rad: a joint this near a limit of its range rests on it
@@ -146,7 +146,7 @@ class GraspEquations:
 
 
 def least_normal_forces(equations: GraspEquations) -> GraspForces | None:
-    """The equilibrium of least total normal force (seed 000 eq. 9), or None when the muscles
+    """The equilibrium of least total normal force (León et al. eq. 9), or None when the muscles
     cannot hold the object there."""
     from scipy.optimize import linprog
 
@@ -157,7 +157,7 @@ def least_normal_forces(equations: GraspEquations) -> GraspForces | None:
 
 
 def least_fatigue(equations: GraspEquations) -> tuple[GraspForces, np.ndarray] | None:
-    """The equilibrium of least sum (F_j / PCSA_j)^2 (seed 000 eq. 13), a convex QP solved by
+    """The equilibrium of least sum (F_j / PCSA_j)^2 (León et al. eq. 13), a convex QP solved by
     Clarabel (an interior-point solver: the contact forces have no cost, a wide null space that
     first-order solvers such as OSQP crawl through), or None when the muscles cannot hold the
     object; also the solution vector x."""

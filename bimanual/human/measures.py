@@ -1,4 +1,4 @@
-"""Seed 000's twelve measures of a human grasp (Q_A1-3, Q_B1-3, Q_C1-3, Q_D1-2, Q_E1),
+"""León et al.'s twelve measures of a human grasp (Q_A1-3, Q_B1-3, Q_C1-3, Q_D1-2, Q_E1),
 normalised as the seed does, from a closed MyoHand grasp (bimanual.human.closure).
 
 - Groups A, B, C1, C2 and D2 take the contacts as hard fingers with unit forces (the seed's

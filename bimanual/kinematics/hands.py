@@ -3,12 +3,12 @@
 A hand spec (``robots/hands/*.json``) names the example-robot-data model the hand comes from,
 its root frame (the hand frame of ``object_T_hand``), its joints (all other joints of the
 model are locked), its fingers (links and closing joints), the actuation (which joints each
-actuator drives and with which coupling ratio: the actuation matrix M of seed 003 follows
+actuator drives and with which coupling ratio: the actuation matrix M of Sundaram et al. follows
 from it for every grasp), torque limits with their source (per joint, or per motor: see
 below), closing directions, the closure
-rule (seed 001 Table 3), the approach axis and palm point, preshapes, the three fingers whose
-contacts span the grasp polygon's plane and the abduction joints (Q_B2, Q_B3: seed 001 A.0.5),
-and the hand's own Volume_max of Q_C2 (seed 001 A.0.8) with how it was found.
+rule (the characterisation paper Table 3), the approach axis and palm point, preshapes, the three fingers whose
+contacts span the grasp polygon's plane and the abduction joints (Q_B2, Q_B3: the characterisation paper A.0.5),
+and the hand's own Volume_max of Q_C2 (the characterisation paper A.0.8) with how it was found.
 
 Motors. An actuator may be one motor behind a rigid kinematic coupling (a URDF's mimic joints,
 or the Hey5's underactuated fingers, whose virtual joints follow their motor at q_j = q_m / s_j):
@@ -21,7 +21,7 @@ rest), so the joints it drives need no limit of their own.
 Closure rules:
   stop_finger    a contact anywhere on a finger stops all of that finger's closing joints
   stop_proximal  a contact on a link stops that link's joint and the joints before it in its
-                 finger; joints after it keep closing (the OpenRAVE closure of seed 001)
+                 finger; joints after it keep closing (the OpenRAVE closure of the characterisation paper)
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ class HandSpec:
     polygon_fingers: tuple[str, ...] = ()
     abduction_joints: tuple[str, ...] = ()
     volume_max: float = VOLUME_MAX_SEED_000
-    volume_max_source: str = "seed 000, Appendix 2 (0.7673: five contacts, human hand)"
+    volume_max_source: str = "León et al., Appendix 2 (0.7673: five contacts, human hand)"
     limits_source: str = "maker"      # "maker" (a datasheet, see torque_source), "urdf" or "user"
     data: dict = field(default_factory=dict, repr=False, compare=False)   # the JSON it was made from
 

@@ -120,7 +120,7 @@ def document_object_spec(spec, target):
 
 
 def one_hand(left: float, right: float, required: float) -> str | None:
-    """Which hand alone resists the required wrench (seed 003's first question): "left",
+    """Which hand alone resists the required wrench (Sundaram et al.'s first question): "left",
     "right", "either", or None when both are needed."""
     enough = [arm for arm, value in (("left", left), ("right", right)) if value >= required]
     return "either" if len(enough) == 2 else (enough[0] if enough else None)

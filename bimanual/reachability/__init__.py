@@ -1,1 +1,1 @@
-"""Per-arm 6D reachability and capability maps, and their fusion (seed 003, section IV)."""
+"""Per-arm 6D reachability and capability maps, and their fusion (Sundaram et al., section IV)."""

@@ -1,4 +1,4 @@
-"""Fusion of two arms' reachability maps for a bimanual grasp (seed 003, Alg. 3 and 4).
+"""Fusion of two arms' reachability maps for a bimanual grasp (Sundaram et al., Alg. 3 and 4).
 
 Hand poses G_1, G_2 (world_T_tcp of the two hands holding the object) fix the relative pose
 1_T_2 = G_1^-1 G_2. Moving the object moves both hands rigidly:

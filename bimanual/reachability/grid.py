@@ -1,4 +1,4 @@
-"""The 6D discretisation of a workspace: voxels x approach directions x rolls (seed 003, IV).
+"""The 6D discretisation of a workspace: voxels x approach directions x rolls (Sundaram et al., IV).
 
 * Voxels: a cubic grid of side ``voxel`` (m) over given bounds; index (ix, iy, iz) flattened.
 * Directions: ``directions`` unit vectors spread evenly on the sphere (a Fibonacci lattice);

@@ -1,7 +1,7 @@
 """A per-arm reachability map: which (voxel, orientation bin) cells the arm's TCP reaches,
 stored as bits, with the identity of the robot it was built for (HDF5, format version 2).
 
-The reachability index of a voxel is the share of its orientation bins reached (seed 003,
+The reachability index of a voxel is the share of its orientation bins reached (Sundaram et al.,
 IV; Zacharias' capability maps). Queries take TCP poses (N, 4, 4) in the setup's world frame.
 """
 

@@ -1,5 +1,5 @@
 """Pictures of maps: slices of the capability map (reachability index per voxel), like
-seed 003 Fig. 9, and front/side views of a fused map (Figs. 10-11)."""
+Sundaram et al. Fig. 9, and front/side views of a fused map (Figs. 10-11)."""
 
 from __future__ import annotations
 

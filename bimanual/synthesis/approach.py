@@ -1,4 +1,4 @@
-"""Grasp hypotheses from approach rays (seed 001, section 3.4, Table 6).
+"""Grasp hypotheses from approach rays (the characterisation paper, section 3.4, Table 6).
 
 A square grid of spacing delta on each face of the object's bounding box is projected onto
 the surface along the face's inward normal (ray casting). Each surface point gives approach
@@ -23,7 +23,7 @@ ORDERS = ("shuffled", "tilts_in_turn")
 
 @dataclass(frozen=True)
 class ApproachParameters:
-    """Seed 001 Table 6 by default: delta 0.01 m, alpha in [0, pi/3], theta 0.01 and 0.02 m,
+    """The characterisation paper Table 6 by default: delta 0.01 m, alpha in [0, pi/3], theta 0.01 and 0.02 m,
     rolls 0, pi/2, pi, 3pi/2 (the table's 2 pi repeats 0 and is left out). ``order``: the
     enumeration's order (see HypothesisSet), "shuffled" or "tilts_in_turn"."""
 
@@ -57,7 +57,7 @@ class ApproachRay:
 def surface_grid_rays(mesh, delta: float) -> list[ApproachRay]:
     """Approach rays of a delta-spaced grid on the bounding box faces projected onto the mesh
     surface: each ray starts at the surface point and points along the surface's inward
-    normal there (seed 001 3.4: alpha is measured from the surface normal), not along the
+    normal there (the characterisation paper 3.4: alpha is measured from the surface normal), not along the
     projecting face's axis."""
     if not delta > 0:
         raise InvalidInputError("the grid spacing delta must be > 0 (m)")

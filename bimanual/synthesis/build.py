@@ -28,7 +28,7 @@ _WORKER: dict = {}
 def resolve_object(spec):
     """The object of a spec: a catalogue name (see ``bimanual objects list``), a dict
     {"catalogue": name, "friction": mu} for a catalogue object with another friction
-    coefficient (e.g. seed 001's mu = 0.4 for every object), or a dict {"mesh": path, "scale",
+    coefficient (e.g. the characterisation paper's mu = 0.4 for every object), or a dict {"mesh": path, "scale",
     "mass" or "density", "friction", "name"} for a user mesh."""
     from dataclasses import replace
 

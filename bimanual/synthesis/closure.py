@@ -1,4 +1,4 @@
-"""Closing a hand on an object (seed 001, section 3.5), with FCL.
+"""Closing a hand on an object (the characterisation paper, section 3.5), with FCL.
 
 From the preshape, every closing joint moves at the same constant speed in its closing
 direction, scaled by its actuator's coupling ratio (relative to the hand's largest ratio, so

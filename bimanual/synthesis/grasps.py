@@ -1,5 +1,5 @@
-"""Unimanual grasps: close a hypothesis, then evaluate its contacts (seed 001 sections 3.4-3.5,
-seed 003 III-B for the realizable forces and the actuation matrix)."""
+"""Unimanual grasps: close a hypothesis, then evaluate its contacts (the characterisation paper sections 3.4-3.5,
+Sundaram et al. III-B for the realizable forces and the actuation matrix)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from bimanual.synthesis.closure import HandContact, close_hand
 class Grasp:
     """A closed grasp: hypothesis, hand pose, joints, contacts (object frame), force limits (N,
     normal force; 0 for a passive contact), which contacts are passive, force closure, and the
-    metrics (seed 001's Q_*, Q_C3 against the object's weight, and epsilon_F_N / epsilon_U_N
+    metrics (the characterisation paper's Q_*, Q_C3 against the object's weight, and epsilon_F_N / epsilon_U_N
     with realizable forces in newtons)."""
 
     hypothesis: Hypothesis
@@ -97,7 +97,7 @@ def contact_force_limits(hand, q: np.ndarray, object_T_hand: np.ndarray, contact
 
 
 def finger_points(hand, contacts: list[HandContact]) -> np.ndarray:
-    """One point per touching finger for the grasp polygon (seed 001 eq. 8): the mean of the
+    """One point per touching finger for the grasp polygon (the characterisation paper eq. 8): the mean of the
     contacts on the finger's most distal touching link, the hand's plane fingers first
     (``polygon_fingers`` of the spec), then the others in the spec's order; (k, 3), m."""
     points = []
@@ -111,7 +111,7 @@ def finger_points(hand, contacts: list[HandContact]) -> np.ndarray:
 
 
 def open_hand_area(hand) -> float | None:
-    """Area_max of Q_B2 (seed 001, A.0.5): the polygon of the fingertips with the hand open in
+    """Area_max of Q_B2 (the characterisation paper, A.0.5): the polygon of the fingertips with the hand open in
     a plane, its abduction joints at their limits (the combination of lower and upper limits
     with the largest polygon; the other joints at 0 within their limits), m^2; None for hands
     with fewer than three fingers, where the polygon has no area."""

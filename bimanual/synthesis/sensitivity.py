@@ -1,4 +1,4 @@
-"""Sensitivity of the metrics to hand placement errors (seed 001, section 6).
+"""Sensitivity of the metrics to hand placement errors (the characterisation paper, section 6).
 
 Each reference grasp's hand pose is perturbed by Gaussian translations (1 cm) and rotations
 (0.1 rad) about the hand's own axes; the hand is closed again from the same preshape and the

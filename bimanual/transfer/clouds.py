@@ -1,4 +1,4 @@
-"""The point clouds and the box of seed 002, section 4.1: the object P_g, the grasping hand P_h,
+"""The point clouds and the box of the transfer-quality paper, section 4.1: the object P_g, the grasping hand P_h,
 its oriented minimum-volume bounding box MBB-P_h, and the part of the object outside it.
 
 - P_g: n points spread evenly over the object's surface by Poisson-disk sample elimination

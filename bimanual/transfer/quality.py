@@ -1,4 +1,4 @@
-"""The transfer qualities of a grasp (seed 002, sections 3 and 4): how much of the object, and
+"""The transfer qualities of a grasp (the transfer-quality paper, sections 3 and 4): how much of the object, and
 how good a grasp on it, the first hand leaves to a second one.
 
 For a grasp g of the first hand, P_p are the points of the object cloud P_g outside the hand's
@@ -9,7 +9,7 @@ minimum box (:mod:`bimanual.transfer.clouds`), and
 Q is eq. 1, the radius of the largest ball about the origin in a wrench space, computed by the
 project's epsilon (:func:`bimanual.grasp.epsilon.epsilon_incremental`) on the Object Wrench
 Space of eqs. 6-7 (:func:`bimanual.grasp.ows.object_wrench_space`) of P_g (Q_g) and of P_p
-(Q_p). Seed 002 (after Simox, whose quality it uses) lets each point push with a unit force
+(Q_p). The transfer-quality paper (after Simox, whose quality it uses) lets each point push with a unit force
 anywhere in its friction cone, so its OWS is that of all the points as contacts, GWS_S with
 unit forces; Q_i, the grasp's own quality, is the same construction on the grasp's contacts
 (unit force magnitudes, the object's friction, the same cone edges and torque scale rho), so
