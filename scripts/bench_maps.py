@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Reachability map benchmark at the seed's resolution (5 cm voxels, 200 directions, 50 rolls),
-every figure next to the seed 003 figure or the issue's target, from one run.
+every figure next to the Sundaram et al. figure or the issue's target, from one run.
 
 1. Build time and coverage curve of Baxter's arms (cells reached against samples), both arms
    self-collision filtered (as `bimanual maps build` does by default) and the left one

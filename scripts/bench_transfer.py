@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Seed 002's transfer qualities: milliseconds per grasp for all four TQ on one core, at
+"""The transfer-quality paper's transfer qualities: milliseconds per grasp for all four TQ on one core, at
 --points object points (the object's TransferScene, P_g with its OWS and Q_g, built once and
 shared by every grasp, its seconds printed apart), and how close MBB-P_h is to minimal.
 

@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
-"""Seed 000, Appendix 2: Volume_max of Q_C2 by Monte Carlo, next to the paper's 0.7673; and
-seed 001's Volume_max per hand.
+"""León et al., Appendix 2: Volume_max of Q_C2 by Monte Carlo, next to the paper's 0.7673; and
+the characterisation paper's Volume_max per hand.
 
 The paper ran 40 million iterations on a set-up it leaves partly open (see
 bimanual.grasp.volume_max). This script runs each plausible reading: a Monte Carlo of
 --iterations draws, then --climb steps of a random climb from its best normals (the value the
 Monte Carlo approaches with many more draws), and prints both next to 0.7673.
 
-With --hand H it computes that hand's own Volume_max as seed 001 does (contacts at cube
+With --hand H it computes that hand's own Volume_max as the characterisation paper does (contacts at cube
 corners, rho = sqrt(3), mu = 0.4, 8-edge cones, unit forces). The hand's grasps must not hold
 more contacts than the Monte Carlo, or Q_C2 can exceed 1: ours touch over patches (median 10
 contacts a grasp for the Panda gripper, 16 for the Allegro hand), so --contacts defaults to 8,
@@ -37,8 +37,8 @@ from bimanual.progress import Progress  # noqa: E402
 
 CBRT3, SQRT3 = 3.0 ** (1 / 3), 3.0 ** 0.5
 READINGS = {
-    "text rho, seed 001 mu": corners_setup(5, CBRT3, 0.4),
-    "corner rho, seed 001 mu": corners_setup(5, SQRT3, 0.4),
+    "text rho, the characterisation paper mu": corners_setup(5, CBRT3, 0.4),
+    "corner rho, the characterisation paper mu": corners_setup(5, SQRT3, 0.4),
     "text rho, mu 0.5": corners_setup(5, CBRT3, 0.5),
     "text rho, mu 0.5, 16 edges": corners_setup(5, CBRT3, 0.5, 16),
     "corner rho, mu 0.7": corners_setup(5, SQRT3, 0.7),
@@ -72,7 +72,7 @@ def hand_volume_max(name: str, args) -> None:
         data["volume_max"] = {"value": round(climbed, 6), "source": (
             f"scripts/reproduce_volume_max.py --hand {name} --contacts {args.contacts}: {setup.label}, "
             f"contacts at cube corners "
-            f"(seed 001 A.0.8); Monte Carlo {monte_carlo:.4f} after {args.iterations} draws (seed {args.seed}), "
+            f"(the characterisation paper A.0.8); Monte Carlo {monte_carlo:.4f} after {args.iterations} draws (seed {args.seed}), "
             f"then {args.climb} climbing steps")}
         path.write_text(json.dumps(data, indent=2) + "\n")
         print(f"written to {path}")
@@ -83,7 +83,7 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=1000, help="Monte Carlo draws per reading (default 1000)")
     parser.add_argument("--climb", type=int, default=1500, help="climbing steps after the draws (default 1500)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--hand", help="compute this hand's own Volume_max (seed 001) instead")
+    parser.add_argument("--hand", help="compute this hand's own Volume_max (the characterisation paper) instead")
     parser.add_argument("--write", action="store_true", help="with --hand: store it in the hand's file")
     parser.add_argument("--contacts", type=int, default=8, help="with --hand: contacts at cube corners (default 8)")
     args = parser.parse_args()

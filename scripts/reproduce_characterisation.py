@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Seed 001's analyses on our hands and objects, printed next to the paper's values.
+"""The characterisation paper's analyses on our hands and objects, printed next to the paper's values.
 
 1. Variability (Table 7): median, mean, sd, min, max, 10th/90th percentiles per metric.
 2. Correlations (Table 8): Pearson and Spearman between the metrics.
@@ -12,7 +12,7 @@ The grasps are built into --db (kept, so a rerun reuses them). The paper used 7 
 defaults here (--friction; the catalogue's own values stay for planning). They take a few
 minutes on two cores.
 
-Usage: python scripts/reproduce_seed001.py [--db seed001.db] [--grasps 60] [--references 5] [--variations 20]
+Usage: python scripts/reproduce_characterisation.py [--db seed001.db] [--grasps 60] [--references 5] [--variations 20]
                                            [--friction 0.4]
 """
 

@@ -8,7 +8,7 @@ by R^v are different grasps, and the proportion decides between them.
 Ours: Baxter with its own grippers, the reel held 0.25 m above the table in front (the
 pairs that survive the planner's steps 2-6 are the candidates; 10 of them are drawn).
 
-Usage: python scripts/reproduce_seed003_ranking.py [--db bench_plan.db] [--grasps 200] [--seed 0]
+Usage: python scripts/reproduce_bimanual_ranking.py [--db bench_plan.db] [--grasps 200] [--seed 0]
        [--fusion constrained|unconstrained] [--picture seed003_ranking.png]
 """
 

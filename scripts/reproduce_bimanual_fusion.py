@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Seed 003's fusion experiment (Figs. 10-11) on Baxter: a two-hand grasp of the tape reel.
+"""Sundaram et al.'s fusion experiment (Figs. 10-11) on Baxter: a two-hand grasp of the tape reel.
 
 The reel (130 mm across) stands in front of Baxter; the left hand holds its rim on the +y
 side and the right hand on the -y side, both approaching horizontally towards its axis. The
@@ -8,7 +8,7 @@ are fused constrained (R_nt: the reel only translates) and unconstrained (R_n: a
 and the volumes are printed next to the seed's (SpaceJustin: 1.233 and 2.149 m^3). Front and
 side views are written as PNGs.
 
-Usage: python scripts/reproduce_seed003_fusion.py [--center 0.75 0 0.15] [--output seed003_fusion]
+Usage: python scripts/reproduce_bimanual_fusion.py [--center 0.75 0 0.15] [--output seed003_fusion]
 """
 
 from __future__ import annotations

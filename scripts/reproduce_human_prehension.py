@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Seed 000's experiment on the MyoHand: the 50 mm x 200 mm cylinder at 193 g and 464 g,
+"""León et al.'s experiment on the MyoHand: the 50 mm x 200 mm cylinder at 193 g and 464 g,
 twelve grasps, the twelve measures, their correlations next to the paper's Tables 2 and 3,
 and the five aspects of its Fig. 8.
 
@@ -13,7 +13,7 @@ across it ("horizontal") x centred or 70 mm towards an end ("extreme"). The pape
 extensors); the MyoHand has 20 thumb and finger joints (plus 3 of the wrist, held) and 39
 muscle-tendon units with MuJoCo's wrapping paths, so the forces and Q_E1 differ in scale.
 
-Usage: python scripts/reproduce_seed000.py [--picture seed000_aspects.png]
+Usage: python scripts/reproduce_human_prehension.py [--picture seed000_aspects.png]
 """
 
 from __future__ import annotations
@@ -132,7 +132,7 @@ def plot_aspects(rows: list[dict], path: str) -> None:
         axis.set_xticklabels([r["label"].replace(" centre", "").replace(" extreme", "") for r in rows], rotation=90,
                              fontsize=6)
         axis.set_ylim(0, 1)
-    figure.suptitle("Seed 000 Fig. 8 on the MyoHand, 193 g cylinder (blue: centred, red: extreme)")
+    figure.suptitle("León et al. Fig. 8 on the MyoHand, 193 g cylinder (blue: centred, red: extreme)")
     figure.tight_layout()
     figure.savefig(path, dpi=120)
 

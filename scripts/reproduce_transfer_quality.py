@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Seed 002, section 6 (Tables 1 and 2, Fig. 7): do the transfer qualities of a right-hand
+"""The transfer-quality paper, section 6 (Tables 1 and 2, Fig. 7): do the transfer qualities of a right-hand
 grasp predict how good a left-hand grasp can still be made?
 
 Per object (detergent bottle, coffee mug, cookie box, feeding bottle, milk box): 30 grasps of
@@ -25,7 +25,7 @@ project's TQ do not use it; it shows how much of the gap to the paper's figures 
 (contacts), their centroid outside it (centroid), the two hands' boxes apart (boxes), or the two
 hands' bodies apart (hands).
 
-Usage: python scripts/reproduce_seed002.py [--db seed002.db] [--right 30] [--left 500] [--points 5000]
+Usage: python scripts/reproduce_transfer_quality.py [--db seed002.db] [--right 30] [--left 500] [--points 5000]
        [--objects detergent_bottle,...] [--picture seed002.png] [--compatible box] [--simox]
        [--simox-points 300]
 """
