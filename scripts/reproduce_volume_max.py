@@ -91,7 +91,7 @@ def main() -> None:
         hand_volume_max(args.hand, args)
         return
     rows = [(name, setup, *estimate(setup, args.iterations, args.climb, args.seed)) for name, setup in READINGS.items()]
-    print(f"\nseed 000's Volume_max = {VOLUME_MAX_SEED_000} after 40,000,000 draws; unit forces, normals by eqs. 16-19; "
+    print(f"\nLeón et al.'s Volume_max = {VOLUME_MAX_SEED_000} after 40,000,000 draws; unit forces, normals by eqs. 16-19; "
           f"corners {CUBE_CORNERS[:5].tolist()}")
     print(f"{'reading':34}{'set-up':44}{'MC max':>9}{'climbed':>9}{'/ paper':>9}")
     for name, setup, monte_carlo, climbed, _ in rows:
