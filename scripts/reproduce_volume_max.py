@@ -30,7 +30,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bimanual.grasp.metrics import VOLUME_MAX_SEED_000  # noqa: E402
+from bimanual.grasp.metrics import VOLUME_MAX_HUMAN_HAND  # noqa: E402
 from bimanual.grasp.volume_max import (CUBE_CORNERS, CUBE_FACE_CENTRES, VolumeMaxSetup,  # noqa: E402
                                        climb_volume_max, corners_setup, monte_carlo_volume_max)
 from bimanual.progress import Progress  # noqa: E402
@@ -91,14 +91,14 @@ def main() -> None:
         hand_volume_max(args.hand, args)
         return
     rows = [(name, setup, *estimate(setup, args.iterations, args.climb, args.seed)) for name, setup in READINGS.items()]
-    print(f"\nLeón et al.'s Volume_max = {VOLUME_MAX_SEED_000} after 40,000,000 draws; unit forces, normals by eqs. 16-19; "
+    print(f"\nLeón et al.'s Volume_max = {VOLUME_MAX_HUMAN_HAND} after 40,000,000 draws; unit forces, normals by eqs. 16-19; "
           f"corners {CUBE_CORNERS[:5].tolist()}")
     print(f"{'reading':34}{'set-up':44}{'MC max':>9}{'climbed':>9}{'/ paper':>9}")
     for name, setup, monte_carlo, climbed, _ in rows:
-        print(f"{name:34}{setup.label:44}{monte_carlo:>9.4f}{climbed:>9.4f}{climbed / VOLUME_MAX_SEED_000:>9.3f}")
-    name, setup, _, climbed, _ = min(rows, key=lambda row: abs(np.log(row[3] / VOLUME_MAX_SEED_000)))
+        print(f"{name:34}{setup.label:44}{monte_carlo:>9.4f}{climbed:>9.4f}{climbed / VOLUME_MAX_HUMAN_HAND:>9.3f}")
+    name, setup, _, climbed, _ = min(rows, key=lambda row: abs(np.log(row[3] / VOLUME_MAX_HUMAN_HAND)))
     print(f"closest to the paper: {name} ({setup.label}): {climbed:.4f}, "
-          f"{100 * (climbed / VOLUME_MAX_SEED_000 - 1):+.1f} %")
+          f"{100 * (climbed / VOLUME_MAX_HUMAN_HAND - 1):+.1f} %")
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ METRIC_NAMES = ("Q_A1", "Q_A2", "Q_A3", "Q_B1", "Q_B2", "Q_B3", "Q_C1", "Q_C2", 
 STANDARD_GRAVITY = 9.80665
 """m/s^2, for the weight of an object."""
 
-VOLUME_MAX_SEED_000 = 0.7673
+VOLUME_MAX_HUMAN_HAND = 0.7673
 """Volume_max of Q_C2 found by León et al. (Appendix 2, 40 million Monte Carlo iterations)."""
 
 
@@ -210,7 +210,7 @@ def inner_contacts(contacts: ContactSet) -> np.ndarray:
     return inner
 
 
-def q_c2(contacts: ContactSet, edges: int = 8, volume_max: float = VOLUME_MAX_SEED_000) -> float:
+def q_c2(contacts: ContactSet, edges: int = 8, volume_max: float = VOLUME_MAX_HUMAN_HAND) -> float:
     """Volume(GWS_S) / Volume_max (eq. 15; Volume_max by Monte Carlo, see volume_max)."""
     return gws_volume(contacts, edges) / float(volume_max)
 
@@ -277,7 +277,7 @@ def q_d2(contacts: ContactSet, hand_jacobian) -> float:
     return float(singular[-1] / singular[0]) if singular[0] > 0 else 0.0
 
 
-def contact_set_metrics(contacts: ContactSet, edges: int = 8, volume_max: float = VOLUME_MAX_SEED_000,
+def contact_set_metrics(contacts: ContactSet, edges: int = 8, volume_max: float = VOLUME_MAX_HUMAN_HAND,
                         distance_max: float | None = None, epsilon_s: float | None = None,
                         finger_points: np.ndarray | None = None, fingers: int | None = None) -> dict[str, float]:
     """The metrics that a contact set alone defines: Q_A1..3, Q_B1, Q_B3, Q_C1, Q_C2.

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from bimanual.errors import InvalidInputError
-from bimanual.grasp.metrics import VOLUME_MAX_SEED_000
+from bimanual.grasp.metrics import VOLUME_MAX_HUMAN_HAND
 from bimanual.resources import data_folder
 
 CLOSURE_RULES = ("stop_finger", "stop_proximal")
@@ -71,7 +71,7 @@ class HandSpec:
     motors: dict[str, tuple[str, float]] = field(default_factory=dict)  # {actuator: (motor joint, limit)}
     polygon_fingers: tuple[str, ...] = ()
     abduction_joints: tuple[str, ...] = ()
-    volume_max: float = VOLUME_MAX_SEED_000
+    volume_max: float = VOLUME_MAX_HUMAN_HAND
     volume_max_source: str = "León et al., Appendix 2 (0.7673: five contacts, human hand)"
     limits_source: str = "maker"      # "maker" (a datasheet, see torque_source), "urdf" or "user"
     data: dict = field(default_factory=dict, repr=False, compare=False)   # the JSON it was made from
