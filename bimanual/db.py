@@ -135,8 +135,13 @@ class GraspDatabase:
 
     @contextmanager
     def transaction(self):
-        with self.connection:
-            yield self.connection
+        """One transaction: committed whole, or (a full disk, a file turned read-only) rolled back
+        and refused in one line, the database as it was before it."""
+        try:
+            with self.connection:
+                yield self.connection
+        except sqlite3.OperationalError as error:
+            raise DatabaseError(f"{self.path}: cannot write ({error}); is the disk full or the file read-only?") from None
 
     # -- identities --------------------------------------------------------------------
     def register_object(self, name: str, mass: float, center_of_mass, friction: float, torque_scale: float,

@@ -266,3 +266,31 @@ def test_the_readmes_analysis_example_runs_as_written(capsys):
     exec(compile(example, "README.md", "exec"), {})
     printed = capsys.readouterr().out
     assert printed.startswith("Q-epsilon") and "holds" in printed
+
+
+def test_a_file_system_refusal_is_one_line(tmp_path, capsys, monkeypatch):
+    """The disk says no while an output is written (here: no room for its temporary file):
+    one line naming the file, exit 2, no traceback, and no output left behind."""
+    import errno
+    import tempfile
+
+    import numpy as np
+
+    from bimanual.cli import main
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.reachability.build import arm_identity
+    from bimanual.reachability.grid import OrientationBins, VoxelGrid
+    from bimanual.reachability.maps import ReachabilityMap
+
+    source = tmp_path / "tiny.h5"
+    ReachabilityMap.empty(arm_identity(robot_setup("baxter"), "left"), VoxelGrid(np.zeros(3), 0.5, (2, 2, 2)),
+                          OrientationBins(4, 2)).save(source)
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "out.h5"))
+
+    monkeypatch.setattr(tempfile, "mkstemp", full)
+    assert main(["maps", "export", str(source), "--reuleaux", str(tmp_path / "out.h5")]) == 2
+    message = capsys.readouterr().err.strip()
+    assert message == f"bimanual: error: {tmp_path / 'out.h5'}: No space left on device"
+    assert not (tmp_path / "out.h5").exists()

@@ -70,5 +70,9 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except OSError as error:                     # the file system said no: a full disk, no permission, ...
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"bimanual: error: {where}{error.strerror or error}", file=sys.stderr)
+        return 2
 
 
