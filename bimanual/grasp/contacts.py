@@ -196,7 +196,8 @@ class ContactSet:
         rotation = np.asarray(rotation, dtype=float)
         translation = np.asarray(translation, dtype=float)
         return self._changed(positions=self.positions @ rotation.T + translation, normals=self.normals @ rotation.T,
-                             center_of_mass=rotation @ self.center_of_mass + translation)
+                             center_of_mass=rotation @ self.center_of_mass + translation,
+                             edge_limits=None)      # a cone's edges are laid out in world axes: not moved along
 
     def _changed(self, **changes) -> "ContactSet":
         """This contact set with some of :meth:`create`'s arguments changed, validated again."""

@@ -205,7 +205,7 @@ def _shoot(gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, direction
         projection = _support(normal, gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, point,
                               best_value, best_index)
         if projection - 1.0 <= tolerance:
-            return value if _certified(inverse, x, value, normal, direction) else FAILED
+            return value if _certified(vertices, inverse, x, value, direction) else FAILED
         inverse = _replace(vertices, inverse, j, point.copy())
         if inverse.shape[0] != 7:
             return FAILED
@@ -213,14 +213,29 @@ def _shoot(gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, direction
 
 
 @njit(cache=True, nogil=True)
-def _certified(inverse, x, value, normal, direction):
-    """Whether s = value is exact: s d inside the simplex (its barycentric coordinates
-    inverse[:, 6] + s x >= 0: a lower bound) and on the supporting facet (s u . d = 1: an upper
-    bound). An ill-conditioned simplex fails it and goes to column generation."""
+def _certified(vertices, inverse, x, value, direction):
+    """Whether s = value is exact. The support query bounded the set by the facet's plane (an
+    upper bound); s d is a point of the set only where the simplex's vertices themselves hold
+    it: barycentric weights inverse[:, 6] + s x >= 0, summing to 1, that rebuild s d from the
+    vertices (a lower bound, checked on them, not on the drifting inverse). A simplex that
+    fails goes to column generation."""
+    weights = np.empty(7)
+    total = 0.0
     for k in range(7):
-        if inverse[k, 6] + value * x[k] < -1e-9:
+        weights[k] = inverse[k, 6] + value * x[k]
+        if weights[k] < -1e-9:
             return False
-    return value >= 0.0 and abs(value * np.dot(normal, direction) - 1.0) <= 1e-6
+        total += weights[k]
+    if value < 0.0 or abs(total - 1.0) > 1e-9:
+        return False
+    scale = max(np.max(np.abs(vertices)), abs(value), 1e-300)
+    for c in range(6):
+        rebuilt = 0.0
+        for k in range(7):
+            rebuilt += weights[k] * vertices[k, c]
+        if abs(rebuilt - value * direction[c]) > 1e-9 * scale:
+            return False
+    return True
 
 
 @njit(cache=True, nogil=True, parallel=True)

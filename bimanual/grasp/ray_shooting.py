@@ -153,6 +153,14 @@ def _replace_vertex(vertices: np.ndarray, inverse: np.ndarray, j: int, point: np
     return vertices, inverse - moved[:, None] * (inverse[j] / denominator)[None, :]
 
 
+def in_simplex(vertices: np.ndarray, weights: np.ndarray, point: np.ndarray, tolerance: float = 1e-9) -> bool:
+    """Whether ``point`` is the convex combination ``weights`` (>= 0, summing to 1) of the
+    simplex's ``vertices`` (d + 1, d), checked on the vertices to ``tolerance`` (relative)."""
+    scale = max(float(np.max(np.abs(vertices))), float(np.max(np.abs(point))), 1e-300)
+    return bool(np.all(weights >= -tolerance) and abs(weights.sum() - 1.0) <= tolerance
+                and np.max(np.abs(weights @ vertices - point)) <= tolerance * scale)
+
+
 def _ray_shoot_simplex(space: Support, direction: np.ndarray, tolerance: float,
                        max_iterations: int) -> RayResult:
     vertices, inverse, pivots = _simplex_around_origin(space, direction, tolerance, max_pivots=100)
@@ -175,11 +183,11 @@ def _ray_shoot_simplex(space: Support, direction: np.ndarray, tolerance: float,
         normal = -row[:dimension] / row[dimension]                 # eq. 13: u . a_k = 1 on facet j
         projection, point = space.support(normal[None])            # eq. 16
         if projection[0] - 1.0 <= tolerance:                       # eq. 15
-            # exact only where s d lies in the simplex (a lower bound) and on the supporting
-            # facet (an upper bound); an ill-conditioned simplex fails it: let the LP decide
-            if np.any(inverse[:, dimension] + value * x < -1e-9) or value < 0 \
-                    or abs(value * float(normal @ direction) - 1.0) > 1e-6:
-                raise _OriginNotInside
+            # the support query bounds K by u . w <= 1 + tol (an upper bound); s d is a point of
+            # K only where the vertices themselves hold it (a lower bound): checked on them, not
+            # on the inverse, which Sherman-Morrison updates may have let drift
+            if not in_simplex(vertices, inverse[:, dimension] + value * x, value * direction):
+                raise _OriginNotInside                             # let the LP decide
             return RayResult(value, normal, iteration + pivots, "simplex")
         vertices, inverse = _replace_vertex(vertices, inverse, j, point[0])   # eq. 14
     raise _OriginNotInside                  # no supporting facet in max_iterations (cycling): let the LP decide

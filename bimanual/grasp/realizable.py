@@ -33,6 +33,8 @@ import numpy as np
 
 from bimanual.errors import InvalidInputError
 
+# Contacts are hard fingers for the joints: a soft finger's torsional moment would load them
+# through the rotational Jacobian, which these limits leave out (the planner's contacts have none).
 UNLOADED = 1e-6
 """A contact whose unit normal push loads no torque row by more than this (N m per N, or N per
 N on a prismatic joint: a lever under a micrometre) is **passive**: it can only react."""

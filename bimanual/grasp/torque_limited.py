@@ -8,7 +8,8 @@ torque row of every hand stays within its limit: ``|r^T sum_i J_i^T f_i| <= limi
 hand's rows involve only its own contacts (a block actuation). Passive contacts (pushing no
 joint) are left out, as in the wrench spaces in newtons. Exact but slow (one LP per grasp or
 pair, about a millisecond each); the planner uses the ray shooting of GWS_U, which never
-exceeds it.
+exceeds it. Contacts are hard fingers here: a soft finger's torsional moment, which needs
+the rotational Jacobian to load the joints, is not counted.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bimanual.defaults import CONE_EDGES
 from bimanual.errors import InvalidInputError
 from bimanual.grasp.cones import linearized_cone_edges
 from bimanual.grasp.contacts import ContactSet
@@ -35,7 +37,7 @@ class JointLimitedContacts:
     limits: np.ndarray
 
 
-def torque_limited_q_alpha(hands: list[JointLimitedContacts], direction, edges: int = 8) -> float:
+def torque_limited_q_alpha(hands: list[JointLimitedContacts], direction, edges: int = CONE_EDGES) -> float:
     """The largest wrench (N, torques scaled by rho) along ``direction`` (6,) that the hands'
     contact forces resist with every joint and motor within its limit; inf when the program
     is unbounded (a force no joint feels), 0 when only s = 0 is feasible."""

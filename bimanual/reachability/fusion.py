@@ -126,7 +126,7 @@ class FusionMaps:
         words = self.columns[0].column_shape[2]
         bits = np.zeros(64 * words, dtype=np.uint8)
         bits[:nz] = centres > floor
-        return np.packbits(bits, bitorder="little").view(np.uint64).copy()
+        return np.packbits(bits, bitorder="little").view("<u8").astype(np.uint64)
 
     def _volumes(self, counts: np.ndarray) -> PairVolumes:
         cell = self.first.grid.voxel ** 3

@@ -92,7 +92,7 @@ def contact_force_limits(hand, q: np.ndarray, object_T_hand: np.ndarray, contact
         arguments = (normals[~passive], jacobians[~passive], friction, rows, row_limits)
         limits[~passive] = realizable_normal_forces(*arguments)
         edge_limits[~passive] = edge_normal_force_limits(*arguments, CONE_EDGES)
-    groups = budget_groups((cone_loads_ > UNLOADED_TORQUE) & ~passive[:, None])
+    groups = budget_groups((cone_loads_ > 0.0) & ~passive[:, None])    # any load shares the row's budget
     return ContactLimits(limits, passive, groups, jacobians.reshape(-1, hand.model.nv), edge_limits)
 
 
