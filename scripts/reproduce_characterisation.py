@@ -93,6 +93,7 @@ def main() -> None:
     print(f"\n3. Sensitivity: {args.references} references x {args.variations} variants per hand and object "
           "(1 cm, 0.1 rad)")
     si_per_object = {m: [] for m in METRICS}
+    printed_per_object = {m: [] for m in METRICS}
     generated = kept = 0
     rng = np.random.default_rng(args.seed)
     for hand_name in HANDS:
@@ -111,15 +112,18 @@ def main() -> None:
             for metric, value in result.si.items():
                 if metric in si_per_object:
                     si_per_object[metric].append(value)
+                    printed_per_object[metric].append(result.si_printed[metric])
     print(f"   variants kept (force closure, no initial collision): {100 * kept / max(generated, 1):.1f} % of "
           f"{generated}   paper: 20.06 %")
-    print(f"{'metric':8}{'GSI_N %':>10}{'paper':>8}")
+    print(f"{'metric':8}{'GSI_N %':>10}{'printed':>9}{'paper':>8}   (GSI_N: root-mean-square sigma_x; printed: "
+          "the paper's formula, which shrinks with the number of variants)")
     for metric in METRICS:
         if si_per_object[metric] and metric in ours:
             thresholds = ours[metric].thresholds("percentiles")
             if thresholds[1] > thresholds[0]:
                 gsi = normalized_gsi(global_sensitivity_index(si_per_object[metric]), thresholds)
-                print(f"{metric:8}{gsi:>10.2f}{PAPER_GSI_N[metric]:>8.2f}")
+                printed = normalized_gsi(global_sensitivity_index(printed_per_object[metric]), thresholds)
+                print(f"{metric:8}{gsi:>10.2f}{printed:>9.2f}{PAPER_GSI_N[metric]:>8.2f}")
 
 
 if __name__ == "__main__":

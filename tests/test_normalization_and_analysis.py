@@ -64,9 +64,18 @@ def test_correlations_against_the_definitions():
 
 
 def test_sensitivity_indices_by_hand():
-    assert variation_deviation(1.0, [1.0, 3.0]) == pytest.approx(np.sqrt(0 + 4) / 2)
-    si = sensitivity_index([1.0, 0.0], [[1.0, 3.0], [0.5, -0.5, 0.0, 0.0]])
+    assert variation_deviation(1.0, [1.0, 3.0], "printed") == pytest.approx(np.sqrt(0 + 4) / 2)
+    assert variation_deviation(1.0, [1.0, 3.0]) == pytest.approx(np.sqrt((0 + 4) / 2))
+    # the root-mean-square form settles as variants are added, the printed one shrinks as 1/sqrt(n)
+    rng = np.random.default_rng(0)
+    spread = [variation_deviation(0.0, rng.normal(0.0, 0.3, n)) for n in (50, 5000)]
+    printed = [variation_deviation(0.0, rng.normal(0.0, 0.3, n), "printed") for n in (50, 5000)]
+    assert spread[1] == pytest.approx(0.3, rel=0.05) and spread[0] == pytest.approx(0.3, rel=0.3)
+    assert printed[1] == pytest.approx(0.3 / np.sqrt(5000), rel=0.05)
+    si = sensitivity_index([1.0, 0.0], [[1.0, 3.0], [0.5, -0.5, 0.0, 0.0]], "printed")
     assert si == pytest.approx((1.0 + np.sqrt(0.5) / 4) / 2)
+    assert sensitivity_index([1.0, 0.0], [[1.0, 3.0], [0.5, -0.5, 0.0, 0.0]]) == \
+        pytest.approx((np.sqrt(4 / 2) + np.sqrt(0.5 / 4)) / 2)
     gsi = global_sensitivity_index([si, 0.2])
     assert normalized_gsi(gsi, (0.1, 0.6)) == pytest.approx(100 * gsi / 0.5)
     with pytest.raises(InvalidInputError):

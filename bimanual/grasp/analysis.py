@@ -44,25 +44,37 @@ def correlation_matrices(table: dict[str, np.ndarray]) -> Correlations:
     return Correlations(names, pearson, spearman, len(data))
 
 
-def variation_deviation(reference: float, variants) -> float:
-    """sigma_x = (1 / n_v) sqrt(sum_i (x_i - x_0)^2), the characterisation paper section 6.1."""
+DEVIATION_FORMS = ("rms", "printed")
+
+
+def variation_deviation(reference: float, variants, form: str = "rms") -> float:
+    """sigma_x of a reference grasp's variants (the characterisation paper, section 6.1).
+
+    ``form="rms"``: sqrt(sum_i (x_i - x_0)^2 / n_v), the root-mean-square deviation, which
+    settles as variants are added (the paper's Fig. 9 has GSI_N settle from 50 variations on);
+    ``form="printed"``: (1 / n_v) sqrt(sum_i (x_i - x_0)^2) as the paper prints it, which
+    shrinks as 1/sqrt(n_v) with the number of variants."""
     variants = np.asarray(variants, dtype=float)
     if variants.ndim != 1 or len(variants) == 0:
         raise InvalidInputError("a reference grasp needs at least one variant")
-    return float(np.sqrt(np.sum((variants - reference) ** 2)) / len(variants))
+    if form not in DEVIATION_FORMS:
+        raise InvalidInputError(f"unknown deviation form {form!r}; use one of {', '.join(DEVIATION_FORMS)}")
+    squares = float(np.sum((variants - reference) ** 2))
+    return float(np.sqrt(squares / len(variants)) if form == "rms" else np.sqrt(squares) / len(variants))
 
 
-def sensitivity_index(references, variants) -> float:
+def sensitivity_index(references, variants, form: str = "rms") -> float:
     """SI of one object: the mean sigma_x over its reference grasps.
 
     Args:
         references: (n,) metric value of each reference grasp.
         variants: n sequences, the metric values of each reference's variants.
+        form: the sigma_x of :func:`variation_deviation` ("rms" or "printed").
     """
     references = np.asarray(references, dtype=float)
     if len(references) != len(variants) or len(references) == 0:
         raise InvalidInputError("one list of variants is needed per reference grasp")
-    return float(np.mean([variation_deviation(x0, xs) for x0, xs in zip(references, variants)]))
+    return float(np.mean([variation_deviation(x0, xs, form) for x0, xs in zip(references, variants)]))
 
 
 def global_sensitivity_index(indices_per_object) -> float:

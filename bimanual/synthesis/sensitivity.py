@@ -10,7 +10,7 @@ reference's variants, SI the mean over the references (one object), and GSI_N = 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,13 +33,16 @@ def perturbed_poses(object_T_hand: np.ndarray, rng: np.random.Generator, count: 
 
 @dataclass
 class SensitivityResult:
-    """Per metric SI (metric units); the share of variants kept (force closure, no initial
-    collision); the variants generated and kept."""
+    """Per metric SI (metric units) with the root-mean-square sigma_x (it settles as variants
+    are added); the share of variants kept (force closure, no initial collision); the variants
+    generated and kept; and per metric SI with sigma_x as the paper prints it (it shrinks as
+    1/sqrt(variants))."""
 
     si: dict[str, float]
     kept_share: float
     generated: int
     kept: int
+    si_printed: dict[str, float] = field(default_factory=dict)
 
 
 def sensitivity_study(hand, target, target_body, references: list, variations: int = 50, seed: int = 0,
@@ -66,4 +69,6 @@ def sensitivity_study(hand, target, target_body, references: list, variations: i
                 variant_values[name].append(values[name])
     si = {name: sensitivity_index(reference_values[name], variant_values[name])
           for name in names if variant_values[name]}
-    return SensitivityResult(si, kept / generated if generated else 0.0, generated, kept)
+    si_printed = {name: sensitivity_index(reference_values[name], variant_values[name], "printed")
+                  for name in names if variant_values[name]}
+    return SensitivityResult(si, kept / generated if generated else 0.0, generated, kept, si_printed)
