@@ -66,6 +66,8 @@ def main() -> None:
             print(f"\n{setup_name}, {object_name}, {label}: {seconds:.2f} s in all (target 10 s); {outcome}")
             for step in document["steps"]:
                 print(f"   {step['step']:15}{step['in']:8} ->{step['out']:8}   {step['seconds']:7.3f} s")
+            if not document["steps"]:                    # stopped before the pairs (a hand without grasps)
+                continue
             pairs = document["steps"][0]
             print(f"   pair filter: {pairs['in'] / max(pairs['seconds'], 1e-9):,.0f} pairs/s (target 20,000)")
             if document["plan"]:
