@@ -9,11 +9,18 @@ pair, whether the two hands collide, so a second plan on the object reuses it). 
 grasps and the build's counters are written in one transaction, so a build killed at any
 moment leaves a valid database, and rerunning the same command continues from the last
 committed hypothesis: no duplicate, no lost grasp.
+
+A database that is read-only (the file or its folder not writable, or without write bits:
+root too leaves such a file alone) is opened read-only and nothing is created beside it:
+its grasps are read, a build that is complete needs no write, and the plan's caches (pair
+collisions, transfer qualities) are computed and not stored. A write it would need is
+refused in one line.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 from contextlib import closing, contextmanager
 from pathlib import Path
@@ -86,6 +93,20 @@ def _identify(path: Path, connection, tables: set[str]) -> None:
         raise DatabaseError(f"{path}: {problem}")
 
 
+def writable(path: Path) -> bool:
+    """Whether this process may write ``path`` (a file or folder): the OS allows it and the
+    path has a write bit (the OS lets root write anything; a file its owner made read-only is
+    read-only here too)."""
+    return os.access(path, os.W_OK) and bool(path.stat().st_mode & 0o222)
+
+
+def _read_only_uri(path: Path) -> str:
+    """SQLite's read-only URI of ``path``: immutable (nothing created beside it) unless a
+    write-ahead log of it exists, which has to be read too."""
+    flags = "mode=ro" if Path(f"{path}-wal").exists() else "mode=ro&immutable=1"
+    return f"file:{quote(str(path.resolve()))}?{flags}"
+
+
 class GraspDatabase:
     """A grasp database file. ``create``: a new file (or an empty database) is initialised;
     otherwise the file must exist. Any other file is identified before anything is written:
@@ -103,11 +124,18 @@ class GraspDatabase:
         try:
             tables = set()
             if self.path.exists() and self.path.stat().st_size > 0:    # identified read-only first
-                uri = f"file:{quote(str(self.path.resolve()))}?mode=ro"
-                with closing(sqlite3.connect(uri, uri=True, timeout=30.0)) as probe:
+                with closing(sqlite3.connect(_read_only_uri(self.path), uri=True, timeout=30.0)) as probe:
                     tables = {name for (name,) in probe.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
                     if tables:
                         _identify(self.path, probe, tables)
+            exists = self.path.exists()
+            self.read_only = not writable(self.path.parent) or (exists and not writable(self.path))
+            if self.read_only:
+                if not exists or not tables:
+                    raise DatabaseError(f"{self.path}: cannot create a grasp database there (the "
+                                        f"{'file' if exists else 'folder'} is read-only)")
+                self.connection = sqlite3.connect(_read_only_uri(self.path), uri=True, timeout=30.0)
+                return
             self.connection = sqlite3.connect(str(self.path), timeout=30.0)
             self.connection.execute("PRAGMA journal_mode=WAL")
             # a commit reaches the write-ahead log without waiting for the disk: it survives a
@@ -137,6 +165,9 @@ class GraspDatabase:
     def transaction(self):
         """One transaction: committed whole, or (a full disk, a file turned read-only) rolled back
         and refused in one line, the database as it was before it."""
+        if self.read_only:
+            raise DatabaseError(f"{self.path}: read-only (the file or its folder is not writable), and this "
+                                "needs to write to it (new grasps); make it writable or use another database")
         try:
             with self.connection:
                 yield self.connection
@@ -245,7 +276,10 @@ class GraspDatabase:
         return result if found == result.size else None
 
     def store_pair_collisions(self, left_ids, right_ids, collide: np.ndarray) -> None:
-        """Record the hand-hand collision of every left x right pair (one transaction)."""
+        """Record the hand-hand collision of every left x right pair (one transaction; a cache,
+        not stored in a read-only database)."""
+        if self.read_only:
+            return
         with self.transaction() as db:
             db.executemany("INSERT OR REPLACE INTO pairs VALUES (?, ?, ?)",
                            [(int(a), int(b), int(collide[i, j])) for i, a in enumerate(left_ids)
@@ -271,7 +305,10 @@ class GraspDatabase:
         return found
 
     def store_transfer_qualities(self, second_hand: str, parameters: dict, values: dict) -> None:
-        """Record {grasp id: {TQ_MQ, ...}} (one transaction; a grasp computed again is replaced)."""
+        """Record {grasp id: {TQ_MQ, ...}} (one transaction; a grasp computed again is replaced;
+        a cache, not stored in a read-only database)."""
+        if self.read_only:
+            return
         key = json.dumps(parameters, sort_keys=True)
         with self.transaction() as db:
             db.executemany("INSERT OR REPLACE INTO transfer VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",

@@ -2,12 +2,21 @@
 every test's own cache folder."""
 
 import os
+from pathlib import Path
 
-import numpy as np
-import pytest
-from scipy.optimize import linprog
+# The tests' kernels are compiled at LLVM's -O0 (numba's NUMBA_OPT; users' at its default -O3)
+# into a cache of the tests' own: the same code and, without fastmath, the same floating-point
+# operations in the same order, compiled in a third of the time (the suite's first run on a
+# new install is mostly compiling). This process and its subprocesses (CLI runs, Ray workers)
+# inherit both before numba is imported; the installed kernels' cache is left alone.
+os.environ.setdefault("NUMBA_OPT", "0")
+os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parent / ".numba-cache"))
 
-from bimanual.grasp.contacts import ContactSet
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from scipy.optimize import linprog  # noqa: E402
+
+from bimanual.grasp.contacts import ContactSet  # noqa: E402
 
 
 def random_contacts(rng, count, friction=0.5, radius=0.05, tilt=0.4, actuators=None, **kwargs):
@@ -140,9 +149,16 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope="session", autouse=True)
 def session_cache_folder(tmp_path_factory):
-    """The session's fixtures write into a cache folder of the session, never the user's."""
+    """The session's fixtures write into a cache folder of the session, never the user's. Every
+    subprocess (a CLI run in another working folder, a Ray worker) imports the bimanual this
+    session tests (``PYTHONPATH``), and so shares its compiled kernels (numba caches them
+    beside the source: another copy, such as the installed one, would compile them again)."""
+    import bimanual
+
+    package_parent = str(Path(bimanual.__file__).resolve().parent.parent)
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("session-cache")))
+        patch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [package_parent, os.environ.get("PYTHONPATH")])))
         yield
 
 

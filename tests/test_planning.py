@@ -1,5 +1,6 @@
 """The planner's steps against independent computations."""
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -223,7 +224,6 @@ def test_a_wrench_no_pair_resists_exits_3_naming_the_step(pandas_plan, tmp_path)
 def test_a_plan_on_the_default_database_writes_into_the_cache_folder_alone(pandas_plan, own_cache_folder, tmp_path):
     """XDG_CACHE_HOME (each test's own, conftest) holds all a run writes: the home and the
     working folder stay empty."""
-    import os
     import subprocess
     import sys
 
@@ -254,6 +254,32 @@ def test_pairs_are_stored_and_reused(pandas_plan):
         assert database.pair_collisions(ids, ids + [10**9]) is None        # an unknown grasp: not all stored
     with sqlite3.connect(request.db) as connection:
         assert connection.execute("SELECT COUNT(*) FROM pairs").fetchone()[0] == len(ids) ** 2
+
+
+@pytest.mark.slow
+def test_a_plan_reads_a_read_only_database_and_writes_nothing(pandas_plan, tmp_path):
+    """A plan that needs no new grasps runs on a read-only database (file 0444, folder 0555)
+    and gives the same plan; the file is as it was and nothing is created beside it."""
+    import dataclasses
+    import shutil
+
+    from bimanual.planning.pipeline import plan
+
+    _, request, document, _ = pandas_plan
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    db = folder / "g.db"
+    shutil.copyfile(request.db, db)
+    before = db.read_bytes()
+    db.chmod(0o444)
+    folder.chmod(0o555)
+    try:
+        again = plan(dataclasses.replace(request, db=str(db)))
+        assert again["plan"] == document["plan"]
+        assert db.read_bytes() == before and os.listdir(folder) == ["g.db"]
+    finally:
+        folder.chmod(0o755)
+        db.chmod(0o644)
 
 
 @pytest.mark.slow

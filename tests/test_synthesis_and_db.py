@@ -392,6 +392,46 @@ def test_a_sqlite_file_that_is_not_a_grasp_database_is_refused_and_left_as_it_wa
 
 
 @pytest.mark.slow
+def test_a_read_only_database_is_read_and_never_written(tmp_path):
+    """A database made read-only (file 0444 in a folder 0555: root too leaves it alone) is read
+    by export and stats (its picture then goes into the working folder) and by a build that is
+    complete; a build that needs new grasps is
+    refused in one line, exit 2. The file is byte for byte as it was and nothing is created
+    beside it (no -wal or -shm file)."""
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    db = folder / "g.db"
+    build_grasps("panda_gripper", "cylinder_193g", str(db), 4, workers=1, batch=4)
+    before, listing = db.read_bytes(), sorted(os.listdir(folder))
+    db.chmod(0o444)
+    folder.chmod(0o555)
+    try:
+        def run(*command):
+            return subprocess.run([sys.executable, "-m", "bimanual.cli", *command], capture_output=True, text=True,
+                                  cwd=tmp_path)
+
+        exported = run("grasps", "export", "--db", str(db), "--hand", "panda_gripper", "--object", "cylinder_193g",
+                       "--output", str(tmp_path / "out.json"))
+        assert exported.returncode == 0, exported.stderr
+        assert len(json.loads((tmp_path / "out.json").read_text())["grasps"]) == 4
+        stats = run("grasps", "stats", "--db", str(db), "--json")
+        assert stats.returncode == 0, stats.stderr
+        assert json.loads(stats.stdout)["plot"] == "g.metrics.png" and (tmp_path / "g.metrics.png").exists()
+        complete = run(*build_command(db, 4)[3:], "--workers", "1", "--json")
+        assert complete.returncode == 0, complete.stderr
+        assert json.loads(complete.stdout)["force_closure"] == 4
+        more = run(*build_command(db, 8)[3:], "--workers", "1")
+        assert more.returncode == 2 and len(more.stderr.strip().splitlines()) == 1
+        assert "read-only" in more.stderr and "Traceback" not in more.stderr
+        new = run(*build_command(folder / "new.db", 2)[3:], "--workers", "1")
+        assert new.returncode == 2 and "read-only" in new.stderr and len(new.stderr.strip().splitlines()) == 1
+        assert db.read_bytes() == before and sorted(os.listdir(folder)) == listing
+    finally:
+        folder.chmod(0o755)
+        db.chmod(0o644)
+
+
+@pytest.mark.slow
 def test_more_grasps_than_hypotheses_stops_at_the_last_and_says_so(tmp_path):
     """--grasps 10**12 is accepted: the build ends when every hypothesis is tried and says how
     many there were."""

@@ -71,13 +71,14 @@ def _grasps_export(args) -> int:
 
 
 def _grasps_stats(args) -> int:
-    from bimanual.db import GraspDatabase
+    from bimanual.db import GraspDatabase, writable
     from bimanual.stats import analyse, format_report
     from bimanual.viz import plot_metric_distributions
 
     with GraspDatabase(args.db, create=False) as database:
         report, table = analyse(database, args.hand, args.object)
-    plot = args.plot or str(Path(args.db).with_suffix(".metrics.png"))
+    beside = Path(args.db).with_suffix(".metrics.png")          # else in the working folder
+    plot = args.plot or str(beside if writable(beside.parent) else Path(beside.name))
     thresholds = {name: (row["p10"], row["p90"]) for name, row in report["variability"].items()
                   if row["p90"] > row["p10"]}
     plot_metric_distributions(table, thresholds, plot, title=f"{Path(args.db).name}: {report['grasps']} grasps")
@@ -127,7 +128,8 @@ def add_commands(commands) -> None:
     stats.add_argument("--db", required=True)
     stats.add_argument("--hand", default=None, help="only this hand (default: all)")
     stats.add_argument("--object", default=None, help="only this object (default: all)")
-    stats.add_argument("--plot", default=None, help="PNG of the metric distributions (default: DB.metrics.png)")
+    stats.add_argument("--plot", default=None, help="PNG of the metric distributions (default: DB.metrics.png "
+                       "beside the database, or in the working folder when the database's folder is read-only)")
     stats.add_argument("--json", action="store_true")
     stats.set_defaults(run=_grasps_stats)
 
