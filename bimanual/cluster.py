@@ -192,12 +192,13 @@ def _check_reachable(address: str) -> None:
         return
     host, _, port = address.rpartition(":")
     if not host or not port.isdigit():
-        raise InvalidInputError(f"--ray {address}: give HOST:PORT of the cluster's head (e.g. 10.0.0.1:6379) or auto")
+        raise InvalidInputError(f"{address}: give HOST:PORT of the cluster's head (e.g. 10.0.0.1:6379) or auto",
+                                ("address",))
     try:
         socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT).close()
     except OSError as error:
-        raise InvalidInputError(f"--ray {address}: no Ray head answers there ({error.strerror or error}); "
-                                f"start one with `ray start --head --port {port}`") from None
+        raise InvalidInputError(f"{address}: no Ray head answers there ({error.strerror or error}); "
+                                f"start one with `ray start --head --port {port}`", ("address",)) from None
 
 
 class RayCluster:
@@ -215,7 +216,7 @@ class RayCluster:
         try:
             import ray
         except ImportError:
-            raise InvalidInputError("--ray needs Ray: pip install 'bimanual[ray]'") from None
+            raise InvalidInputError("a Ray cluster needs Ray: pip install 'bimanual[ray]'", ("address",)) from None
         if self.address is None:
             self.head = LocalHead(max(1, self.cpus_wanted or os.cpu_count() or 1))
             self._environment.enter_context(environment(private_token_environment(self.head.token_path)))

@@ -2,7 +2,13 @@
 
 
 class BimanualError(Exception):
-    """Base class of every error a user can cause; the CLI prints it in one line."""
+    """Base class of every error a user can cause; the CLI prints it in one line.
+    ``parameters``: the names of the Python parameters at fault (the CLI names its options
+    for them; the library's message does not)."""
+
+    def __init__(self, message: str = "", parameters: tuple[str, ...] = ()):
+        super().__init__(message)
+        self.parameters = tuple(parameters)
 
 
 class InvalidInputError(BimanualError, ValueError):

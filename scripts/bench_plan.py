@@ -45,7 +45,7 @@ def main() -> None:
         setup = robot_setup(setup_name)
         for arm in ("left", "right"):
             default_map(setup_name, arm)
-            hand = arm_hand(setup, arm)[0].spec.name
+            hand = arm_hand(setup, arm).hand.spec.name
             with Progress(args.grasps, f"{hand} on {object_name}") as bar:
                 build_grasps(hand, object_name, args.db, args.grasps, progress=bar)
     for setup_name, object_name in CASES:

@@ -36,9 +36,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from bimanual.db import GraspDatabase  # noqa: E402
+from bimanual.geometry.objects import resolve_object  # noqa: E402
 from bimanual.kinematics.hands import hand_model  # noqa: E402
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet  # noqa: E402
-from bimanual.synthesis.build import build_grasps, resolve_object  # noqa: E402
+from bimanual.synthesis.build import build_grasps  # noqa: E402
 from bimanual.synthesis.grasps import open_hand_area, synthesize  # noqa: E402
 
 CASES = (("panda_gripper", "cookie_box", 50.0), ("allegro_right", "coffee_mug", 150.0))

@@ -24,9 +24,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.db import GraspDatabase  # noqa: E402
+from bimanual.geometry.objects import resolve_object  # noqa: E402
 from bimanual.kinematics.hands import hand_model  # noqa: E402
 from bimanual.progress import Progress  # noqa: E402
-from bimanual.synthesis.build import build_grasps, resolve_object  # noqa: E402
+from bimanual.synthesis.build import build_grasps  # noqa: E402
 from bimanual.transfer.clouds import minimum_box  # noqa: E402
 from bimanual.transfer.quality import TransferScene  # noqa: E402
 

@@ -15,6 +15,7 @@ import argparse
 import numpy as np
 
 from bimanual.cli.plan import default_db
+from bimanual.geometry.objects import resolve_object
 from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
 from bimanual.grasp.torque_limited import torque_limited_q_alpha
 from bimanual.kinematics.robots import robot_setup
@@ -22,7 +23,6 @@ from bimanual.planning.hands import arm_hand
 from bimanual.planning.pipeline import PlanRequest, actuated_contacts, hand_grasps, plan
 from bimanual.planning.scene import Table, resting_pose
 from bimanual.planning.task import hand_space, task_direction
-from bimanual.synthesis.build import resolve_object
 from bimanual.synthesis.grasps import joint_limited_contacts
 
 
@@ -41,7 +41,7 @@ def main() -> None:
     document = plan(request)
     direction, _ = task_direction(world_T_object, document["task_wrench"], target.radius)
     required = document["required"]
-    hands = {arm: arm_hand(setup, arm, None, {})[0] for arm in ("left", "right")}
+    hands = {arm: arm_hand(setup, arm, None, {}).hand for arm in ("left", "right")}
     rows = hand_grasps(hands, args.object, request.db, request.grasps)
     by_id = {arm: {g["id"]: g for g in rows[arm]} for arm in rows}
 

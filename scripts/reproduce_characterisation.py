@@ -27,12 +27,17 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.db import GraspDatabase  # noqa: E402
-from bimanual.grasp.analysis import correlation_matrices, global_sensitivity_index, normalized_gsi  # noqa: E402
+from bimanual.geometry.objects import resolve_object  # noqa: E402
+from bimanual.grasp.analysis import (  # noqa: E402
+    correlation_matrices,
+    global_sensitivity_index,
+    normalized_gsi,
+)
 from bimanual.grasp.normalization import TABLE_7, Statistics  # noqa: E402
 from bimanual.kinematics.hands import hand_model  # noqa: E402
 from bimanual.progress import Progress  # noqa: E402
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet  # noqa: E402
-from bimanual.synthesis.build import build_grasps, resolve_object  # noqa: E402
+from bimanual.synthesis.build import build_grasps  # noqa: E402
 from bimanual.synthesis.grasps import open_hand_area, synthesize  # noqa: E402
 from bimanual.synthesis.sensitivity import sensitivity_study  # noqa: E402
 

@@ -41,12 +41,18 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.db import GraspDatabase  # noqa: E402
+from bimanual.geometry.objects import resolve_object  # noqa: E402
 from bimanual.kinematics.hands import hand_model  # noqa: E402
 from bimanual.progress import Progress  # noqa: E402
-from bimanual.synthesis.build import build_grasps, resolve_object  # noqa: E402
+from bimanual.synthesis.build import build_grasps  # noqa: E402
 from bimanual.transfer.build import transfer_qualities  # noqa: E402
 from bimanual.transfer.clouds import hand_box  # noqa: E402
-from bimanual.transfer.quality import CONE_EDGES, TransferScene, unit_contacts, unit_grasp_quality  # noqa: E402
+from bimanual.transfer.quality import (  # noqa: E402
+    CONE_EDGES,
+    TransferScene,
+    unit_contacts,
+    unit_grasp_quality,
+)
 
 OBJECTS = ("detergent_bottle", "coffee_mug", "cookie_box", "feeding_bottle", "milk_box")
 PAPER_TABLE_2 = {"detergent_bottle": (76.09, 80.00, 81.86, 81.31), "coffee_mug": (85.81, 72.52, 66.98, 64.50),

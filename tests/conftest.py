@@ -9,7 +9,7 @@ from pathlib import Path
 # operations in the same order, compiled in a third of the time (the suite's first run on a
 # new install is mostly compiling). This process and its subprocesses (CLI runs, Ray workers)
 # inherit both before numba is imported; the installed kernels' cache is left alone.
-os.environ.setdefault("NUMBA_OPT", "0")
+os.environ.setdefault("NUMBA_OPT", "1")
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parent / ".numba-cache"))
 
 import numpy as np  # noqa: E402

@@ -1,10 +1,12 @@
 """The planner's steps against independent computations."""
 
+import json
 import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import normal_force_limited_q_alpha, random_contacts
 
 from bimanual.db import SCHEMA_VERSION
 from bimanual.errors import InvalidInputError
@@ -12,7 +14,6 @@ from bimanual.grasp.contacts import ContactSet
 from bimanual.planning.ranking import normalised, unified_quality
 from bimanual.planning.task import pair_contacts, pair_q_alpha, task_direction
 from bimanual.spatial import pose, rotation_about
-from conftest import normal_force_limited_q_alpha, random_contacts
 
 
 def two_hands(rng):
@@ -283,10 +284,174 @@ def test_a_plan_reads_a_read_only_database_and_writes_nothing(pandas_plan, tmp_p
 
 
 @pytest.mark.slow
+def test_one_plan_and_one_transfer_plan_load_the_setup_and_the_object_once(pandas_plan, monkeypatch, capsys):
+    """Inputs are resolved once, at the edge: in one `plan` and in one `transfer plan` (run
+    as the CLI runs them, in this process) the setup is loaded by name once and the object
+    once, counted at the loaders themselves (their caches would hide repeated loads)."""
+    import bimanual.geometry.objects as objects
+    import bimanual.kinematics.robots as robots
+    from bimanual.cli import main
+
+    loads = []
+
+    def counted(kind, loader):
+        def load(*args, **kwargs):
+            loads.append(kind)
+            return loader(*args, **kwargs)
+        return load
+
+    monkeypatch.setattr(robots, "robot_setup", counted("setup", robots.robot_setup))
+    monkeypatch.setattr(objects, "catalogue_object", counted("object", objects.catalogue_object))
+    monkeypatch.setattr(objects, "load_mesh_object", counted("object", objects.load_mesh_object))
+    _, request, _, folder = pandas_plan
+    common = ["--setup", "two_pandas", "--object", "cookie_box", "--grasps", "30", "--db", request.db,
+              "--map-left", str(folder / "left.h5"), "--map-right", str(folder / "right.h5"), "--json"]
+    assert main(["plan", *common]) == 0
+    assert json.loads(capsys.readouterr().out)["plan"] is not None
+    assert sorted(loads) == ["object", "setup"]
+    loads.clear()
+    assert main(["transfer", "plan", *common, "--from", "left", "--points", "800"]) == 0
+    assert json.loads(capsys.readouterr().out)["receiver"] is not None
+    assert sorted(loads) == ["object", "setup"]
+
+
+def document_validator(kind: str):
+    """A validator of the package's shipped JSON Schema of a ``kind`` ("plan", "transfer")
+    document, the schemas' shared definitions resolved between them."""
+    from importlib import resources
+
+    import jsonschema
+    from referencing import Registry, Resource
+
+    schemas = {name: json.loads(resources.files("bimanual.data").joinpath(f"{name}.schema.json").read_text())
+               for name in ("plan", "transfer")}
+    registry = Registry().with_resources([(schema["$id"], Resource.from_contents(schema))
+                                          for schema in schemas.values()])
+    validator = jsonschema.Draft202012Validator(schemas[kind], registry=registry)
+    validator.check_schema(schemas[kind])
+    return validator
+
+
+@pytest.mark.slow
+def test_plan_and_transfer_documents_validate_against_the_shipped_schema(pandas_plan):
+    """A plan, a plan that ends at a step (exit 3) and a transfer plan, as JSON, are valid
+    documents of the schemas in the package; a document with a misshapen pose or an unknown
+    IK verdict is not (the check can fail)."""
+    import dataclasses
+
+    import jsonschema
+
+    from bimanual.planning.pipeline import NoPlanError, plan
+    from bimanual.transfer.plan import TransferRequest, plan_transfer
+
+    _, request, document, _ = pandas_plan
+    plans = document_validator("plan")
+    plans.validate(json.loads(json.dumps(document)))
+    with pytest.raises(NoPlanError) as failed:
+        plan(dataclasses.replace(request, task_wrench=np.array([0.0, 0.0, -1e6, 0.0, 0.0, 0.0])))
+    assert failed.value.document["plan"] is None
+    plans.validate(json.loads(json.dumps(failed.value.document)))
+    broken = json.loads(json.dumps(document))
+    broken["plan"]["left"]["world_T_tcp"] = broken["plan"]["left"]["world_T_tcp"][:3]
+    with pytest.raises(jsonschema.ValidationError):
+        plans.validate(broken)
+    broken = json.loads(json.dumps(document))
+    broken["ranked"][0]["ik"] = "fine"
+    with pytest.raises(jsonschema.ValidationError):
+        plans.validate(broken)
+    transfer = plan_transfer(TransferRequest("two_pandas", "cookie_box", request.world_T_object, "left", request.db,
+                                             grasps=30, points=800, maps=request.maps))
+    document_validator("transfer").validate(json.loads(json.dumps(transfer)))
+
+
+def pandas_by_file(folder: Path, **changes) -> Path:
+    """The bundled two_pandas setup written as a user's setup file whose robots are
+    example-robot-data's Panda URDF and SRDF given by path (relative to the file), with
+    ``changes`` to its arms ({arm: {key: value}}) or robots ({"robots": {key: value}})."""
+    import shutil
+
+    from bimanual.kinematics.models import load_robot
+    from bimanual.resources import data_folder
+
+    spec = json.loads(data_folder("robots").joinpath("setups", "two_pandas.json").read_text())
+    panda = load_robot("panda")
+    description = Path(panda.urdf).parents[1]                 # panda_description/
+    local = folder / "panda_description"
+    if not local.exists():
+        shutil.copytree(description, local)
+    for robot in spec["robots"]:
+        del robot["model"]
+        robot.update({"urdf": "panda_description/urdf/panda.urdf", "srdf": "panda_description/srdf/panda.srdf",
+                      "package_dirs": [str(Path(panda.urdf).parents[4])], **changes.get("robots", {})})
+    for arm, values in changes.items():
+        if arm != "robots":
+            spec["arms"][arm].update(values)
+    path = folder / f"setup-{len(list(folder.glob('setup-*.json')))}.json"
+    path.write_text(json.dumps(spec))
+    return path
+
+
+@pytest.mark.slow
+def test_a_setup_file_of_the_pandas_by_path_plans_as_the_bundled_setup(pandas_plan, tmp_path, capsys):
+    """The user's own robot: a setup file pointing at the Panda's URDF and SRDF by path plans
+    what the bundled two_pandas plans (the same maps are accepted: the same URDF, arms and
+    bases), and `robots list --setup` shows it as it shows the bundled one."""
+    from bimanual.cli import main
+    from bimanual.kinematics.robots import robot_setup
+
+    _, request, document, folder = pandas_plan
+    setup_file = pandas_by_file(tmp_path)
+    mine, bundled = robot_setup(str(setup_file)), robot_setup("two_pandas")
+    assert len(mine.collision_pairs) == len(bundled.collision_pairs) > 0        # the SRDF's pairs
+    assert mine.cache_key != "two_pandas" and mine.cache_key.startswith("two_pandas-")
+    assert main(["plan", "--setup", str(setup_file), "--object", "cookie_box", "--grasps", "30", "--top", "15",
+                 "--db", request.db, "--map-left", str(folder / "left.h5"), "--map-right", str(folder / "right.h5"),
+                 "--json"]) == 0
+    by_file = json.loads(capsys.readouterr().out)
+    assert by_file["plan"] == json.loads(json.dumps(document["plan"]))
+    assert by_file["ranked"] == json.loads(json.dumps(document["ranked"]))
+    assert main(["robots", "list", "--setup", str(setup_file), "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    def but_urdf(arms):
+        return {arm: {key: value for key, value in entry.items() if key != "urdf"} for arm, entry in arms.items()}
+
+    assert len(listed) == 1 and but_urdf(listed[0]["arms"]) == but_urdf(bundled.describe()["arms"])
+    assert listed[0]["robots"][0]["urdf"] == str((tmp_path / "panda_description/urdf/panda.urdf").resolve())
+
+
+@pytest.mark.parametrize("case", ["missing URDF", "unknown TCP frame", "unknown joint", "not a chain",
+                                  "unreadable mesh", "not JSON"])
+def test_a_bad_setup_file_is_one_line_and_exit_2(case, tmp_path, capsys):
+    """A missing URDF, a TCP frame or joint the URDF does not have, arm joints that are not one
+    chain, a collision mesh that cannot be read, a file that is not JSON: one line, exit 2."""
+    from bimanual.cli import main
+
+    joints = [f"panda_joint{k}" for k in range(1, 8)]
+    changes = {"missing URDF": {"robots": {"urdf": "nowhere/panda.urdf"}},
+               "unknown TCP frame": {"left": {"tcp_frame": "no_such_frame"}},
+               "unknown joint": {"right": {"joints": joints[:6] + ["panda_joint9"]}},
+               "not a chain": {"left": {"joints": [joints[1], joints[0], *joints[2:]]}},
+               "unreadable mesh": {"robots": {"package_dirs": [str(tmp_path / "empty")]}},
+               "not JSON": {}}[case]
+    path = pandas_by_file(tmp_path, **changes)
+    if case == "unreadable mesh":       # the copied URDF's meshes are found through package_dirs alone
+        (tmp_path / "empty").mkdir()
+    if case == "not JSON":
+        path.write_text("{not json")
+    assert main(["robots", "list", "--setup", str(path)]) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and error.startswith("bimanual: error: ") and "Traceback" not in error
+    expected = {"missing URDF": "no such URDF file", "unknown TCP frame": "no frame 'no_such_frame'",
+                "unknown joint": "no joint panda_joint9", "not a chain": "not one chain",
+                "unreadable mesh": "could not be found", "not JSON": "not valid JSON"}[case]
+    assert expected in error, error
+
+
+@pytest.mark.slow
 def test_user_hand_limits_scale_the_realizable_forces(tmp_path):
     """Halving the Panda gripper's finger limits halves every realizable normal force (they are
     linear in the torque limits), under a hand name of its own, with limits_source user."""
-    from bimanual.db import GraspDatabase, DatabaseError
+    from bimanual.db import DatabaseError, GraspDatabase
     from bimanual.kinematics.hands import hand_data, with_limits
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.hands import arm_hand
@@ -386,10 +551,10 @@ def test_a_transfer_plan_passes_between_hands_that_do_not_meet(pandas_plan):
     assert document["giver"]["q_alpha"] >= document["required"] and document["receiver"]["q_alpha"] >= document["required"]
     ranked = document["receivers"]
     # the giver's grasp is among the stronger half of its hand's grasps (U^Q of Q-alpha and TQ_SA)
+    from bimanual.geometry.objects import resolve_object
     from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
     from bimanual.planning.pipeline import actuated_contacts
     from bimanual.planning.task import hand_space, task_direction
-    from bimanual.synthesis.build import resolve_object
 
     box = resolve_object("cookie_box")
     with GraspDatabase(request.db, create=False) as database:
@@ -498,7 +663,7 @@ def test_the_users_mesh_plans_as_the_catalogue_object_does(pandas_plan, tmp_path
     document = json.loads(result.stdout)
     assert document["object"] == "my_box" and document["plan"]["q_alpha"] >= document["required"] > 0
     # the document keeps the mesh (its absolute path) so that the viewer can draw it again
-    from bimanual.synthesis.build import resolve_object
+    from bimanual.geometry.objects import resolve_object
 
     assert Path(document["object_spec"]["mesh"]).is_absolute()
     assert resolve_object(document["object_spec"]).name == "my_box"

@@ -366,8 +366,8 @@ def test_ik_check_verdicts_are_right(small_map):
 def test_reuleaux_export_and_capability_plot(small_map, tmp_path):
     import h5py
 
-    from bimanual.reachability.reuleaux import export_reuleaux
     from bimanual.reachability.plot import plot_capability_slices
+    from bimanual.reachability.reuleaux import export_reuleaux
 
     _, reachability = small_map
     spheres, poses = export_reuleaux(reachability, tmp_path / "reuleaux.h5")
@@ -437,9 +437,8 @@ def test_a_self_collision_filtered_map_holds_only_cells_of_free_samples(tmp_path
     assert at_arc_ends(held - free, free, filtered.bins.rolls)     # no cell of a colliding sample only
     assert len(free - held) < 0.02 * len(free)                     # and few free ones are lost
     assert filtered.self_collision and ReachabilityMap.load(tmp_path / "f.h5").self_collision
-    from bimanual.reachability.ik_check import ik_check
-
     from bimanual.reachability.exact_bodies import ExactBodies
+    from bimanual.reachability.ik_check import ik_check
 
     result = ik_check(filtered, setup, "left", count=8, seed=2)      # python-fcl decides what is free
     assert_ik_check_is_right(result, filtered, setup, "left", exact=ExactBodies(setup, "left"))
@@ -517,11 +516,11 @@ def test_a_build_that_skips_colliding_keys_loses_only_the_cells_of_keys_it_count
     reread = ReachabilityMap.load(tmp_path / "skip.h5")
     assert reread.skip_after == 2
     np.testing.assert_array_equal(reread.collided, skipping.collided)
-    with pytest.raises(MapPlanError, match="skip-after"):
+    with pytest.raises(MapPlanError, match="skip_after"):
         build_map("baxter", "left", tmp_path / "skip.h5", skip_after=3, **{**plan, "samples": 300_000})
     from bimanual.errors import InvalidInputError
 
-    with pytest.raises(InvalidInputError, match="skip-after"):
+    with pytest.raises(InvalidInputError, match="skip_after"):
         build_map("baxter", "left", tmp_path / "other.h5", skip_after=256, **plan)
 
 
@@ -756,7 +755,9 @@ def test_a_damaged_cached_default_map_is_built_again(monkeypatch, capsys):
 
     small = {**defaults.default_spec(), "voxel": 0.2, "directions": 10, "rolls": 4, "samples": 20_000}
     monkeypatch.setattr(defaults, "default_spec", lambda: small)
-    path = defaults.default_map_path("baxter", "left")
+    from bimanual.kinematics.robots import robot_setup
+
+    path = defaults.default_map_path(robot_setup("baxter"), "left")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(b"not a map" * 100)
     rebuilt = defaults.default_map("baxter", "left")

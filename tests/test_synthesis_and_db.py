@@ -12,6 +12,7 @@ import h5py
 import numpy as np
 import pytest
 import trimesh
+from conftest import panda_side_squeeze
 
 from bimanual.db import DatabaseError, GraspDatabase
 from bimanual.geometry.collision import collide
@@ -20,7 +21,6 @@ from bimanual.kinematics.hands import hand_model
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
 from bimanual.synthesis.build import build_grasps
 from bimanual.synthesis.closure import close_hand
-from conftest import panda_side_squeeze
 
 
 def box_surface_points(half, pose, per_axis=7):
@@ -70,7 +70,7 @@ def test_a_contact_patch_holds_every_sample_inside_the_grown_body(hand_name, obj
     that lie inside the grown box or cylinder, tested point by point here."""
     from scipy.spatial.transform import Rotation
 
-    from bimanual.synthesis.build import resolve_object
+    from bimanual.geometry.objects import resolve_object
     from bimanual.synthesis.closure import patch_samples
 
     hand, target = hand_model(hand_name), resolve_object(object_name)
@@ -126,7 +126,7 @@ def test_the_closing_volume_prefilter_loses_no_grasp():
     touches the object with no finger."""
     from dataclasses import replace
 
-    from bimanual.synthesis.build import resolve_object
+    from bimanual.geometry.objects import resolve_object
     from bimanual.synthesis.grasps import evaluate_grasp
 
     hand, target = hand_model("panda_gripper"), resolve_object("cookie_box")

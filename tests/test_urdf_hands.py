@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from bimanual.geometry.collision import Body, distance
+from bimanual.geometry.objects import resolve_object
 from bimanual.kinematics.hands import hand_model, hand_spec
 from bimanual.kinematics.robots import robot_setup
 from bimanual.planning.hands import arm_hand
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
-from bimanual.synthesis.build import resolve_object
 from bimanual.synthesis.closure import MESH_PATCH_TOLERANCE, close_hand
 from bimanual.synthesis.grasps import evaluate_grasp
 

@@ -46,6 +46,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# The command-line options of the library's parameters where their names differ
+# (``InvalidInputError.parameters``); any other parameter p is the option --p with "-" for "_".
+OPTIONS = {"target_count": "--grasps", "batch_size": "--batch", "giver": "--from", "address": "--ray",
+           "count": "--points"}
+NO_OPTION = ("ik_attempts", "attempts")          # the planners' own counts, not options
+
+
+def _options_of(error) -> str:
+    """The options at fault in a library error, named as the commands have them ("--grasps: "),
+    or nothing."""
+    names = [OPTIONS.get(p, "--" + p.replace("_", "-")) for p in getattr(error, "parameters", ()) if p not in NO_OPTION]
+    return f"{', '.join(dict.fromkeys(names))}: " if names else ""
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(_negative_values_joined(sys.argv[1:] if argv is None else list(argv)))
@@ -53,14 +67,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0 if args.command is None else 2
     from bimanual.errors import BimanualError
-
     from bimanual.files import check_output_options
 
     try:
         check_output_options(args)
         return args.run(args)
     except BimanualError as error:
-        print(f"bimanual: error: {error}", file=sys.stderr)
+        print(f"bimanual: error: {_options_of(error)}{error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("bimanual: interrupted", file=sys.stderr)

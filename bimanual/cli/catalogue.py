@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from bimanual.cli.common import emit
 
+
 def _hands_list(args) -> int:
     from bimanual.kinematics.hands import hand_model, hand_spec_names
 
@@ -29,7 +30,7 @@ def _robots_list(args) -> int:
         arms = ", ".join(f"{name}: {len(arm['joints'])} joints -> {arm['tcp_frame']}" for name, arm in row["arms"].items())
         return f"{row['name']:12} {arms}  ({row['self_collision_pairs']} self-collision pairs)"
 
-    rows = [robot_setup(name).describe() for name in setup_names()]
+    rows = [robot_setup(name).describe() for name in (args.setup or setup_names())]
     emit(rows, args.json, lambda rs: "\n".join(line(r) for r in rs))
     return 0
 
@@ -57,6 +58,8 @@ def add_commands(commands) -> None:
 
     robots = commands.add_parser("robots", help="the bundled dual-arm setups").add_subparsers(dest="action", metavar="ACTION")
     listing = robots.add_parser("list", help="name, URDF, world and TCP frames, arm joints, self-collision pairs")
+    listing.add_argument("--setup", action="append", default=[], metavar="SETUP",
+                         help="only this setup: a bundled one or a setup file F.json (repeatable; default: the bundled)")
     listing.add_argument("--json", action="store_true")
     listing.set_defaults(run=_robots_list)
 

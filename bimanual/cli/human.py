@@ -18,10 +18,10 @@ def _human_grasp(args) -> int:
     import numpy as np
 
     from bimanual.errors import InvalidInputError
+    from bimanual.geometry.objects import resolve_object
     from bimanual.human.closure import close_hand, palm_pose
     from bimanual.human.measures import human_grasp_measures
     from bimanual.human.muscles import MusculoskeletalHand
-    from bimanual.synthesis.build import resolve_object
 
     if not (np.isfinite(args.specific_tension) and args.specific_tension > 0):
         raise InvalidInputError("--specific-tension must be a positive number of N/cm^2")

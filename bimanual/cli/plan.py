@@ -5,8 +5,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bimanual.cli.common import (add_object_options, integer, number, number_list, object_of, pose_file, read_json,
-                                 run_planner)
+from bimanual.cli.common import (
+    add_object_options,
+    integer,
+    number,
+    number_list,
+    object_of,
+    pose_file,
+    read_json,
+    run_planner,
+)
 
 PLAN_HELP = """\
 With which two grasps should this robot pick up this object, placed here, for this task, and
@@ -81,9 +89,9 @@ def run(args) -> int:
 
     from bimanual.errors import InvalidInputError
     from bimanual.files import refuse_overwriting_inputs
+    from bimanual.geometry.objects import resolve_object
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.pipeline import PlanRequest, plan
-    from bimanual.synthesis.build import resolve_object
 
     inputs = [path for path in (args.db, args.map_left, args.map_right, args.hand_left, args.hand_right,
                                 args.hand_limits, args.object, args.object_pose, *args.obstacle) if path]
@@ -91,8 +99,7 @@ def run(args) -> int:
         if output:
             refuse_overwriting_inputs(output, *inputs)
     setup = robot_setup(args.setup)
-    obj = object_of(args)
-    target = resolve_object(obj)
+    target = resolve_object(object_of(args))
     wrench = None
     if args.task_wrench is not None:
         wrench = np.array(number_list(args.task_wrench, "--task-wrench"))
@@ -111,7 +118,7 @@ def run(args) -> int:
     obstacles = [obstacle_body(mesh, pose_from_text(pose) if pose else np.eye(4))
                  for mesh, pose in zip(args.obstacle, args.obstacle_pose + [None] * len(args.obstacle))]
     maps = arm_maps(setup, args)
-    request = PlanRequest(setup.name, obj, object_pose(args.object_pose, setup, target),
+    request = PlanRequest(setup, target, object_pose(args.object_pose, setup, target),
                           args.db or default_db(), grasps=args.grasps, task_wrench=wrench, safety=args.safety,
                           weights=weights, fusion=args.fusion, top=args.top,
                           hands={arm: h for arm, h in (("left", args.hand_left), ("right", args.hand_right)) if h},

@@ -4,9 +4,18 @@ from __future__ import annotations
 
 import sys
 
+from bimanual.cli.common import (
+    add_object_options,
+    add_ray_option,
+    emit,
+    integer,
+    number,
+    number_list,
+    object_of,
+    ray_cluster,
+    run_planner,
+)
 from bimanual.cli.plan import add_map_options
-from bimanual.cli.common import (add_object_options, add_ray_option, emit, integer, number, number_list, object_of,
-                                 ray_cluster, run_planner)
 
 
 def _transfer_quality(args) -> int:
@@ -52,14 +61,13 @@ Exit status 0 with a plan, 3 when none is found (the message names the step), 2 
 
 def _transfer_plan(args) -> int:
     from bimanual.cli.plan import arm_maps, default_db, object_pose
+    from bimanual.geometry.objects import resolve_object
     from bimanual.kinematics.robots import robot_setup
-    from bimanual.synthesis.build import resolve_object
     from bimanual.transfer.plan import TransferRequest, plan_transfer
 
     setup = robot_setup(args.setup)
-    obj = object_of(args)
-    target = resolve_object(obj)
-    request = TransferRequest(setup.name, obj, object_pose(args.object_pose, setup, target), args.giver,
+    target = resolve_object(object_of(args))
+    request = TransferRequest(setup, target, object_pose(args.object_pose, setup, target), args.giver,
                               args.db or default_db(), grasps=args.grasps, measure=args.measure, points=args.points,
                               seed=args.seed, maps=arm_maps(setup, args), safety=args.safety,
                               weights=tuple(number_list(args.weights, "--weights")))

@@ -7,7 +7,7 @@ user meshes (STL, OBJ, PLY, GLB, DAE) load with a scale and a mass or a density.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -24,7 +24,9 @@ MESH_SUFFIXES = (".stl", ".obj", ".ply", ".glb", ".gltf", ".dae", ".off")
 class ObjectModel:
     """An object: mesh (trimesh.Trimesh, object frame, m), mass (kg), centre of mass (m),
     friction coefficient, and its radius (largest distance from the centre of mass to the
-    surface, m: the default torque scale rho)."""
+    surface, m: the default torque scale rho). ``spec``: what it was resolved from, as a plan
+    document keeps it to draw it again (a catalogue name or spec; a mesh file's spec with the
+    file's absolute path)."""
 
     name: str
     mesh: object
@@ -32,6 +34,7 @@ class ObjectModel:
     center_of_mass: np.ndarray
     friction: float
     source: str = ""
+    spec: object = field(default=None, compare=False)
 
     def __getstate__(self) -> dict:
         """Pickled (for cluster workers) with a fresh copy of the mesh (a trimesh whose rays
@@ -146,14 +149,14 @@ def catalogue() -> dict[str, dict]:
     return json.loads(data_folder("objects").joinpath("catalogue.json").read_text())
 
 
-def _finish(name: str, mesh, mass: float, friction: float, source: str, center_of_mass=None) -> ObjectModel:
+def _finish(name: str, mesh, mass: float, friction: float, source: str, spec, center_of_mass=None) -> ObjectModel:
     """Centre the mesh's frame on nothing in particular (the object frame is the mesh's), check it."""
     if not mesh.is_watertight:
         raise InvalidInputError(f"object {name}: the mesh is not watertight")
     if mesh.volume <= 0:
         mesh.invert()
     center = np.asarray(mesh.center_mass if center_of_mass is None else center_of_mass, dtype=float)
-    return ObjectModel(name, mesh, float(mass), center, float(friction), source)
+    return ObjectModel(name, mesh, float(mass), center, float(friction), source, spec)
 
 
 @lru_cache(maxsize=32)
@@ -163,7 +166,7 @@ def catalogue_object(name: str) -> ObjectModel:
     if name not in entries:
         raise InvalidInputError(f"unknown object {name!r}; known: {', '.join(sorted(entries))}")
     spec = entries[name]
-    return _finish(name, _shape_mesh(spec), spec["mass"], spec["friction"], spec.get("source", ""))
+    return _finish(name, _shape_mesh(spec), spec["mass"], spec["friction"], spec.get("source", ""), name)
 
 
 def load_mesh_object(path: str | Path, *, scale: float = 1.0, mass: float | None = None, density: float | None = None,
@@ -198,7 +201,8 @@ def load_mesh_object(path: str | Path, *, scale: float = 1.0, mass: float | None
     mesh.apply_scale(scale)
     diagonal = float(np.linalg.norm(mesh.extents))
     if not 0.005 <= diagonal <= 5.0:
-        raise InvalidInputError(f"{path}: the object would be {diagonal:.4g} m across; give --scale (e.g. 0.001 for millimetres)")
+        raise InvalidInputError(f"{path}: the object would be {diagonal:.4g} m across; give a scale (e.g. 0.001 for "
+                                "millimetres)", ("scale",))
     if not mesh.is_watertight:
         trimesh.repair.fill_holes(mesh)
         trimesh.repair.fix_normals(mesh)
@@ -212,4 +216,26 @@ def load_mesh_object(path: str | Path, *, scale: float = 1.0, mass: float | None
         mass = density * float(mesh.volume)
     if not np.isfinite(mass) or mass <= 0:
         raise InvalidInputError("the mass must be a number > 0 (kg)")
-    return _finish(name or path.stem, mesh, mass, friction, str(path))
+    return _finish(name or path.stem, mesh, mass, friction, str(path),
+                   {"mesh": str(path.resolve()), "scale": scale, "mass": float(mass), "friction": friction,
+                    "name": name or path.stem})
+
+
+def resolve_object(spec):
+    """The object of a spec: a catalogue name (see ``bimanual objects list``), a dict
+    {"catalogue": name, "friction": mu} for a catalogue object with another friction
+    coefficient (e.g. the characterisation paper's mu = 0.4 for every object), or a dict {"mesh": path, "scale",
+    "mass" or "density", "friction", "name"} for a user mesh."""
+    if isinstance(spec, ObjectModel):            # resolved already (sent to cluster workers as it is)
+        return spec
+    if isinstance(spec, str):
+        return catalogue_object(spec)
+    if "catalogue" in spec:
+        found = catalogue_object(spec["catalogue"])
+        friction = float(spec.get("friction", found.friction))
+        if not (np.isfinite(friction) and friction >= 0):
+            raise InvalidInputError("friction must be a finite number >= 0")
+        return replace(found, friction=friction, spec=dict(spec))
+    loaded = load_mesh_object(spec["mesh"], scale=spec.get("scale", 1.0), mass=spec.get("mass"),
+                              density=spec.get("density"), friction=spec.get("friction", 0.5), name=spec.get("name"))
+    return replace(loaded, spec={**spec, "mesh": str(Path(spec["mesh"]).resolve())})

@@ -19,12 +19,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from bimanual.grasp.ray_shooting import (aligned_simplex_directions, regular_simplex_directions,
-                                         rotated_simplex_directions, unit_direction)
 from bimanual.errors import InvalidInputError
+from bimanual.grasp.ray_shooting import (
+    aligned_simplex_directions,
+    regular_simplex_directions,
+    rotated_simplex_directions,
+    unit_direction,
+)
 from bimanual.grasp.wrench_space import GraspWrenchSpace
+from bimanual.threads import in_ranges
 
 FAILED = -1.0          # a pair the compiled pass leaves to the general algorithm
 
@@ -69,8 +74,8 @@ def pair_q_alphas(left: PackedSpaces, right: PackedSpaces, pairs: np.ndarray, di
     starts = np.stack([aligned_simplex_directions(direction), regular_simplex_directions(6),
                        *rotated_simplex_directions(6)])
     values = np.empty(len(pairs))
-    _shoot_pairs(left.generators, left.groups, left.starts, right.generators, right.groups, right.starts, pairs,
-                 direction, np.ascontiguousarray(starts), tolerance, max_iterations, values)
+    in_ranges(_shoot_pairs, len(pairs), left.generators, left.groups, left.starts, right.generators, right.groups,
+              right.starts, pairs, direction, np.ascontiguousarray(starts), tolerance, max_iterations, values)
     for p in np.flatnonzero(values == FAILED):
         i, j = pairs[p]
         space = left.spaces[i] if j < 0 else SupportSum(left.spaces[i], right.spaces[j])
@@ -238,10 +243,11 @@ def _certified(vertices, inverse, x, value, direction):
     return True
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _shoot_pairs(gens_a, groups_a, starts_a, gens_b, groups_b, starts_b, pairs, direction, starts, tolerance,
-                 max_iterations, out):
-    for p in prange(pairs.shape[0]):
+@njit(cache=True, nogil=True)
+def _shoot_pairs(first, last, gens_a, groups_a, starts_a, gens_b, groups_b, starts_b, pairs, direction, starts,
+                 tolerance, max_iterations, out):
+    """out[p] for the pairs p in [first, last) (see pair_q_alphas; bimanual.threads runs the ranges)."""
+    for p in range(first, last):
         i, j = pairs[p, 0], pairs[p, 1]
         lo_b, hi_b = (starts_b[j], starts_b[j + 1]) if j >= 0 else (0, 0)
         out[p] = _shoot(gens_a, groups_a, starts_a[i], starts_a[i + 1], gens_b, groups_b, lo_b, hi_b, direction,

@@ -81,11 +81,12 @@ def build_human_grasps(object_spec, db_path: str, target_count: int, seed: int =
     import myo_sim
 
     from bimanual.db import GraspDatabase
+    from bimanual.geometry.objects import resolve_object
     from bimanual.human.muscles import MODEL_NAME, SPECIFIC_TENSION, MusculoskeletalHand
-    from bimanual.synthesis.build import mesh_sha256, resolve_object
+    from bimanual.synthesis.build import mesh_sha256
 
     if target_count < 1:
-        raise InvalidInputError("--grasps must be at least 1")
+        raise InvalidInputError("the target count of grasps must be at least 1", ("target_count",))
     target = resolve_object(object_spec)
     placements = hypotheses(target, seed)
     identity = f"myo_sim {myo_sim.__version__} {MODEL_NAME}"

@@ -74,3 +74,43 @@ class _CollisionOnlyWrapper:
 def file_sha256(path: str) -> str:
     """SHA-256 of a file (to pin a URDF to the maps and grasps built with it)."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+class UrdfRobot:
+    """A robot of the user's URDF, as :func:`load_robot` gives an example-robot-data one: its
+    pinocchio model and collision geometry (with the SRDF's self-collision pairs, when an SRDF
+    is given), its reference posture ``q0`` (the SRDF's "default", else "half_sitting", else
+    first reference configuration; None without one: neutral), and the resolved ``urdf`` and ``srdf`` paths."""
+
+    def __init__(self, model, collision_model, q0, urdf: str, srdf: str | None):
+        self.model, self.collision_model, self.q0, self.urdf, self.srdf = model, collision_model, q0, urdf, srdf
+
+
+@lru_cache(maxsize=8)
+def load_urdf_robot(urdf: str, srdf: str | None = None, package_dirs: tuple[str, ...] = (),
+                    stamp: str = "") -> UrdfRobot:
+    """The robot of a URDF file (and SRDF, and the folders ``package://`` meshes are found in;
+    ``stamp``: the files' content hash, so that a changed file is read again). A file that is
+    missing or cannot be read, or a collision mesh that cannot be, is one InvalidInputError."""
+    import pinocchio as pin
+
+    for path, what in ((urdf, "URDF"), (srdf, "SRDF")):
+        if path is not None and not Path(path).is_file():
+            raise InvalidInputError(f"{path}: no such {what} file")
+    try:
+        model, collision = pin.buildModelsFromUrdf(urdf, list(package_dirs), geometry_types=[pin.GeometryType.COLLISION])
+    except (RuntimeError, ValueError, OSError) as error:
+        raise InvalidInputError(f"{urdf}: cannot build the robot ({' '.join(str(error).split())[:300]})") from None
+    q0 = None
+    if srdf is not None:
+        try:
+            collision.addAllCollisionPairs()
+            pin.removeCollisionPairs(model, collision, srdf)
+            pin.loadReferenceConfigurations(model, srdf)
+        except (RuntimeError, ValueError, OSError) as error:
+            raise InvalidInputError(f"{srdf}: cannot read the SRDF ({' '.join(str(error).split())[:300]})") from None
+        references = {item.key(): item.data() for item in model.referenceConfigurations}
+        q0 = next((references[name] for name in ("default", "half_sitting") if name in references),
+                  next(iter(references.values()), None))
+    return UrdfRobot(model, collision, None if q0 is None else q0.copy(), str(Path(urdf).resolve()),
+                     None if srdf is None else str(Path(srdf).resolve()))

@@ -1,5 +1,8 @@
 """Dual-arm setups (``robots/setups/*.json``): one or more example-robot-data models placed in a
 world frame, two named arms (joint chain and TCP frame), their hands and self-collision pairs.
+A user's setup file has the same format; its robots may give ``"urdf"`` (a path), optionally
+``"srdf"`` and ``"package_dirs"`` (folders of ``package://`` meshes), instead of ``"model"``
+(relative paths are from the file's folder; see docs/own-robot.md).
 
 All joints not in an arm stay at the model's reference posture (the SRDF's, else neutral).
 Forward kinematics returns world_T_tcp, 4x4, metres.
@@ -7,9 +10,11 @@ Forward kinematics returns world_T_tcp, 4x4, metres.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
+from pathlib import Path
 
 import numpy as np
 
@@ -71,32 +76,38 @@ def setup_spec(name: str) -> dict:
 class RobotSetup:
     """A loaded setup (see the module doc)."""
 
-    def __init__(self, spec: dict):
+    def __init__(self, spec: dict, source: str | None = None):
+        """``spec``: the setup's file, read; ``source``: how it is found again (a bundled
+        setup's name, default spec["name"], or a setup file's absolute path)."""
         import pinocchio as pin
-
-        from bimanual.kinematics.models import load_robot
 
         self._pin = pin
         self.spec = spec
         self.name = spec["name"]
+        self.source = source or self.name
         self.world_frame = spec["world_frame"]
         self.instances: dict[str, RobotInstance] = {}
         for entry in spec["robots"]:
-            robot = load_robot(entry["model"])
+            robot = _robot_of(entry)
             model = robot.model
             reference = robot.q0 if robot.q0 is not None else pin.neutral(model)
             collision = robot.collision_model.copy()
             self.instances[entry["name"]] = RobotInstance(
-                entry["name"], entry["model"], model, model.createData(), collision,
+                entry["name"], entry.get("model") or Path(entry["urdf"]).stem, model, model.createData(), collision,
                 np.asarray(entry["world_T_base"], dtype=float), np.array(reference), robot.urdf, robot.srdf)
         self.arms: dict[str, Arm] = {}
         for arm_name, entry in spec["arms"].items():
             instance = self.instances[entry["robot"]]
             model = instance.model
             missing = [j for j in entry["joints"] if not model.existJointName(j)]
-            if missing or not model.existFrame(entry["tcp_frame"]):
-                raise InvalidInputError(f"setup {self.name}, arm {arm_name}: unknown joints {missing} or TCP frame")
+            if missing:
+                raise InvalidInputError(f"setup {self.name}, arm {arm_name}: the robot {entry['robot']} has no joint "
+                                        f"{', '.join(missing)}")
+            if not model.existFrame(entry["tcp_frame"]):
+                raise InvalidInputError(f"setup {self.name}, arm {arm_name}: the robot {entry['robot']} has no frame "
+                                        f"{entry['tcp_frame']!r} (the TCP frame)")
             ids = [model.getJointId(j) for j in entry["joints"]]
+            _check_chain(model, ids, model.getFrameId(entry["tcp_frame"]), f"setup {self.name}, arm {arm_name}")
             indices = np.array([model.joints[i].idx_q for i in ids])
             continuous = np.array([model.joints[i].nq == 2 for i in ids])
             lower = np.where(continuous, -np.pi, model.lowerPositionLimit[indices])
@@ -207,7 +218,129 @@ class RobotSetup:
                 "self_collision_pairs": len(self.collision_pairs)}
 
 
+    @cached_property
+    def cache_key(self) -> str:
+        """The name its default maps are cached under: a bundled setup's name; for a setup file
+        its name and a hash of what its maps depend on (the URDFs' content, the base
+        placements, the arms), so that a changed file gets maps of its own."""
+        if self.source == self.name:
+            return self.name
+        digest = hashlib.sha256()
+        for instance in self.instances.values():
+            digest.update(Path(instance.urdf).read_bytes())
+            digest.update(np.ascontiguousarray(instance.world_T_base).tobytes())
+            digest.update(np.ascontiguousarray(instance.reference).tobytes())
+        digest.update(json.dumps(self.spec["arms"], sort_keys=True).encode())
+        return f"{self.name}-{digest.hexdigest()[:12]}"
+
+
+def _robot_of(entry: dict):
+    """The pinocchio robot of a setup's robot entry: an example-robot-data model or a URDF."""
+    from bimanual.kinematics.models import file_sha256, load_robot, load_urdf_robot
+
+    if "model" in entry:
+        return load_robot(entry["model"])
+    stamp = "".join(file_sha256(path) for path in (entry["urdf"], entry.get("srdf")) if path and Path(path).is_file())
+    return load_urdf_robot(entry["urdf"], entry.get("srdf"), tuple(entry.get("package_dirs", ())), stamp)
+
+
+def _check_chain(model, joint_ids: list[int], tcp_frame_id: int, where: str) -> None:
+    """Refuse arm joints that are not one chain from the first to the TCP frame (each joint
+    moves the next, the last moves the TCP)."""
+    names = [model.names[i] for i in joint_ids]
+    for k in range(1, len(joint_ids)):
+        if joint_ids[k - 1] not in model.supports[joint_ids[k]]:
+            raise InvalidInputError(f"{where}: the joints are not one chain ({names[k - 1]} does not move {names[k]}); "
+                                    "list them from the base to the TCP")
+    if joint_ids and joint_ids[-1] not in model.supports[model.frames[tcp_frame_id].parentJoint]:
+        raise InvalidInputError(f"{where}: the last joint {names[-1]} does not move the TCP frame "
+                                f"{model.frames[tcp_frame_id].name}")
+
+
+def robot_setup(source: str) -> RobotSetup:
+    """A setup: a bundled one by name (see ``bimanual robots list``), or the user's setup file
+    (F.json) by path; loaded once per process (a file again when its content changed)."""
+    if source.endswith(".json") or "/" in source:
+        from bimanual.kinematics.models import file_sha256
+
+        path = Path(source)
+        if not path.is_file():
+            raise InvalidInputError(f"{source}: no such setup file")
+        return _file_setup(str(path.resolve()), file_sha256(str(path)))
+    return _bundled_setup(source)
+
+
 @lru_cache(maxsize=8)
-def robot_setup(name: str) -> RobotSetup:
-    """A bundled setup by name (cached)."""
+def _bundled_setup(name: str) -> RobotSetup:
     return RobotSetup(setup_spec(name))
+
+
+@lru_cache(maxsize=8)
+def _file_setup(path: str, digest: str) -> RobotSetup:
+    from bimanual.files import read_json_file
+
+    return RobotSetup(setup_file_spec(read_json_file(Path(path)), Path(path)), path)
+
+
+def setup_file_spec(spec, path: Path) -> dict:
+    """A user's setup file checked, with its paths made absolute (from the file's folder):
+    what is missing or malformed is one InvalidInputError naming it."""
+    def fail(what: str):
+        raise InvalidInputError(f"{path}: {what}")
+
+    def absolute(value, what: str) -> str:
+        if not isinstance(value, str) or not value:
+            fail(f"{what} must be a path")
+        return str((path.parent / value).resolve())
+
+    if not isinstance(spec, dict) or not isinstance(spec.get("name"), str) or not spec["name"]:
+        fail('give the setup a "name"')
+    robots = spec.get("robots")
+    if not isinstance(robots, list) or not robots or not all(isinstance(r, dict) for r in robots):
+        fail('"robots" must be a list of robots ({"name", "urdf" or "model", "world_T_base"})')
+    checked = []
+    for entry in robots:
+        if not isinstance(entry.get("name"), str):
+            fail('each robot needs a "name"')
+        robot = dict(entry)
+        if ("urdf" in entry) == ("model" in entry):
+            fail(f"robot {entry['name']}: give either \"urdf\" (a path) or \"model\" (an example-robot-data name)")
+        if "urdf" in entry:
+            robot["urdf"] = absolute(entry["urdf"], f"robot {entry['name']}: \"urdf\"")
+            if not Path(robot["urdf"]).is_file():
+                fail(f"robot {entry['name']}: no such URDF file {robot['urdf']}")
+            if "srdf" in entry:
+                robot["srdf"] = absolute(entry["srdf"], f"robot {entry['name']}: \"srdf\"")
+            dirs = entry.get("package_dirs", [])
+            if not isinstance(dirs, list):
+                fail(f"robot {entry['name']}: \"package_dirs\" must be a list of folders")
+            robot["package_dirs"] = [absolute(d, f"robot {entry['name']}: a package dir") for d in dirs]
+        pose = np.asarray(entry.get("world_T_base", np.eye(4)), dtype=object)
+        try:
+            pose = np.asarray(pose, dtype=float)
+        except (TypeError, ValueError):
+            pose = None
+        if pose is None or pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+            fail(f"robot {entry['name']}: \"world_T_base\" must be a 4x4 matrix of numbers")
+        robot["world_T_base"] = pose.tolist()
+        checked.append(robot)
+    names = {r["name"] for r in checked}
+    arms = spec.get("arms")
+    if not isinstance(arms, dict) or not arms:
+        fail('"arms" must map arm names to {"robot", "joints", "tcp_frame", "hand"}')
+    resolved_arms = {}
+    for arm_name, arm in arms.items():
+        if not isinstance(arm, dict) or arm.get("robot") not in names:
+            fail(f"arm {arm_name}: \"robot\" must name one of the robots ({', '.join(sorted(names))})")
+        joints = arm.get("joints")
+        if not isinstance(joints, list) or not joints or not all(isinstance(j, str) for j in joints):
+            fail(f"arm {arm_name}: \"joints\" must be a list of joint names")
+        if not isinstance(arm.get("tcp_frame"), str):
+            fail(f"arm {arm_name}: \"tcp_frame\" must be a frame name")
+        hand = arm.get("hand")
+        if hand is not None and not isinstance(hand, str):
+            fail(f"arm {arm_name}: \"hand\" must be a bundled hand's name or a hand file")
+        if isinstance(hand, str) and hand.endswith(".json"):
+            hand = absolute(hand, f"arm {arm_name}: \"hand\"")
+        resolved_arms[arm_name] = {**arm, "hand": hand}
+    return {**spec, "world_frame": spec.get("world_frame", "world"), "robots": checked, "arms": resolved_arms}

@@ -14,12 +14,17 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bimanual.errors import BimanualError, InvalidInputError
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.metrics import STANDARD_GRAVITY
+
+if TYPE_CHECKING:
+    from bimanual.geometry.objects import ObjectModel
+    from bimanual.kinematics.robots import RobotSetup
 
 
 class NoPlanError(BimanualError):
@@ -32,14 +37,15 @@ class NoPlanError(BimanualError):
 
 @dataclass
 class PlanRequest:
-    """What to plan: the setup, object and its pose (world_T_object), the grasp database and
-    how many grasps per hand, the task wrench (N, N m, world frame; default the weight), the
-    safety factor, the weights of U^Q, the fusion mode, how many ranked pairs to report, the
-    hands and maps of the arms (default: the setup's hands and default maps), and how many
-    pairs IK tries at most."""
+    """What to plan: the setup (a RobotSetup), the object (an ObjectModel) and its pose
+    (world_T_object), the grasp database and how many grasps per hand, the task wrench (N,
+    N m, world frame; default the weight), the safety factor, the weights of U^Q, the fusion
+    mode, how many ranked pairs to report, the hands and maps of the arms (default: the
+    setup's hands and default maps), and how many pairs IK tries at most. A setup or object
+    given by name (or spec) is resolved here, once: the planner's steps get the objects."""
 
-    setup: str
-    object: str
+    setup: RobotSetup
+    object: ObjectModel
     world_T_object: np.ndarray
     db: str
     grasps: int = 200
@@ -55,6 +61,19 @@ class PlanRequest:
     ik_attempts: int = 100                          # pairs tried by IK, best U^Q first
     obstacles: list = field(default_factory=list)   # python-fcl Bodies in the world frame
 
+    def __post_init__(self):
+        self.setup, self.object = resolved_inputs(self.setup, self.object)
+
+
+def resolved_inputs(setup, target) -> tuple[RobotSetup, ObjectModel]:
+    """The setup and object of a request: as given when they are objects, else resolved once
+    from a setup name and an object name or spec."""
+    from bimanual.geometry.objects import ObjectModel, resolve_object
+    from bimanual.kinematics.robots import RobotSetup, robot_setup
+
+    return (setup if isinstance(setup, RobotSetup) else robot_setup(setup),
+            target if isinstance(target, ObjectModel) else resolve_object(target))
+
 
 def actuated_contacts(grasp: dict, friction: float, center_of_mass, torque_scale: float) -> ContactSet:
     """The contacts of a stored grasp that carry actuated force (passive ones left out), with
@@ -69,19 +88,18 @@ def actuated_contacts(grasp: dict, friction: float, center_of_mass, torque_scale
                              edge_limits=None if any(e is None for e in edges) else np.array(edges, dtype=float))
 
 
-def hand_grasps(hands: dict, object_spec, db: str, count: int, seed: int = 0, progress=None) -> dict:
+def hand_grasps(hands: dict, target: ObjectModel, db: str, count: int, seed: int = 0, progress=None) -> dict:
     """{key: the first ``count`` stored grasps of hands[key] (a HandModel) on the object}, each
     hand's built into the database first where it has too few (once per hand)."""
     from bimanual.db import GraspDatabase
-    from bimanual.synthesis.build import build_grasps, resolve_object
+    from bimanual.synthesis.build import build_grasps
 
-    name = resolve_object(object_spec).name
     by_hand = {}
     for hand in hands.values():
         if hand.spec.name not in by_hand:
-            build_grasps(hand.spec.data, object_spec, db, count, seed=seed, progress=progress)
+            build_grasps(hand.spec.data, target, db, count, seed=seed, progress=progress)
             with GraspDatabase(db, create=False) as database:
-                by_hand[hand.spec.name] = database.grasps(hand.spec.name, name)[:count]
+                by_hand[hand.spec.name] = database.grasps(hand.spec.name, target.name)[:count]
     return {key: by_hand[hand.spec.name] for key, hand in hands.items()}
 
 
@@ -108,15 +126,10 @@ def arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm:
                           "force_limit": c.get("force_limit")} for c in grasp["contacts"]]}
 
 
-def document_object_spec(spec, target):
+def document_object_spec(target: ObjectModel):
     """The object spec as a plan document keeps it, to be drawn again (bimanual view): a
-    catalogue name or spec as given, a user mesh's spec with its file's absolute path; an
-    object model given whole by name."""
-    from pathlib import Path
-
-    if isinstance(spec, dict) and "mesh" in spec:
-        return {**spec, "mesh": str(Path(spec["mesh"]).resolve())}
-    return spec if isinstance(spec, (str, dict)) else target.name
+    catalogue name or spec as given, a user mesh's spec with its file's absolute path."""
+    return target.spec if target.spec is not None else target.name
 
 
 def one_hand(left: float, right: float, required: float) -> str | None:
@@ -150,20 +163,17 @@ def plan(request: PlanRequest, progress=None) -> dict:
     """The plan document (see the README's `bimanual plan`)."""
     from bimanual.db import GraspDatabase
     from bimanual.grasp.ray_batch import PackedSpaces, pair_q_alphas, single_q_alphas
-    from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.hands import arm_hand
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
     from bimanual.planning.ranking import check_weights, unified_quality
     from bimanual.planning.scene import Table, hands_touch
     from bimanual.planning.task import PairQuality, hand_space, task_direction
-    from bimanual.planning.verify import verify_pair
+    from bimanual.planning.verify import IKVerdict, verify_pair
     from bimanual.reachability.defaults import default_map
     from bimanual.reachability.fusion import FusionMaps
     from bimanual.spatial import rigid_pose
-    from bimanual.synthesis.build import resolve_object
 
-    setup = robot_setup(request.setup)
-    target = resolve_object(request.object)
+    setup, target = request.setup, request.object
     world_T_object = rigid_pose(request.world_T_object, "the object pose world_T_object")
     check_weights(request.weights)
     if request.fusion not in ("constrained", "unconstrained"):
@@ -171,7 +181,8 @@ def plan(request: PlanRequest, progress=None) -> dict:
     if not request.safety > 0:
         raise InvalidInputError("the safety factor must be > 0")
     if request.top < 1 or request.grasps < 1 or request.ik_attempts < 1:
-        raise InvalidInputError("--top, --grasps and the IK attempts must be at least 1")
+        raise InvalidInputError("the ranked pairs, the grasps per hand and the IK attempts must be at least 1",
+                                ("top", "grasps", "ik_attempts"))
     arms = ("left", "right")
     if not set(arms) <= set(setup.arms):
         raise InvalidInputError(f"setup {setup.name} needs a left and a right arm")
@@ -184,17 +195,17 @@ def plan(request: PlanRequest, progress=None) -> dict:
         else np.asarray(request.task_wrench, dtype=float)
     direction, magnitude = task_direction(world_T_object, wrench, target.radius)
     required = request.safety * magnitude
-    document = {"setup": setup.name, "object": target.name, "object_spec": document_object_spec(request.object, target),
+    document = {"setup": setup.name, "object": target.name, "object_spec": document_object_spec(target),
                 "world_T_object": world_T_object.tolist(),
                 "task_wrench": wrench.tolist(), "required": required, "plan": None}
     steps = Steps()
 
     # 1. unimanual grasps, built where the database has too few
-    rows = hand_grasps({arm: hands[arm][0] for arm in arms}, request.object, request.db, request.grasps,
+    rows = hand_grasps({arm: hands[arm].hand for arm in arms}, target, request.db, request.grasps,
                        request.seed, progress)
-    refuse_hands_without_grasps(rows, {arm: hands[arm][0] for arm in arms}, target.name, document)
+    refuse_hands_without_grasps(rows, {arm: hands[arm].hand for arm in arms}, target.name, document)
     object_T_hands = {arm: np.array([g["object_T_hand"] for g in rows[arm]]).reshape(-1, 4, 4) for arm in arms}
-    placed = {arm: PlacedHands.of(hands[arm][0], object_T_hands[arm], [g["joints"] for g in rows[arm]])
+    placed = {arm: PlacedHands.of(hands[arm].hand, object_T_hands[arm], [g["joints"] for g in rows[arm]])
               for arm in arms}
 
     # 2. pairs whose hands do not collide (stored in the database, computed once)
@@ -203,24 +214,24 @@ def plan(request: PlanRequest, progress=None) -> dict:
     with GraspDatabase(request.db, create=False) as database:
         collide = database.pair_collisions(ids["left"], ids["right"])
         if collide is None:
-            collide = colliding_pairs(hands["left"][0], placed["left"], hands["right"][0], placed["right"])
+            collide = colliding_pairs(hands["left"].hand, placed["left"], hands["right"].hand, placed["right"])
             database.store_pair_collisions(ids["left"], ids["right"], collide)
     free = ~collide
     steps.end("pairs", free.size, free.sum(), document)
 
     # 3. both arms reach their grasps (the maps)
     steps.begin()
-    maps = {arm: request.maps.get(arm) or default_map(setup.name, arm) for arm in arms}
-    world_T_tcp = {arm: world_T_object @ object_T_hands[arm] @ hands[arm][1] for arm in arms}
+    maps = {arm: request.maps.get(arm) or default_map(setup, arm) for arm in arms}
+    world_T_tcp = {arm: world_T_object @ object_T_hands[arm] @ hands[arm].hand_T_tcp for arm in arms}
     reach = {arm: maps[arm].query(world_T_tcp[arm]) for arm in arms}
-    reachable = free & reach["left"][0][:, None] & reach["right"][0][None, :]
+    reachable = free & reach["left"].reachable[:, None] & reach["right"].reachable[None, :]
     steps.end("reachability", free.sum(), reachable.sum(), document)
 
     # 4. clear of the table
     steps.begin()
     table = Table.of(setup)
     obstacles = [table.body(), *request.obstacles]
-    clear = {arm: ~hands_touch(hands[arm][0], world_T_object @ placed[arm].poses, obstacles) for arm in arms}
+    clear = {arm: ~hands_touch(hands[arm].hand, world_T_object @ placed[arm].poses, obstacles) for arm in arms}
     kept = reachable & clear["left"][:, None] & clear["right"][None, :]
     steps.end("environment", reachable.sum(), kept.sum(), document)
 
@@ -275,11 +286,9 @@ def plan(request: PlanRequest, progress=None) -> dict:
         grasp_of = {"left": rows["left"][pairs[rank][0]], "right": rows["right"][pairs[rank][1]]}
         verdict, joints = verify_pair(setup, {"left": left_tcp[rank], "right": right_tcp[rank]},
                                       obstacles, np.random.default_rng(request.seed + int(rank)),
-                                      hand_joints={arm: g["joints"] for arm, g in grasp_of.items()},
-                                      held=(held_body, {arm: {c["link"] for c in g["contacts"]}
-                                                        for arm, g in grasp_of.items()}))
+                                      grasps=grasp_of, held_body=held_body)
         verdicts[int(rank)] = verdict
-        if verdict == "ok":
+        if verdict is IKVerdict.OK:
             chosen = (int(rank), joints)
             break
     ranked = []
@@ -289,7 +298,7 @@ def plan(request: PlanRequest, progress=None) -> dict:
         ranked.append({"left": rows["left"][i]["id"], "right": rows["right"][j]["id"], "q_alpha": quality.both,
                        "q_alpha_left": quality.left, "q_alpha_right": quality.right, "r_v": float(r_v[rank]),
                        "r_v_unclipped": float(r_v_seed[rank]),
-                       "index_left": float(reach["left"][1][i]), "index_right": float(reach["right"][1][j]),
+                       "index_left": float(reach["left"].index[i]), "index_right": float(reach["right"].index[j]),
                        "u_q": float(u_q[rank]), "ik": verdicts.get(int(rank))})
     document["ranked"] = ranked
     document["normalisation"] = normalisation
@@ -300,12 +309,12 @@ def plan(request: PlanRequest, progress=None) -> dict:
     i, j = pairs[rank]
     quality = qualities[rank]
     document["plan"] = {
-        **{arm: arm_plan(setup, arm, hands[arm][0], rows[arm][index], world_T_tcp[arm][index], joints[arm])
+        **{arm: arm_plan(setup, arm, hands[arm].hand, rows[arm][index], world_T_tcp[arm][index], joints[arm])
            for arm, index in (("left", i), ("right", j))},
         "q_alpha": quality.both, "q_alpha_left": quality.left, "q_alpha_right": quality.right,
         "r_v": float(r_v[rank]), "r_v_unclipped": float(r_v_seed[rank]), "u_q": float(u_q[rank]),
         "single_hand_sufficient": {"left": bool(quality.left >= required), "right": bool(quality.right >= required)},
         "one_hand": one_hand(quality.left, quality.right, required),
-        "limits_source": {arm: hands[arm][0].spec.limits_source for arm in arms},
-        "limits": {arm: hands[arm][0].spec.torque_source for arm in arms}}
+        "limits_source": {arm: hands[arm].hand.spec.limits_source for arm in arms},
+        "limits": {arm: hands[arm].hand.spec.torque_source for arm in arms}}
     return document

@@ -28,7 +28,6 @@ from bimanual.grasp.ray_shooting import q_alpha
 from bimanual.grasp.wrench_space import GraspWrenchSpace, SupportSum
 
 
-
 def pair_contacts(left: ContactSet, right: ContactSet) -> ContactSet:
     """One contact set of both hands' contacts (object frame, same object): the right hand's
     actuator labels come after the left's, so the actuation matrix is block diagonal."""

@@ -4,20 +4,29 @@ the table), independently of the maps."""
 
 from __future__ import annotations
 
+from enum import StrEnum
 from functools import lru_cache
 
 import numpy as np
 
 
+class IKVerdict(StrEnum):
+    """The IK check's verdict on a grasp pair (its value is what the documents say)."""
+
+    OK = "ok"                      # both arms reach their TCP poses, the scene free of collision
+    NO_SOLUTION = "no solution"    # IK found no joint values within the tolerances and limits
+    COLLISION = "collision"        # reached, but a body collides
+
+
 def verify_pair(setup, world_T_tcps: dict, obstacles: list, rng: np.random.Generator, restarts: int = 8,
-                hand_joints: dict | None = None, held=None) -> tuple[str, dict | None]:
-    """("ok", {arm: q_arm (rad)}) when IK reaches both TCP poses (within 1 mm and 0.01 rad,
-    joint limits kept) and the scene as it will be is free of collision: the hands at their
-    grasp joints ``hand_joints`` ({arm: {joint: value}}), the setup's self-collision pairs,
-    every body of one arm against every body of the other (pairs an SRDF leaves out
-    included), the ``obstacles`` (Bodies: the table and the user's), and ``held`` (the object
-    as a Body in the world, and {arm: links that grasp it}: the only bodies allowed to touch
-    it); ("no solution", None) or ("collision", None)."""
+                grasps: dict | None = None, held_body=None) -> tuple[IKVerdict, dict | None]:
+    """(OK, {arm: q_arm (rad)}) when IK reaches both TCP poses (within 1 mm and 0.01 rad,
+    joint limits kept) and the scene as it will be is free of collision: the hands at the
+    joints of their ``grasps`` ({arm: stored grasp}), the setup's self-collision pairs, every
+    body of one arm against every body of the other (pairs an SRDF leaves out included), the
+    ``obstacles`` (Bodies: the table and the user's), and ``held_body`` (the object as a Body
+    in the world: only the links of the grasps' contacts may touch it); (NO_SOLUTION, None) or
+    (COLLISION, None)."""
     from bimanual.reachability.ik_check import solve_ik
 
     joints = {}
@@ -25,17 +34,18 @@ def verify_pair(setup, world_T_tcps: dict, obstacles: list, rng: np.random.Gener
         solution = solve_ik(setup, arm, target, rng, restarts=restarts, iterations=300,
                             position_tolerance=1e-3, rotation_tolerance=0.01)
         if solution is None:
-            return "no solution", None
+            return IKVerdict.NO_SOLUTION, None
         joints[arm] = solution
     bodies = _exact_bodies(setup)
+    hand_joints = None if grasps is None else {arm: grasp["joints"] for arm, grasp in grasps.items()}
     if bodies.colliding_pairs(joints, hand_joints, arm_against_arm=True) \
             or any(bodies.touching(obstacle) for obstacle in obstacles):
-        return "collision", None
-    if held is not None:
-        body, grasping = held
-        if bodies.touching(body, fixed_to_base=True, allowed_links=frozenset().union(*grasping.values())):
-            return "collision", None
-    return "ok", joints
+        return IKVerdict.COLLISION, None
+    if held_body is not None:
+        grasping = frozenset(c["link"] for grasp in (grasps or {}).values() for c in grasp["contacts"])
+        if bodies.touching(held_body, fixed_to_base=True, allowed_links=grasping):
+            return IKVerdict.COLLISION, None
+    return IKVerdict.OK, joints
 
 
 @lru_cache(maxsize=4)

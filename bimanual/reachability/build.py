@@ -30,8 +30,15 @@ from pathlib import Path
 
 import numpy as np
 
-from bimanual.defaults import (MAP_BATCH_SIZE, MAP_DIRECTIONS, MAP_PLAIN_BATCHES, MAP_ROLLS, MAP_SAMPLES,
-                               MAP_SKIP_AFTER, MAP_VOXEL)
+from bimanual.defaults import (
+    MAP_BATCH_SIZE,
+    MAP_DIRECTIONS,
+    MAP_PLAIN_BATCHES,
+    MAP_ROLLS,
+    MAP_SAMPLES,
+    MAP_SKIP_AFTER,
+    MAP_VOXEL,
+)
 from bimanual.errors import InvalidInputError
 from bimanual.files import refuse_what_memory_cannot_hold
 from bimanual.reachability.chain import ArmChain
@@ -67,14 +74,15 @@ class MapPlanError(MapFileError):
     """An existing map file was built with another plan (resolution, filtering, batches)."""
 
 
-def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL, directions: int = MAP_DIRECTIONS,
+def build_map(robot, arm: str, output: str | Path, voxel: float = MAP_VOXEL, directions: int = MAP_DIRECTIONS,
               rolls: int = MAP_ROLLS, samples: int = MAP_SAMPLES, batch_size: int = MAP_BATCH_SIZE, seed: int = 0,
               workers: int | None = None, checkpoint: int = 50, checkpoint_seconds: float = 60.0,
               self_collision: bool = True, explore: float = 0.9,
               step: float = 0.3, frontier_size: int = 200_000, plain_batches: int = MAP_PLAIN_BATCHES,
               skip_after: int = MAP_SKIP_AFTER, progress=None, on_batch=None, restart_other_plan: bool = False,
               cluster=None) -> ReachabilityMap:
-    """Build (or resume) the map of one arm into ``output`` (HDF5); returns the map.
+    """Build (or resume) the map of one arm of ``robot`` (a RobotSetup, or a bundled setup's
+    name) into ``output`` (HDF5); returns the map.
 
     With ``self_collision`` the configurations in which the robot hits itself are dropped
     (a conservative sphere cover, see bimanual.reachability.self_collision), and a voxel and
@@ -89,17 +97,17 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
     is the same bit for bit."""
     import numba
 
-    from bimanual.kinematics.robots import robot_setup
+    from bimanual.kinematics.robots import RobotSetup, robot_setup
     from bimanual.reachability.configurations import configurations
     from bimanual.reachability.sampling import CellSampler
     from bimanual.reachability.self_collision import sphere_cover
 
     if samples < 1 or batch_size < 1:
-        raise InvalidInputError("--samples and --batch must be at least 1")
+        raise InvalidInputError("the samples and the batch size must be at least 1", ("samples", "batch_size"))
     if not 0.0 <= explore < 1.0:
         raise InvalidInputError("the exploration share must be in [0, 1)")
     batch_size = min(batch_size, samples)
-    setup = robot_setup(robot)
+    setup = robot if isinstance(robot, RobotSetup) else robot_setup(robot)
     chain = ArmChain.from_setup(setup, arm)
     identity = arm_identity(setup, arm)
     output = Path(output)
@@ -114,20 +122,20 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
         started.frontier = np.zeros((0, chain.dof))
         return started
 
-    def other_plan(reason: str) -> ReachabilityMap:
+    def other_plan(reason: str, parameters: tuple[str, ...]) -> ReachabilityMap:
         if not restart_other_plan:
-            raise MapPlanError(f"{output} {reason}")
+            raise MapPlanError(f"{output} {reason}", ("output", *parameters))
         return fresh()
 
     reachability = ReachabilityMap.load(output, identity) if output.exists() else fresh()
     if (reachability.grid.voxel, reachability.bins.directions, reachability.bins.rolls) != (voxel, directions, rolls):
-        reachability = other_plan("holds a map of another resolution; give another --output")
+        reachability = other_plan("holds a map of another resolution; give another output file", ("voxel",))
     if reachability.self_collision != self_collision:
         reachability = other_plan(f"was built {'with' if reachability.self_collision else 'without'} "
-                                  "self-collision filtering; resume it the same way or give another --output")
+                                  "self-collision filtering; resume it the same way or give another output file", ())
     if self_collision and reachability.skip_after != skip_after:
         reachability = other_plan(f"was built skipping after {reachability.skip_after} colliding samples; resume it "
-                                  "with the same --skip-after or give another --output")
+                                  "with the same skip_after or give another output file", ("skip_after",))
     cover = sphere_cover(setup, arm, seed=seed) if self_collision else None
     orbit = CellSampler(chain, reachability, cover, reachability.skip_after)
     plain = orbit.plain()
@@ -144,7 +152,8 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
         return sum(sampler.steps * size for sampler, size in map(batch_plan, range(batches)))
 
     if reachability.samples != planned_samples(len(reachability.coverage)):
-        reachability = other_plan("was built with another --batch or --plain-batches; resume it with the same ones")
+        reachability = other_plan("was built with another batch size or plain batches; resume it with the same ones",
+                                  ("batch_size", "plain_batches"))
         orbit = CellSampler(chain, reachability, cover, reachability.skip_after)
         plain = orbit.plain()
     done = len(reachability.coverage)
@@ -157,7 +166,7 @@ def build_map(robot: str, arm: str, output: str | Path, voxel: float = MAP_VOXEL
     if cluster is not None:
         from bimanual.reachability.distributed import ClusterCells
 
-        on_cluster = ClusterCells(cluster, robot, arm, reachability, cover)
+        on_cluster = ClusterCells(cluster, setup.source, arm, reachability, cover)
     previous_threads = numba.get_num_threads()
     numba.set_num_threads(max(1, min(workers or os.cpu_count() or 1, numba.config.NUMBA_NUM_THREADS)))
     reached = reachability.coverage[-1][1] if reachability.coverage else 0

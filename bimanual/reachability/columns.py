@@ -370,29 +370,30 @@ def _count_bits_in(words, mask):
     return total
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def fuse_pairs_of_bins(first, second, first_bins, second_bins, shifts, column_shape, above, counts):
-    """Constrained fusion of P pairs at once: counts[p] = (voxels, voxels within the z mask
-    ``above`` (W1,) uint64) of bin first_bins[p] of map 1 AND bin second_bins[p] of map 2
-    shifted by shifts[p] (3,); column_shape (nx1, ny1, W1), counts (P, 2)."""
-    for p in prange(first_bins.shape[0]):
+@njit(cache=True, nogil=True)
+def fuse_pairs_of_bins(first_pair, last_pair, first, second, first_bins, second_bins, shifts, column_shape, above,
+                       counts):
+    """Constrained fusion of the pairs p in [first_pair, last_pair) of P (the ranges run on
+    threads, see bimanual.threads): counts[p] = (voxels, voxels within the z mask ``above``
+    (W1,) uint64) of bin first_bins[p] of map 1 AND bin second_bins[p] of map 2 shifted by
+    shifts[p] (3,); column_shape (nx1, ny1, W1), counts (P, 2)."""
+    for p in range(first_pair, last_pair):
         occupied = np.zeros(column_shape, dtype=np.uint64)
         _fuse_bin(first, first_bins[p], second, second_bins[p], shifts[p], occupied)
         counts[p, 0] = _count_bits(occupied)
         counts[p, 1] = _count_bits_in(occupied, above)
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def fuse_many_bins(first, second, second_bins, shifts, column_shape, above, counts):
-    """Unconstrained fusion of P pairs at once: second_bins (P, bins), shifts (P, bins, 3);
+@njit(cache=True, nogil=True)
+def fuse_many_bins(first_of_range, last_of_range, first, second, second_bins, shifts, column_shape, above, counts):
+    """Unconstrained fusion of the pairs in [first_of_range, last_of_range) of P (the ranges
+    run on threads, see bimanual.threads): second_bins (P, bins), shifts (P, bins, 3);
     counts[p] = (occupied voxels of pair p, those within the z mask ``above`` (W1,) uint64),
-    counts (P, 2); column_shape (nx1, ny1, W1). Pairs go in blocks of
-    PAIR_BLOCK, bin by bin, so each bin of map 1 is read once per block, not once per pair."""
-    pairs = second_bins.shape[0]
+    counts (P, 2); column_shape (nx1, ny1, W1). Pairs go in blocks of PAIR_BLOCK, bin by bin,
+    so each bin of map 1 is read once per block, not once per pair."""
     x_ranges_1 = first[3]
-    blocks = (pairs + PAIR_BLOCK - 1) // PAIR_BLOCK
-    for b in prange(blocks):
-        first_pair, last_pair = b * PAIR_BLOCK, min(pairs, (b + 1) * PAIR_BLOCK)
+    for first_pair in range(first_of_range, last_of_range, PAIR_BLOCK):
+        last_pair = min(last_of_range, first_pair + PAIR_BLOCK)
         occupied = np.zeros((last_pair - first_pair, column_shape[0], column_shape[1], column_shape[2]),
                             dtype=np.uint64)
         for j in range(x_ranges_1.shape[0]):

@@ -19,22 +19,32 @@ def cache_folder() -> Path:
     return user_cache("maps")
 
 
-def default_map_path(robot: str, arm: str) -> Path:
+def default_map_path(setup, arm: str) -> Path:
+    """Where the default map of an arm of ``setup`` (a RobotSetup) is cached: under its cache
+    key (a user's setup file: its name and a hash of its URDFs and placements) and the
+    defaults' parameters. A bundled setup has the arms of maps/defaults.json; a setup file,
+    every arm it declares."""
     spec = default_spec()
-    if arm not in spec["arms"].get(robot, []):
-        raise InvalidInputError(f"no default map for {robot} {arm}; defaults: "
+    arms = spec["arms"].get(setup.name, []) if setup.source == setup.name else list(setup.arms)
+    if arm not in arms:
+        raise InvalidInputError(f"no default map for {setup.name} {arm}; defaults: "
                                 f"{', '.join(f'{r} {a}' for r, arms in spec['arms'].items() for a in arms)}")
-    return cache_folder() / f"{robot}_{arm}_{spec['voxel']}m_{spec['directions']}x{spec['rolls']}.h5"
+    return cache_folder() / f"{setup.cache_key}_{arm}_{spec['voxel']}m_{spec['directions']}x{spec['rolls']}.h5"
 
 
-def default_map(robot: str, arm: str, progress_label: bool = True) -> ReachabilityMap:
-    """The default map of an arm, building (or finishing) it in the cache when needed. Two
-    commands that need the same missing map do not both build it: the second waits for the
-    first's (a lock beside the map) and then reads it."""
+def default_map(setup, arm: str) -> ReachabilityMap:
+    """The default map of an arm of ``setup`` (a RobotSetup, or a bundled setup's name),
+    building (or finishing) it in the cache when needed. Two commands that need the same
+    missing map do not both build it: the second waits for the first's (a lock beside the map)
+    and then reads it."""
     import fcntl
 
-    path = default_map_path(robot, arm)
-    ready = _cached_default(robot, arm, path)
+    from bimanual.kinematics.robots import RobotSetup, robot_setup
+
+    setup = setup if isinstance(setup, RobotSetup) else robot_setup(setup)
+    robot = setup.name
+    path = default_map_path(setup, arm)
+    ready = _cached_default(setup, arm, path)
     if ready is not None:
         return ready
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -47,20 +57,19 @@ def default_map(robot: str, arm: str, progress_label: bool = True) -> Reachabili
             print(f"bimanual: another command is building the default map of {robot} {arm}; waiting for it",
                   file=sys.stderr)
             fcntl.flock(lock, fcntl.LOCK_EX)
-        ready = _cached_default(robot, arm, path)             # built while we waited
-        return ready if ready is not None else _build_default(robot, arm, path, default_spec())
+        ready = _cached_default(setup, arm, path)             # built while we waited
+        return ready if ready is not None else _build_default(setup, arm, path, default_spec())
 
 
-def _cached_default(robot: str, arm: str, path) -> ReachabilityMap | None:
+def _cached_default(setup, arm: str, path) -> ReachabilityMap | None:
     """The cached default map when it is complete; None when it is missing or unfinished (a
     damaged one is removed: it is only a cache, built again)."""
-    from bimanual.kinematics.robots import robot_setup
     from bimanual.reachability.build import arm_identity, converged
 
     if not path.exists():
         return None
     try:
-        cached = ReachabilityMap.load(path, arm_identity(robot_setup(robot), arm))
+        cached = ReachabilityMap.load(path, arm_identity(setup, arm))
     except MapFileError as error:
         import sys
 
@@ -71,13 +80,14 @@ def _cached_default(robot: str, arm: str, path) -> ReachabilityMap | None:
     return cached if cached.samples >= spec["samples"] or converged(cached.coverage) else None
 
 
-def _build_default(robot: str, arm: str, path, spec: dict) -> ReachabilityMap:
-    from bimanual.progress import Progress
+def _build_default(setup, arm: str, path, spec: dict) -> ReachabilityMap:
     from bimanual.defaults import MAP_BATCH_SIZE
+    from bimanual.progress import Progress
     from bimanual.reachability.build import build_map
 
-    with Progress(-(-spec["samples"] // MAP_BATCH_SIZE), f"building the default map of {robot} {arm} (once)") as bar:
-        built = build_map(robot, arm, path, voxel=spec["voxel"], directions=spec["directions"], rolls=spec["rolls"],
+    with Progress(-(-spec["samples"] // MAP_BATCH_SIZE), f"building the default map of {setup.name} {arm} (once)") \
+            as bar:
+        built = build_map(setup, arm, path, voxel=spec["voxel"], directions=spec["directions"], rolls=spec["rolls"],
                           samples=spec["samples"], progress=bar, restart_other_plan=True)   # it is only a cache
     # the compact columns of fusion written now, beside the map, not by the next plan
     from bimanual.reachability.columns import BinColumns

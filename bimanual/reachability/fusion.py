@@ -24,9 +24,17 @@ import numpy as np
 
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.bits import empty_bits, set_bin
-from bimanual.reachability.columns import (BinColumns, fuse_all_bins, fuse_many_bins, fuse_one_bin,
-                                           fuse_pairs_of_bins, reached_of_dense)
+from bimanual.reachability.columns import (
+    PAIR_BLOCK,
+    BinColumns,
+    fuse_all_bins,
+    fuse_many_bins,
+    fuse_one_bin,
+    fuse_pairs_of_bins,
+    reached_of_dense,
+)
 from bimanual.reachability.maps import ReachabilityMap
+from bimanual.threads import in_ranges
 
 
 @dataclass
@@ -114,8 +122,8 @@ class FusionMaps:
         shifts = self._shift(world_T_hand2[:, :3, 3] - world_T_hand1[:, :3, 3])
         counts = np.zeros((len(world_T_hand1), 2), dtype=np.int64)
         first, second = self.columns
-        fuse_pairs_of_bins(first.arrays, second.arrays, first_bins, second_bins, shifts, first.column_shape,
-                           self._above(floor), counts)
+        in_ranges(fuse_pairs_of_bins, len(counts), first.arrays, second.arrays, first_bins, second_bins, shifts,
+                  first.column_shape, self._above(floor), counts)
         return self._volumes(counts)
 
     def _above(self, floor: float) -> np.ndarray:
@@ -163,8 +171,8 @@ class FusionMaps:
         shifts = np.array([p[1] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count, 3)
         counts = np.zeros((len(plans), 2), dtype=np.int64)
         first, second = self.columns
-        fuse_many_bins(first.arrays, second.arrays, second_bins, shifts, first.column_shape, self._above(floor),
-                       counts)
+        in_ranges(fuse_many_bins, len(counts), first.arrays, second.arrays, second_bins, shifts, first.column_shape,
+                  self._above(floor), counts, block=PAIR_BLOCK)
         return self._volumes(counts)
 
 

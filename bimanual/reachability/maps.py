@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,6 +47,15 @@ class MapIdentity:
         if not np.allclose(self.world_T_base, other.world_T_base) or any(
                 abs(self.fixed_joints.get(k, np.nan) - v) > 1e-9 for k, v in other.fixed_joints.items()):
             raise MapFileError(f"{path}: the map was built with another base placement or fixed joints; rebuild it")
+
+
+class MapAnswer(NamedTuple):
+    """A map's answer for N TCP poses: ``reachable`` (N,) bool, whether the pose's cell (voxel
+    and orientation bin) was reached, and ``index`` (N,) the reachability index of its voxel
+    (the share of its orientation bins reached, 0-1)."""
+
+    reachable: np.ndarray
+    index: np.ndarray
 
 
 @dataclass
@@ -94,8 +104,8 @@ class ReachabilityMap:
         bits = self.__dict__["_reached"]
         return bits.read() if isinstance(bits, _BitsInFile) else bits
 
-    def query(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Reachable (N,) bool and the voxel's reachability index (N,) for TCP poses (N, 4, 4)."""
+    def query(self, poses: np.ndarray) -> MapAnswer:
+        """The MapAnswer for TCP poses (N, 4, 4), world frame (m)."""
         from bimanual.reachability.kernels import query
 
         poses = np.asarray(poses, dtype=float)
@@ -107,7 +117,7 @@ class ReachabilityMap:
         if not rigid.all():
             raise InvalidInputError(f"pose {int(np.argmin(rigid))} is not a rigid transform (its rotation must be "
                                     "orthonormal, its last row 0 0 0 1)")
-        return query(self, poses)
+        return MapAnswer(*query(self, poses))
 
     def summary(self, path: str | Path | None = None) -> dict:
         """What the map holds, for reports: identity, grid, bins, reached voxels and cells."""

@@ -37,17 +37,33 @@ from collections import namedtuple
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.bits import bit_run, low_bits, set_cell
-from bimanual.reachability.fk import axis_rotation, forward_frames, rotate_into, turn_about
-from bimanual.reachability.kernels import binning_of, cell_of, roll_of, voxel_and_direction
+from bimanual.reachability.fk import (
+    axis_rotation,
+    forward_frames,
+    rotate_into,
+    turn_about,
+)
+from bimanual.reachability.kernels import (
+    binning_of,
+    cell_of,
+    roll_of,
+    voxel_and_direction,
+)
 from bimanual.reachability.self_collision import SphereCover
-from bimanual.reachability.sphere_tests import PairBuffers, cover_arrays, pair_buffers, pair_hits
+from bimanual.reachability.sphere_tests import (
+    PairBuffers,
+    cover_arrays,
+    pair_buffers,
+    pair_hits,
+)
+from bimanual.threads import in_ranges
 
 MAX_ROLLS = 64
-_BLOCK = 2048        # poses per block of configurations (whole orbits), each block on one thread
+_BLOCK = 2048        # poses per range of configurations at the least (whole orbits), each on one thread
 
 
 def sweeps_roll(chain) -> int:
@@ -199,10 +215,11 @@ def _buffers_beside(buffers, cover, whole):
                        np.empty(spheres, dtype=np.int64), np.zeros(bodies, dtype=np.int64))
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, swept, hand, core, ring, collided,
-               skip_after, keys, masks, blocked):
-    """The cells not reached yet of configurations q (N, n) rad and their orbits, free of
+@njit(cache=True, nogil=True)
+def _new_cells(first, last, q, chain, binning, reached, sweep_sign, check, whole, proximal, swept, hand, core, ring,
+               collided, skip_after, keys, masks, blocked):
+    """The cells not reached yet of configurations q[first:last] (of q (N, n) rad; the ranges
+    run on threads, see bimanual.threads) and their orbits, free of
     self-collision when ``check`` (covers: CoverArrays, the whole one and, for a roll sweep,
     its proximal, swept, hand, core and ring parts); keys (N, steps) int, masks (N, steps) uint64 and
     blocked (N, steps) int out, see :meth:`CellSampler.new_cells`. ``reached``: the map's bits
@@ -214,115 +231,113 @@ def _new_cells(q, chain, binning, reached, sweep_sign, check, whole, proximal, s
         chain.origin_first
     lower, upper_last = chain.lower_last, chain.upper_last
     reference_x, reference_y, rolls = binning.reference_x, binning.reference_y, binning.rolls
-    samples, dof = q.shape
+    dof = q.shape[1]
     slots = keys.shape[1]
     roll_scale = rolls / (2.0 * np.pi)
     directions = reference_x.shape[0]
     span = (upper_last - lower) * roll_scale            # the last joint's range, in roll bins
     step = (upper_first - lower_first) / max(steps - 2, 1)    # between the orbit's inner angles
     last_angle = lower if sweep_sign != 0 else np.nan
-    per_block = max(1, _BLOCK // steps)      # configurations: a batch of orbits still makes many blocks
-    for block in prange((samples + per_block - 1) // per_block):
-        frames = np.zeros((dof, 4, 4))
-        pose = np.zeros((4, 4))
-        base = np.zeros((4, 4))
-        fk_pose = np.zeros((4, 4))
-        before_last = np.zeros((4, 4))
-        turn, inner_turn = np.zeros((3, 3)), np.zeros((3, 3))
-        axis_rotation(axis_first, step, inner_turn)
-        buffers = pair_buffers(whole)
-        swept_buffers = _buffers_beside(buffers, swept, whole)
-        core_buffers = _buffers_beside(buffers, core, whole)
-        ring_buffers = _buffers_beside(buffers, ring, whole)
-        ringed = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
-        every = np.arange(max(whole.pairs.shape[0], 1))
-        flagged = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
-        scratch = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
-        for n in range(block * per_block, min(samples, (block + 1) * per_block)):
-            for k in range(slots):
-                keys[n, k], masks[n, k], blocked[n, k] = -1, np.uint64(0), -1
-            share = min(max((q[n, 0] - lower_first) / (upper_first - lower_first), 0.0), 1.0 - 2.0 ** -53)
-            angle = q[n, 0] if steps == 1 else lower_first     # one step: no orbit, the sampled angle
-            forward_frames(q, n, angle, last_angle, constants, axes, frames, pose, before_last, turn)
-            for i in range(4):
-                for j in range(4):
-                    base[i, j] = pose[i, j]
-            filled = 0
-            jammed = 0
-            for orbit in range(steps):
-                # the orbit: the first joint turns the whole arm about its world axis
-                if orbit == 0:
-                    pass
-                elif orbit == 1:
-                    axis_rotation(axis_first, share * step, turn)
-                    turn_about(pose, turn, origin_first)
-                    angle = lower_first + share * step
-                elif orbit == steps - 1:
-                    axis_rotation(axis_first, upper_first - lower_first, turn)
-                    for i in range(3):
-                        for j in range(4):
-                            pose[i, j] = base[i, j]
-                    turn_about(pose, turn, origin_first)
-                    angle = upper_first
-                elif orbit > 1:
-                    turn_about(pose, inner_turn, origin_first)
-                    angle = lower_first + (orbit - 1 + share) * step
+    frames = np.zeros((dof, 4, 4))
+    pose = np.zeros((4, 4))
+    base = np.zeros((4, 4))
+    fk_pose = np.zeros((4, 4))
+    before_last = np.zeros((4, 4))
+    turn, inner_turn = np.zeros((3, 3)), np.zeros((3, 3))
+    axis_rotation(axis_first, step, inner_turn)
+    buffers = pair_buffers(whole)
+    swept_buffers = _buffers_beside(buffers, swept, whole)
+    core_buffers = _buffers_beside(buffers, core, whole)
+    ring_buffers = _buffers_beside(buffers, ring, whole)
+    ringed = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
+    every = np.arange(max(whole.pairs.shape[0], 1))
+    flagged = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
+    scratch = np.empty(max(whole.pairs.shape[0], 1), dtype=np.int64)
+    for n in range(first, last):
+        for k in range(slots):
+            keys[n, k], masks[n, k], blocked[n, k] = -1, np.uint64(0), -1
+        share = min(max((q[n, 0] - lower_first) / (upper_first - lower_first), 0.0), 1.0 - 2.0 ** -53)
+        angle = q[n, 0] if steps == 1 else lower_first     # one step: no orbit, the sampled angle
+        forward_frames(q, n, angle, last_angle, constants, axes, frames, pose, before_last, turn)
+        for i in range(4):
+            for j in range(4):
+                base[i, j] = pose[i, j]
+        filled = 0
+        jammed = 0
+        for orbit in range(steps):
+            # the orbit: the first joint turns the whole arm about its world axis
+            if orbit == 0:
+                pass
+            elif orbit == 1:
+                axis_rotation(axis_first, share * step, turn)
+                turn_about(pose, turn, origin_first)
+                angle = lower_first + share * step
+            elif orbit == steps - 1:
+                axis_rotation(axis_first, upper_first - lower_first, turn)
+                for i in range(3):
+                    for j in range(4):
+                        pose[i, j] = base[i, j]
+                turn_about(pose, turn, origin_first)
+                angle = upper_first
+            elif orbit > 1:
+                turn_about(pose, inner_turn, origin_first)
+                angle = lower_first + (orbit - 1 + share) * step
+            if sweep_sign == 0:
+                voxel, orientation = cell_of(pose, binning)
+                direction = orientation // rolls
+            else:
+                voxel, direction = voxel_and_direction(pose, binning)
+                orientation = -1
+            if voxel < 0:
+                continue
+            known = _reached_rolls(reached, voxel, direction, rolls)
+            if sweep_sign == 0:
+                mask = (np.uint64(1) << np.uint64(orientation % rolls)) & ~known
+            else:
+                # the continuous roll (in bins) at the lower limit, then the arc the joint sweeps
+                start = (roll_of(pose, direction, reference_x, reference_y) + np.pi) * roll_scale
+                low, high = (start, start + span) if sweep_sign > 0 else (start - span, start)
+                mask = _arc(int(np.floor(low)), int(np.floor(high)), rolls) & ~known
+            if filled > 0 and keys[n, filled - 1] == voxel * directions + direction:
+                mask &= ~masks[n, filled - 1]          # the orbit's step before gave these
+            if not mask:
+                continue
+            key = voxel * directions + direction
+            if check and skip_after > 0 and collided[key] >= skip_after:
+                continue
+            if check:
+                if orbit > 0:     # the joint frames of this angle, for the collision test
+                    forward_frames(q, n, angle, last_angle, constants, axes, frames, fk_pose, before_last, turn)
                 if sweep_sign == 0:
-                    voxel, orientation = cell_of(pose, binning)
-                    direction = orientation // rolls
-                else:
-                    voxel, direction = voxel_and_direction(pose, binning)
-                    orientation = -1
-                if voxel < 0:
-                    continue
-                known = _reached_rolls(reached, voxel, direction, rolls)
-                if sweep_sign == 0:
-                    mask = (np.uint64(1) << np.uint64(orientation % rolls)) & ~known
-                else:
-                    # the continuous roll (in bins) at the lower limit, then the arc the joint sweeps
-                    start = (roll_of(pose, direction, reference_x, reference_y) + np.pi) * roll_scale
-                    low, high = (start, start + span) if sweep_sign > 0 else (start - span, start)
-                    mask = _arc(int(np.floor(low)), int(np.floor(high)), rolls) & ~known
-                if filled > 0 and keys[n, filled - 1] == voxel * directions + direction:
-                    mask &= ~masks[n, filled - 1]          # the orbit's step before gave these
-                if not mask:
-                    continue
-                key = voxel * directions + direction
-                if check and skip_after > 0 and collided[key] >= skip_after:
-                    continue
-                if check:
-                    if orbit > 0:     # the joint frames of this angle, for the collision test
-                        forward_frames(q, n, angle, last_angle, constants, axes, frames, fk_pose, before_last, turn)
-                    if sweep_sign == 0:
-                        if pair_hits(frames, whole, every, whole.pairs.shape[0], True, 0, buffers, scratch):
-                            mask = np.uint64(0)
-                    elif pair_hits(frames, proximal, every, proximal.pairs.shape[0], True, 0, buffers, scratch):
+                    if pair_hits(frames, whole, every, whole.pairs.shape[0], True, 0, buffers, scratch):
                         mask = np.uint64(0)
-                    else:
-                        # the pairs the hand's swept solids may touch; only those are tested per bin
-                        touching = pair_hits(frames, swept, every, swept.pairs.shape[0], False, 0, swept_buffers,
-                                             flagged)
-                        if touching and pair_hits(frames, core, flagged, touching, True, 0, core_buffers, scratch):
-                            mask = np.uint64(0)          # a core touches: every roll collides
-                        elif touching:
-                            touching = pair_hits(frames, ring, flagged, touching, False, 0, ring_buffers, ringed)
-                            for m in range(int(np.floor(low)), int(np.floor(high)) + 1):
-                                if not touching:
-                                    break                # no ring touches: no roll collides
-                                bit = np.uint64(1) << np.uint64(m % rolls)
-                                if not (mask & bit):
-                                    continue
-                                middle = 0.5 * (max(low, m) + min(high, m + 1.0))
-                                turned = lower + (middle - start) / (sweep_sign * roll_scale)
-                                rotate_into(before_last, axes[dof - 1], turned, frames[dof - 1], turn)
-                                if pair_hits(frames, hand, ringed, touching, True, dof - 1, buffers, scratch):
-                                    mask &= ~bit
-                if mask and filled < slots:
-                    keys[n, filled], masks[n, filled] = key, mask
-                    filled += 1
-                elif check and not mask and known == 0 and jammed < slots:
-                    blocked[n, jammed] = key         # a key with no cell reached, every new cell colliding
-                    jammed += 1
+                elif pair_hits(frames, proximal, every, proximal.pairs.shape[0], True, 0, buffers, scratch):
+                    mask = np.uint64(0)
+                else:
+                    # the pairs the hand's swept solids may touch; only those are tested per bin
+                    touching = pair_hits(frames, swept, every, swept.pairs.shape[0], False, 0, swept_buffers,
+                                         flagged)
+                    if touching and pair_hits(frames, core, flagged, touching, True, 0, core_buffers, scratch):
+                        mask = np.uint64(0)          # a core touches: every roll collides
+                    elif touching:
+                        touching = pair_hits(frames, ring, flagged, touching, False, 0, ring_buffers, ringed)
+                        for m in range(int(np.floor(low)), int(np.floor(high)) + 1):
+                            if not touching:
+                                break                # no ring touches: no roll collides
+                            bit = np.uint64(1) << np.uint64(m % rolls)
+                            if not (mask & bit):
+                                continue
+                            middle = 0.5 * (max(low, m) + min(high, m + 1.0))
+                            turned = lower + (middle - start) / (sweep_sign * roll_scale)
+                            rotate_into(before_last, axes[dof - 1], turned, frames[dof - 1], turn)
+                            if pair_hits(frames, hand, ringed, touching, True, dof - 1, buffers, scratch):
+                                mask &= ~bit
+            if mask and filled < slots:
+                keys[n, filled], masks[n, filled] = key, mask
+                filled += 1
+            elif check and not mask and known == 0 and jammed < slots:
+                blocked[n, jammed] = key         # a key with no cell reached, every new cell colliding
+                jammed += 1
 
 
 @njit(cache=True, nogil=True)
@@ -393,7 +408,7 @@ class CellSampler:
         if reachability.bins.rolls > MAX_ROLLS:
             raise InvalidInputError(f"at most {MAX_ROLLS} roll bins are supported")
         if not 0 <= skip_after <= 255:
-            raise InvalidInputError("--skip-after must be in 0..255")
+            raise InvalidInputError("skip_after must be in 0..255", ("skip_after",))
         self.chain, self.reachability = chain, reachability
         self.skip_after = skip_after if cover is not None else 0
         if self.skip_after and reachability.collided is None:      # a map file's counts are checked on load
@@ -439,8 +454,9 @@ class CellSampler:
         orbit = ChainArrays(chain.constants, chain.axes, float(chain.lower[0]), float(chain.upper[0]), self.steps,
                             first[:3, :3] @ chain.axes[0], first[:3, 3].copy(), float(chain.lower[-1]),
                             float(chain.upper[-1]))
-        _new_cells(np.ascontiguousarray(q, dtype=np.float64), orbit, binning_of(grid, bins), self.reachability.reached,
-                   self.sweep_sign, self.check, *self._covers, self._collided, self.skip_after, keys, masks, blocked)
+        in_ranges(_new_cells, len(q), np.ascontiguousarray(q, dtype=np.float64), orbit, binning_of(grid, bins),
+                  self.reachability.reached, self.sweep_sign, self.check, *self._covers, self._collided,
+                  self.skip_after, keys, masks, blocked, block=max(1, _BLOCK // self.steps))
         return keys, masks, blocked
 
     def drop_known(self, keys: np.ndarray, masks: np.ndarray) -> None:

@@ -19,33 +19,11 @@ import numpy as np
 from bimanual.db import GraspDatabase, grasp_row
 from bimanual.defaults import GRASP_BATCH
 from bimanual.errors import InvalidInputError
+from bimanual.geometry.objects import resolve_object
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
 from bimanual.workers import batch_results
 
 _WORKER: dict = {}
-
-
-def resolve_object(spec):
-    """The object of a spec: a catalogue name (see ``bimanual objects list``), a dict
-    {"catalogue": name, "friction": mu} for a catalogue object with another friction
-    coefficient (e.g. the characterisation paper's mu = 0.4 for every object), or a dict {"mesh": path, "scale",
-    "mass" or "density", "friction", "name"} for a user mesh."""
-    from dataclasses import replace
-
-    from bimanual.geometry.objects import ObjectModel, catalogue_object, load_mesh_object
-
-    if isinstance(spec, ObjectModel):            # resolved already (sent to cluster workers as it is)
-        return spec
-    if isinstance(spec, str):
-        return catalogue_object(spec)
-    if "catalogue" in spec:
-        found = catalogue_object(spec["catalogue"])
-        friction = float(spec.get("friction", found.friction))
-        if not (np.isfinite(friction) and friction >= 0):
-            raise InvalidInputError("friction must be a finite number >= 0")
-        return replace(found, friction=friction)
-    return load_mesh_object(spec["mesh"], scale=spec.get("scale", 1.0), mass=spec.get("mass"),
-                            density=spec.get("density"), friction=spec.get("friction", 0.5), name=spec.get("name"))
 
 
 def mesh_sha256(mesh) -> str:
@@ -115,7 +93,7 @@ def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int =
     from bimanual.kinematics.models import file_sha256
 
     if target_count < 1:
-        raise InvalidInputError("--grasps must be at least 1")
+        raise InvalidInputError("the target count of grasps must be at least 1", ("target_count",))
     parameters = parameters or ApproachParameters()
     parameter_values = _parameters_dict(parameters)
     spec_data = hand_data(hand) if isinstance(hand, str) else dict(hand)

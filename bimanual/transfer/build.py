@@ -17,8 +17,8 @@ _WORKER: dict = {}
 
 
 def _setup(hand_data: dict, object_spec, points: int, seed: int, parent_pid: int | None = None) -> None:
+    from bimanual.geometry.objects import resolve_object
     from bimanual.kinematics.hands import hand_model_of
-    from bimanual.synthesis.build import resolve_object
     from bimanual.transfer.quality import TransferScene
     from bimanual.workers import exit_with_parent
 
@@ -38,12 +38,12 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
     computing the missing ones (with a ``cluster``, bimanual.cluster.RayCluster, as its tasks);
     returns ([{"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}], the parameters)."""
     from bimanual.db import GraspDatabase
+    from bimanual.geometry.objects import resolve_object
     from bimanual.kinematics.hands import hand_data
-    from bimanual.synthesis.build import resolve_object
     from bimanual.transfer.quality import CONE_EDGES
 
     if points < 10:
-        raise InvalidInputError("give at least 10 object points (--points)")
+        raise InvalidInputError("give at least 10 object points", ("points",))
     target = resolve_object(object_spec)
     data = dict(hand) if isinstance(hand, dict) else hand_data(hand)
     second = second_hand or data["name"]
@@ -51,9 +51,8 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
     with GraspDatabase(db_path, create=False) as database:
         grasps = database.grasps(data["name"], target.name)
         if not grasps:
-            raise InvalidInputError(f"{db_path}: no grasps of {data['name']} on {target.name}; build them first "
-                                    f"(bimanual grasps build --hand {data['name']} --object {target.name} --db "
-                                    f"{db_path})")
+            raise InvalidInputError(f"{db_path}: no grasps of {data['name']} on {target.name}; build them into "
+                                    "this database first (`grasps build` of this hand and object)", ("db",))
         object_row = database.object_row(target.name)
         if isinstance(object_spec, str):       # the catalogue object with the friction its grasps were built for
             object_spec = {"catalogue": object_spec, "friction": object_row["friction"]}

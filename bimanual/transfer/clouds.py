@@ -31,7 +31,7 @@ def object_cloud(mesh, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarra
     import open3d as o3d
 
     if count < 10:
-        raise InvalidInputError("give at least 10 object points (--points)")
+        raise InvalidInputError("give at least 10 object points", ("count",))
     o3d.utility.random.seed(int(seed))
     surface = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(mesh.vertices, dtype=float)),
                                         o3d.utility.Vector3iVector(np.asarray(mesh.faces, dtype=np.int32)))

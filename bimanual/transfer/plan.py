@@ -21,23 +21,30 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bimanual.errors import InvalidInputError
-from bimanual.planning.pipeline import Steps
+from bimanual.planning.pipeline import Steps, resolved_inputs
+
+if TYPE_CHECKING:
+    from bimanual.geometry.objects import ObjectModel
+    from bimanual.kinematics.robots import RobotSetup
 
 MEASURES = {"MQ": "TQ_MQ", "GQ": "TQ_GQ", "SA": "TQ_SA", "NP": "TQ_NP"}
 
 
 @dataclass
 class TransferRequest:
-    """What to plan: setup, object and its pose (world_T_object), the giving arm, the grasp
-    database and grasps per hand, the TQ measure ranking the giver's grasps, the object points
-    of the TQ, how many pairs get a hand-over search and IK at most, and the arms' maps."""
+    """What to plan: setup (a RobotSetup), object (an ObjectModel) and its pose
+    (world_T_object), the giving arm, the grasp database and grasps per hand, the TQ measure
+    ranking the giver's grasps, the object points of the TQ, how many pairs get a hand-over
+    search and IK at most, and the arms' maps. A setup or object given by name (or spec) is
+    resolved here, once."""
 
-    setup: str
-    object: str
+    setup: RobotSetup
+    object: ObjectModel
     world_T_object: np.ndarray
     giver: str
     db: str
@@ -53,70 +60,77 @@ class TransferRequest:
     ik_attempts: int = 100                          # receivers tried by IK at most
     top: int = 10                                   # ranked receivers in the document
 
+    def __post_init__(self):
+        self.setup, self.object = resolved_inputs(self.setup, self.object)
+
 
 def plan_transfer(request: TransferRequest, progress=None) -> dict:
     """The transfer plan document (see the README's `bimanual transfer plan`)."""
-    from bimanual.kinematics.robots import robot_setup
+    from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
     from bimanual.planning.hands import arm_hand
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
-    from bimanual.planning.pipeline import arm_plan, document_object_spec, hand_grasps, refuse_hands_without_grasps
+    from bimanual.planning.pipeline import (
+        actuated_contacts,
+        arm_plan,
+        document_object_spec,
+        hand_grasps,
+        refuse_hands_without_grasps,
+    )
+    from bimanual.planning.ranking import unified_quality
     from bimanual.planning.scene import Table, hands_touch
-    from bimanual.planning.verify import verify_pair
+    from bimanual.planning.task import hand_space, task_direction
+    from bimanual.planning.verify import IKVerdict, verify_pair
     from bimanual.reachability.defaults import default_map
     from bimanual.reachability.fusion import FusionMaps
     from bimanual.spatial import rigid_pose
-    from bimanual.synthesis.build import resolve_object
+    from bimanual.synthesis.grasps import (
+        weight_wrench,  # (0, 0, -m g): here in the world frame
+    )
     from bimanual.transfer.build import transfer_qualities
-    from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
-    from bimanual.planning.pipeline import actuated_contacts
-    from bimanual.planning.ranking import unified_quality
-    from bimanual.planning.task import hand_space, task_direction
-    from bimanual.synthesis.grasps import weight_wrench          # (0, 0, -m g): here in the world frame
 
-    setup = robot_setup(request.setup)
-    target = resolve_object(request.object)
+    setup, target = request.setup, request.object
     world_T_object = rigid_pose(request.world_T_object, "the object pose world_T_object")
     if request.giver not in ("left", "right"):
-        raise InvalidInputError("--from takes left or right (the arm that gives)")
+        raise InvalidInputError("the giver is left or right (the arm that gives)", ("giver",))
     if request.measure not in MEASURES:
-        raise InvalidInputError(f"--measure takes one of {', '.join(MEASURES)}")
+        raise InvalidInputError(f"the measure is one of {', '.join(MEASURES)}", ("measure",))
     if request.grasps < 1 or request.attempts < 1:
-        raise InvalidInputError("--grasps and the attempts must be at least 1")
+        raise InvalidInputError("the grasps per hand and the attempts must be at least 1", ("grasps", "attempts"))
     receiver = "right" if request.giver == "left" else "left"
     arms = {"giver": request.giver, "receiver": receiver}
     hands = {role: arm_hand(setup, arm) for role, arm in arms.items()}
     table = Table.of(setup)
     obstacles = [table.body()]
-    document = {"setup": setup.name, "object": target.name, "object_spec": document_object_spec(request.object, target),
+    document = {"setup": setup.name, "object": target.name, "object_spec": document_object_spec(target),
                 "from": request.giver,
                 "to": receiver,
                 "measure": MEASURES[request.measure], "world_T_object": world_T_object.tolist(),
                 "world_T_object_handover": None, "giver": None, "receiver": None}
     steps = Steps()
 
-    rows = hand_grasps({role: hand for role, (hand, _) in hands.items()}, request.object, request.db,
+    rows = hand_grasps({role: hand for role, (hand, _) in hands.items()}, target, request.db,
                        request.grasps, request.seed, progress)
     refuse_hands_without_grasps(rows, {role: hand for role, (hand, _) in hands.items()}, target.name, document)
-    values, _ = transfer_qualities(request.db, hands["giver"][0].spec.data, request.object,
-                                   hands["receiver"][0].spec.name, request.points, request.seed)
+    values, _ = transfer_qualities(request.db, hands["giver"].hand.spec.data, target,
+                                   hands["receiver"].hand.spec.name, request.points, request.seed)
     tq = {v["id"]: v for v in values}
 
     # 1. the giver's grasps: reachable where the object is, clear of the table, strong enough
     # alone (Q-alpha along the weight, as the planner's), ranked by the transfer measure
     steps.begin()
-    maps = {role: request.maps.get(arm) or default_map(setup.name, arm) for role, arm in arms.items()}
+    maps = {role: request.maps.get(arm) or default_map(setup, arm) for role, arm in arms.items()}
     object_T_hands = {role: np.array([g["object_T_hand"] for g in rows[role]]).reshape(-1, 4, 4) for role in rows}
-    placed = {role: PlacedHands.of(hands[role][0], object_T_hands[role], [g["joints"] for g in rows[role]])
+    placed = {role: PlacedHands.of(hands[role].hand, object_T_hands[role], [g["joints"] for g in rows[role]])
               for role in rows}
-    giver_tcp = world_T_object @ object_T_hands["giver"] @ hands["giver"][1]
-    touching = hands_touch(hands["giver"][0], world_T_object @ placed["giver"].poses, obstacles)
+    giver_tcp = world_T_object @ object_T_hands["giver"] @ hands["giver"].hand_T_tcp
+    touching = hands_touch(hands["giver"].hand, world_T_object @ placed["giver"].poses, obstacles)
     direction, magnitude = task_direction(world_T_object, weight_wrench(target.mass), target.radius)
     required = request.safety * magnitude
     alone = {role: single_q_alphas(PackedSpaces.of([hand_space(actuated_contacts(
         g, target.friction, target.center_of_mass, target.radius)) for g in rows[role]]),
         np.arange(len(rows[role])), direction) for role in rows}
     document["required"] = required
-    usable = np.flatnonzero(maps["giver"].query(giver_tcp)[0] & ~touching & (alone["giver"] >= required))
+    usable = np.flatnonzero(maps["giver"].query(giver_tcp).reachable & ~touching & (alone["giver"] >= required))
     measure = np.array([_score(tq[g["id"]][MEASURES[request.measure]]) for g in rows["giver"]])
     finite = np.where(np.isfinite(measure), measure, np.max(measure[np.isfinite(measure)], initial=0.0))
     score = unified_quality(alone["giver"][usable], finite[usable], request.weights) if len(usable) else usable
@@ -125,7 +139,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
 
     # 2. receiver grasps strong enough alone whose hand does not meet the giver's
     steps.begin()
-    collide = colliding_pairs(hands["giver"][0], placed["giver"], hands["receiver"][0], placed["receiver"])
+    collide = colliding_pairs(hands["giver"].hand, placed["giver"], hands["receiver"].hand, placed["receiver"])
     strong = alone["receiver"] >= required
     receivers = {i: [int(j) for j in np.flatnonzero(strong & ~collide[i])] for i in givers}
     steps.end("receiver grasps", len(givers) * len(rows["receiver"]), sum(map(len, receivers.values())), document)
@@ -162,15 +176,12 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
             grasp = {"giver": i, "receiver": j}
             grasps = {arms[role]: rows[role][g] for role, g in grasp.items()}
             for world_T_handover, indices in found[j]:
-                tcps = {arms[role]: world_T_handover @ object_T_hands[role][g] @ hands[role][1]
+                tcps = {arms[role]: world_T_handover @ object_T_hands[role][g] @ hands[role].hand_T_tcp
                         for role, g in grasp.items()}
                 held = target.collision_body()
                 held.move(world_T_handover)
-                verdict, joints = verify_pair(setup, tcps, obstacles, rng,
-                                              hand_joints={arm: g["joints"] for arm, g in grasps.items()},
-                                              held=(held, {arm: {c["link"] for c in g["contacts"]}
-                                                           for arm, g in grasps.items()}))
-                if verdict == "ok":
+                verdict, joints = verify_pair(setup, tcps, obstacles, rng, grasps=grasps, held_body=held)
+                if verdict is IKVerdict.OK:
                     chosen = (i, j, world_T_handover, indices, tcps, joints)
                     break
             entry["ik"] = verdict
@@ -195,7 +206,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     document["reachability_index"] = {"giver": indices[0], "receiver": indices[1]}
     for role, k in (("giver", i), ("receiver", j)):
         arm = arms[role]
-        document[role] = {"arm": arm, **arm_plan(setup, arm, hands[role][0], rows[role][k], tcps[arm], joints[arm])}
+        document[role] = {"arm": arm, **arm_plan(setup, arm, hands[role].hand, rows[role][k], tcps[arm], joints[arm])}
     document["giver"]["transfer_quality"] = {m: tq[rows["giver"][i]["id"]][m] for m in MEASURES.values()}
     document["giver"]["q_alpha"] = float(alone["giver"][i])
     document["receiver"]["q_alpha"] = float(alone["receiver"][j])
@@ -215,12 +226,12 @@ def handover_poses(fusion, hands: dict, hand_bodies: dict, object_T_hands: dict,
     [(world_T_object, (index giver, index receiver))].
 
     ``fusion``: FusionMaps of the giver's and the receiver's maps; per role ("giver",
-    "receiver"): ``hands`` (HandModel, hand_T_tcp), ``hand_bodies`` (G, 4, 4) the hand's bodies
+    "receiver"): ``hands`` (MountedHand), ``hand_bodies`` (G, 4, 4) the hand's bodies
     in the object frame at its grasp, ``object_T_hands`` (4, 4) the grasp."""
     from bimanual.planning.scene import hands_touch
 
     roles = ("giver", "receiver")
-    tcp = {role: world_T_object @ object_T_hands[role] @ hands[role][1] for role in roles}
+    tcp = {role: world_T_object @ object_T_hands[role] @ hands[role].hand_T_tcp for role in roles}
     voxels = np.flatnonzero(fusion.constrained(tcp["giver"], tcp["receiver"]).occupied)
     shifts = fusion.first.grid.center_of(voxels) - tcp["giver"][:3, 3]            # object translations
     lowest = (mesh.vertices @ world_T_object[:3, :3].T + world_T_object[:3, 3])[:, 2].min()
@@ -231,13 +242,13 @@ def handover_poses(fusion, hands: dict, hand_bodies: dict, object_T_hands: dict,
     moved = {role: np.repeat(tcp[role][None], len(shifts), axis=0) for role in roles}
     for role in roles:
         moved[role][:, :3, 3] += shifts
-    indices = np.stack([maps[role].query(moved[role])[1] for role in roles], axis=1)
+    indices = np.stack([maps[role].query(moved[role]).index for role in roles], axis=1)
     order = np.lexsort((np.linalg.norm(shifts, axis=1), -indices.min(axis=1)))   # ties: the nearest the start
     found = []
     for k in order:
         pose = world_T_object.copy()
         pose[:3, 3] += shifts[k]
-        if not any(hands_touch(hands[role][0], (pose @ hand_bodies[role])[None], obstacles)[0] for role in roles):
+        if not any(hands_touch(hands[role].hand, (pose @ hand_bodies[role])[None], obstacles)[0] for role in roles):
             found.append((pose, (float(indices[k, 0]), float(indices[k, 1]))))
             if len(found) == count:
                 break

@@ -190,10 +190,10 @@ def plan_parts(document: dict) -> list[Part]:
     """Everything of a plan document (``bimanual plan`` or ``bimanual transfer plan``): robot,
     table, object, both hands, their contacts' cones and the task force. A document of an
     unknown setup, object or hand is an InvalidInputError."""
+    from bimanual.geometry.objects import resolve_object
     from bimanual.kinematics.hands import hand_model
     from bimanual.kinematics.robots import robot_setup
     from bimanual.planning.scene import Table
-    from bimanual.synthesis.build import resolve_object
 
     for key in ("setup", "object"):
         if key not in document:

@@ -79,7 +79,7 @@ class Viewer:
 
         browser = shutil.which("chromium") or shutil.which("chromium-browser")
         if browser is None:
-            raise InvalidInputError("--screenshot needs a Chromium browser: apt-get install chromium")
+            raise InvalidInputError("a screenshot needs a Chromium browser: apt-get install chromium", ("screenshot",))
         before = set(self.server.get_clients())
         with tempfile.TemporaryDirectory() as profile:
             process = subprocess.Popen(
@@ -190,7 +190,7 @@ def _pair_text(pair: dict) -> str:
 def _plan_grasps(document: dict, db: str) -> dict:
     """{arm: {grasp id: stored grasp}} of the plan's hands on its object."""
     from bimanual.db import GraspDatabase
-    from bimanual.synthesis.build import resolve_object
+    from bimanual.geometry.objects import resolve_object
 
     name = resolve_object(document.get("object_spec", document["object"])).name
     with GraspDatabase(db, create=False) as database:
@@ -199,8 +199,8 @@ def _plan_grasps(document: dict, db: str) -> dict:
 
 
 def _show_pair_grasps(viewer: Viewer, document: dict, stored: dict, pair: dict, world_T_object: np.ndarray) -> None:
+    from bimanual.geometry.objects import resolve_object
     from bimanual.kinematics.hands import hand_model
-    from bimanual.synthesis.build import resolve_object
     from bimanual.view.scene import cone_parts, hand_parts
 
     target = resolve_object(document.get("object_spec", document["object"]))
@@ -280,9 +280,9 @@ def show_database(viewer: Viewer, db: str, hand_name: str, object_spec) -> None:
     bimanual.synthesis.build.resolve_object), one at a time (a slider), with their metrics
     and, where computed, their four transfer qualities."""
     from bimanual.db import GraspDatabase
+    from bimanual.geometry.objects import resolve_object
     from bimanual.human.build import HUMAN_HAND
     from bimanual.kinematics.hands import hand_model
-    from bimanual.synthesis.build import resolve_object
     from bimanual.view.scene import cone_parts, hand_parts, human_hand_parts, placed
 
     target = resolve_object(object_spec)

@@ -1,0 +1,32 @@
+"""Numba kernels on every core without numba's parallel compiler.
+
+A kernel ``kernel(first, last, *arguments)`` is compiled serially (``njit(nogil=True)``) and
+does the rows [first, last) of its work; :func:`in_ranges` runs it over all the rows in
+contiguous ranges on a pool of threads, which run at once because the compiled kernel
+releases the GIL. The rows are what they would be in one call (each row's arithmetic is the
+same; the ranges write disjoint rows), and compiling the serial kernel takes less than half
+the time ``parallel=True`` takes for the same loop (the map build's cell kernel: 18 s
+against 46 s here), which is most of a fresh install's first map or plan.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+
+def in_ranges(kernel, count: int, *arguments, block: int = 1, threads: int | None = None) -> None:
+    """``kernel(first, last, *arguments)`` over [0, count) in ranges of at least ``block`` rows
+    (about eight per thread, for balance), on ``threads`` threads (default numba's thread
+    count, which ``numba.set_num_threads`` sets)."""
+    import numba
+
+    threads = max(1, threads or numba.get_num_threads())
+    size = max(block, -(-count // (8 * threads)))
+    ranges = [(first, min(count, first + size)) for first in range(0, count, size)]
+    if threads == 1 or len(ranges) <= 1:
+        for first, last in ranges:
+            kernel(first, last, *arguments)
+        return
+    with ThreadPoolExecutor(min(threads, len(ranges)), thread_name_prefix="bimanual-kernel") as pool:
+        for done in [pool.submit(kernel, first, last, *arguments) for first, last in ranges]:
+            done.result()
