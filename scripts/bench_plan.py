@@ -26,7 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bimanual.geometry.objects import catalogue_object  # noqa: E402
 from bimanual.kinematics.robots import robot_setup  # noqa: E402
 from bimanual.planning.hands import arm_hand  # noqa: E402
-from bimanual.planning.pipeline import NoPlanError, PlanRequest, plan  # noqa: E402
+from bimanual.planning.pipeline import PlanRequest, plan  # noqa: E402
+from bimanual.planning.shared import NoPlanError  # noqa: E402
 from bimanual.planning.scene import Table, resting_pose  # noqa: E402
 from bimanual.progress import Progress  # noqa: E402
 from bimanual.reachability.defaults import default_map  # noqa: E402

@@ -14,14 +14,15 @@ import argparse
 
 import numpy as np
 
-from bimanual.cli.plan import default_db
+from bimanual.cli.common import default_db
 from bimanual.geometry.objects import resolve_object
 from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
 from bimanual.grasp.torque_limited import torque_limited_q_alpha
 from bimanual.kinematics.robots import robot_setup
 from bimanual.planning.hands import arm_hand
-from bimanual.planning.pipeline import PlanRequest, actuated_contacts, hand_grasps, plan
+from bimanual.planning.pipeline import PlanRequest, plan
 from bimanual.planning.scene import Table, resting_pose
+from bimanual.planning.shared import actuated_contacts, hand_grasps
 from bimanual.planning.task import hand_space, task_direction
 from bimanual.synthesis.grasps import joint_limited_contacts
 
@@ -36,13 +37,12 @@ def main() -> None:
     setup, target = robot_setup(args.setup), resolve_object(args.object)
     world_T_object = resting_pose(Table.of(setup), target.mesh)
     wrench = None if args.task_wrench is None else np.array([float(v) for v in args.task_wrench.split(",")])
-    request = PlanRequest(args.setup, args.object, world_T_object, args.db or default_db(), task_wrench=wrench,
-                          top=20)
+    request = PlanRequest(setup, target, world_T_object, args.db or default_db(), task_wrench=wrench, top=20)
     document = plan(request)
     direction, _ = task_direction(world_T_object, document["task_wrench"], target.radius)
     required = document["required"]
     hands = {arm: arm_hand(setup, arm, None, {}).hand for arm in ("left", "right")}
-    rows = hand_grasps(hands, args.object, request.db, request.grasps)
+    rows = hand_grasps(hands, target, request.db, request.grasps)
     by_id = {arm: {g["id"]: g for g in rows[arm]} for arm in rows}
 
     def pair_lp(left_id, right_id):

@@ -19,7 +19,7 @@ from bimanual.geometry.objects import catalogue_object
 from bimanual.grasp.ray_shooting import q_alpha
 from bimanual.grasp.torque_limited import torque_limited_q_alpha
 from bimanual.kinematics.hands import hand_model
-from bimanual.planning.pipeline import actuated_contacts
+from bimanual.planning.shared import actuated_contacts
 from bimanual.planning.task import hand_space
 from bimanual.progress import Progress
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet

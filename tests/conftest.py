@@ -4,19 +4,11 @@ every test's own cache folder."""
 import os
 from pathlib import Path
 
-# The tests' kernels are compiled at LLVM's -O0 (numba's NUMBA_OPT; users' at its default -O3)
-# into a cache of the tests' own: the same code and, without fastmath, the same floating-point
-# operations in the same order, compiled in a third of the time (the suite's first run on a
-# new install is mostly compiling). This process and its subprocesses (CLI runs, Ray workers)
-# inherit both before numba is imported; the installed kernels' cache is left alone.
-os.environ.setdefault("NUMBA_OPT", "1")
-os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parent / ".numba-cache"))
+import numpy as np
+import pytest
+from scipy.optimize import linprog
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from scipy.optimize import linprog  # noqa: E402
-
-from bimanual.grasp.contacts import ContactSet  # noqa: E402
+from bimanual.grasp.contacts import ContactSet
 
 
 def random_contacts(rng, count, friction=0.5, radius=0.05, tilt=0.4, actuators=None, **kwargs):

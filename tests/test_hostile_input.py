@@ -6,7 +6,8 @@ import tempfile
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from bimanual.errors import BimanualError
 
@@ -53,7 +54,7 @@ def test_random_json_as_a_contact_set(document, capsys):
 @given(st.text(max_size=40) | st.lists(st.floats() | st.integers(), max_size=8).map(
     lambda values: ",".join(str(v) for v in values)))
 def test_random_text_as_an_object_pose(text):
-    from bimanual.cli.plan import pose_from_text
+    from bimanual.cli.common import pose_from_text
 
     try:
         pose = pose_from_text(text)

@@ -341,7 +341,8 @@ def test_plan_and_transfer_documents_validate_against_the_shipped_schema(pandas_
 
     import jsonschema
 
-    from bimanual.planning.pipeline import NoPlanError, plan
+    from bimanual.planning.pipeline import plan
+    from bimanual.planning.shared import NoPlanError
     from bimanual.transfer.plan import TransferRequest, plan_transfer
 
     _, request, document, _ = pandas_plan
@@ -553,7 +554,7 @@ def test_a_transfer_plan_passes_between_hands_that_do_not_meet(pandas_plan):
     # the giver's grasp is among the stronger half of its hand's grasps (U^Q of Q-alpha and TQ_SA)
     from bimanual.geometry.objects import resolve_object
     from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
-    from bimanual.planning.pipeline import actuated_contacts
+    from bimanual.planning.shared import actuated_contacts
     from bimanual.planning.task import hand_space, task_direction
 
     box = resolve_object("cookie_box")
@@ -673,7 +674,7 @@ def test_a_hand_without_grasps_is_named_at_the_grasps_step():
     """The planners stop at step 'grasps' (exit 3) naming the hand that cannot hold the object,
     not later with a message about pairs or a hand spec printed whole."""
     from bimanual.kinematics.hands import hand_model
-    from bimanual.planning.pipeline import NoPlanError, refuse_hands_without_grasps
+    from bimanual.planning.shared import NoPlanError, refuse_hands_without_grasps
 
     hand = hand_model("baxter_gripper_left")
     document = {"plan": None}

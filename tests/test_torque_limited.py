@@ -13,7 +13,7 @@ from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.ray_shooting import q_alpha
 from bimanual.grasp.torque_limited import torque_limited_q_alpha
 from bimanual.kinematics.hands import hand_model
-from bimanual.planning.pipeline import actuated_contacts
+from bimanual.planning.shared import actuated_contacts
 from bimanual.planning.task import hand_space
 from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
 from bimanual.synthesis.closure import HandContact, close_hand

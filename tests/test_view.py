@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from bimanual.kinematics.robots import robot_setup
-from bimanual.planning.pipeline import arm_plan
+from bimanual.planning.shared import arm_plan
 
 
 def free_port() -> int:

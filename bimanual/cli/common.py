@@ -156,7 +156,7 @@ def run_planner(make_plan, total: int, label: str, args, draw, summary, failure:
     one-line message starts with ``failure``, the document still written)."""
     import sys
 
-    from bimanual.planning.pipeline import NoPlanError
+    from bimanual.planning.shared import NoPlanError
     from bimanual.progress import Progress
 
     status = 0
@@ -173,3 +173,57 @@ def run_planner(make_plan, total: int, label: str, args, draw, summary, failure:
         draw(document, args.picture)
     emit(document, args.json, summary)
     return status
+
+
+def default_db() -> str:
+    """The grasp database of plans: in the user's cache folder (built once, then reused)."""
+    from bimanual.db import SCHEMA_VERSION
+    from bimanual.resources import user_cache
+
+    folder = user_cache()
+    folder.mkdir(parents=True, exist_ok=True)
+    return str(folder / f"grasps-v{SCHEMA_VERSION}.db")     # an older bimanual's database stays as it was
+
+
+def pose_from_text(text: str):
+    """A world pose from x,y,z,roll,pitch,yaw (m, rad; R = Rz(yaw) Ry(pitch) Rx(roll)) or a JSON
+    file ({"world_T_object": 4x4}, {"pose": 4x4} or a 4x4 list)."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from bimanual.errors import InvalidInputError
+
+    if text.endswith(".json"):
+        return pose_file(Path(text), "world_T_object")
+    values = number_list(text, "a pose")
+    if len(values) != 6:
+        raise InvalidInputError("a pose is x,y,z,roll,pitch,yaw (m, rad) or a JSON file")
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.from_euler("xyz", values[3:]).as_matrix()
+    pose[:3, 3] = values[:3]
+    return pose
+
+
+def object_pose(text: str | None, setup, target):
+    """world_T_object from --object-pose (see :func:`pose_from_text`), or by default resting on
+    the setup's table in front."""
+    from bimanual.planning.scene import Table, resting_pose
+
+    if text is None:
+        return resting_pose(Table.of(setup), target.mesh)
+    return pose_from_text(text)
+
+
+def arm_maps(setup, args) -> dict:
+    """{arm: ReachabilityMap} of --map-left and --map-right (a map of another robot or arm is
+    refused, naming the mismatch); an arm without one gets the setup's default map."""
+    from bimanual.reachability.build import arm_identity
+    from bimanual.reachability.maps import ReachabilityMap
+
+    return {arm: ReachabilityMap.load(path, arm_identity(setup, arm))
+            for arm, path in (("left", args.map_left), ("right", args.map_right)) if path is not None}
+
+
+def add_map_options(parser) -> None:
+    parser.add_argument("--map-left", default=None, help="the left arm's map (default: the setup's default map)")
+    parser.add_argument("--map-right", default=None, help="the right arm's map (default: the setup's default map)")

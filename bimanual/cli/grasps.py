@@ -4,8 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bimanual.cli.common import (add_object_options, add_ray_option, emit, integer, number, number_list, object_of,
-                                 ray_cluster, ray_summary)
+from bimanual.cli.common import (
+    add_object_options,
+    add_ray_option,
+    emit,
+    integer,
+    number,
+    number_list,
+    object_of,
+    ray_cluster,
+    ray_summary,
+)
+
 
 def _grasps_build(args) -> int:
     from bimanual.progress import Progress

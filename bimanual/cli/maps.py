@@ -5,7 +5,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from bimanual.cli.common import add_ray_option, emit, integer, number, pose_file, ray_cluster, ray_summary, read_json
+from bimanual.cli.common import (
+    add_ray_option,
+    emit,
+    integer,
+    number,
+    pose_file,
+    ray_cluster,
+    ray_summary,
+    read_json,
+)
 from bimanual.files import IMAGE_SUFFIXES, refuse_overwriting_inputs
 
 
@@ -114,8 +123,8 @@ def _maps_plot(args) -> int:
 
 
 def _maps_export(args) -> int:
-    from bimanual.reachability.reuleaux import export_reuleaux
     from bimanual.reachability.maps import ReachabilityMap
+    from bimanual.reachability.reuleaux import export_reuleaux
 
     refuse_overwriting_inputs(args.reuleaux, args.file)
     spheres, poses = export_reuleaux(ReachabilityMap.load(args.file), args.reuleaux)
@@ -154,7 +163,8 @@ def add_commands(commands) -> None:
                                             "(the samples after the first quarter added under 1 % of the cells) or "
                                             "--samples; checkpoints to --output, so an interrupted build resumes.")
     build_map.add_argument("--setup", "--robot", dest="robot", metavar="SETUP", required=True,
-                           help="a setup of 'bimanual robots list' (--robot: the same)")
+                           help="a bundled setup ('bimanual robots list') or your setup file F.json "
+                                "(docs/own-robot.md); --robot: the same")
     build_map.add_argument("--arm", required=True, help="left or right")
     build_map.add_argument("--voxel", type=number(0.001, 1.0), default=defaults.MAP_VOXEL, help=f"voxel side, m (default {defaults.MAP_VOXEL})")
     build_map.add_argument("--directions", type=integer(1, 10_000), default=defaults.MAP_DIRECTIONS,

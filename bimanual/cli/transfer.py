@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from bimanual.cli.common import (
+    add_map_options,
     add_object_options,
     add_ray_option,
     emit,
@@ -15,7 +16,6 @@ from bimanual.cli.common import (
     ray_cluster,
     run_planner,
 )
-from bimanual.cli.plan import add_map_options
 
 
 def _transfer_quality(args) -> int:
@@ -60,7 +60,7 @@ Exit status 0 with a plan, 3 when none is found (the message names the step), 2 
 
 
 def _transfer_plan(args) -> int:
-    from bimanual.cli.plan import arm_maps, default_db, object_pose
+    from bimanual.cli.common import arm_maps, default_db, object_pose
     from bimanual.geometry.objects import resolve_object
     from bimanual.kinematics.robots import robot_setup
     from bimanual.transfer.plan import TransferRequest, plan_transfer
@@ -116,7 +116,8 @@ def add_commands(commands) -> None:
 
     plan = actions.add_parser("plan", help="plan a hand-to-hand transfer: giver grasp, hand-over pose, receiver grasp",
                               description=TRANSFER_PLAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
-    plan.add_argument("--setup", required=True, help="a setup of 'bimanual robots list'")
+    plan.add_argument("--setup", required=True,
+                      help="a bundled setup ('bimanual robots list') or your setup file F.json (docs/own-robot.md)")
     add_object_options(plan)
     add_map_options(plan)
     plan.add_argument("--from", dest="giver", required=True, choices=("left", "right"), help="the arm that gives")

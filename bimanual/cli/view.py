@@ -41,7 +41,7 @@ def _view(args) -> int:
     viewer = Viewer(args.host, args.port)
     try:
         if document is not None:
-            from bimanual.cli.plan import default_db
+            from bimanual.cli.common import default_db
 
             show_plan(viewer, document, args.plan_db or default_db())
         elif args.map:

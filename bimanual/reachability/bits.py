@@ -9,7 +9,9 @@ kernels); :mod:`bimanual.reachability.columns` transposes the same bits per orie
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from bimanual.threads import in_ranges
 
 
 def bits_shape(voxels: int, bins: int) -> tuple[int, int]:
@@ -71,9 +73,9 @@ def bin_of(byte, bit) -> int:
     return byte * 8 + bit
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _bit_counts(bits, out):
-    for row in prange(bits.shape[0]):
+@njit(cache=True, nogil=True)
+def _bit_counts(first, last, bits, out):
+    for row in range(first, last):
         total = 0
         for byte in range(bits.shape[1]):
             value = bits[row, byte]
@@ -86,5 +88,5 @@ def _bit_counts(bits, out):
 def bit_counts(bits: np.ndarray) -> np.ndarray:
     """Set bits per row (N,) int64 of a packed bit array (N, B) uint8."""
     out = np.zeros(len(bits), dtype=np.int64)
-    _bit_counts(np.ascontiguousarray(bits, dtype=np.uint8), out)
+    in_ranges(_bit_counts, len(bits), np.ascontiguousarray(bits, dtype=np.uint8), out, block=4096)
     return out

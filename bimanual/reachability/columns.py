@@ -22,12 +22,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numba import njit, prange, types
+from numba import njit, types
 from numba.cpython.unsafe.numbers import trailing_zeros
 from numba.extending import intrinsic
 
 from bimanual.files import atomic_output
 from bimanual.reachability.bits import bin_of, empty_bits, set_cell
+from bimanual.threads import in_ranges
 
 _CACHE_ARRAYS = ("words", "starts", "rows", "x_ranges", "z_levels")
 
@@ -102,11 +103,13 @@ class BinColumns:
         rows = np.zeros((bins, nx, (ny + 63) // 64), dtype=np.uint64)
         words = np.zeros((0, (nz + 63) // 64), dtype=np.uint64)
         starts = np.zeros((bins, nx), dtype=np.int64)
-        _transpose_pass(reached, nx, ny, nz, rows, starts, words, False)
-        counts = _row_counts(rows).ravel()
+        in_ranges(_transpose_pass, nx, reached, nx, ny, nz, rows, starts, words, False)
+        counts = np.zeros(rows.shape[:2], dtype=np.int64)
+        in_ranges(_row_counts, rows.shape[0], rows, counts)
+        counts = counts.ravel()
         starts = (np.cumsum(counts) - counts).reshape(bins, nx)
         words = np.zeros((int(counts.sum()), words.shape[1]), dtype=np.uint64)
-        _transpose_pass(reached, nx, ny, nz, rows, starts, words, True)
+        in_ranges(_transpose_pass, nx, reached, nx, ny, nz, rows, starts, words, True)
         return cls._with_ranges(words, starts, rows, (nx, ny, nz))
 
     @classmethod
@@ -179,18 +182,18 @@ def reached_of_dense(dense: np.ndarray, shape: tuple[int, int, int]) -> np.ndarr
     """The map layout (voxels, ceil(bins / 8)) uint8 of dense columns (bins, nx, ny, W)."""
     nx, ny, nz = shape
     reached = empty_bits(nx * ny * nz, len(dense))
-    _untranspose(dense, nx, ny, nz, reached)
+    in_ranges(_untranspose, nx, dense, nx, ny, nz, reached)
     return reached
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _transpose_pass(reached, nx, ny, nz, rows, starts, words, fill):
+@njit(cache=True, nogil=True)
+def _transpose_pass(first, last, reached, nx, ny, nz, rows, starts, words, fill):
     """A pass over every cell (bin b of voxel (ix, iy, iz)): without ``fill``, set bit iy of
     rows[b, ix] (column (ix, iy) is filled; rows zero on entry); with it, set bit iz & 63 of
-    word iz >> 6 of the column's words (rows and starts complete). Each ix is one thread's, so
-    no two write the same word."""
+    word iz >> 6 of the column's words (rows and starts complete); for ix in [first, last) of
+    nx. Each ix is one thread's (the ranges run on threads), so no two write the same word."""
     nbytes = reached.shape[1]
-    for ix in prange(nx):
+    for ix in range(first, last):
         for iy in range(ny):
             row_flag = np.uint64(1) << np.uint64(iy & 63)
             for iz in range(nz):
@@ -209,16 +212,14 @@ def _transpose_pass(reached, nx, ny, nz, rows, starts, words, fill):
                                 rows[b, ix, iy >> 6] |= row_flag
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _row_counts(rows):
-    """(bins, nx) int64: the filled columns of each row."""
-    bins, nx, width = rows.shape
-    counts = np.zeros((bins, nx), dtype=np.int64)
-    for b in prange(bins):
+@njit(cache=True, nogil=True)
+def _row_counts(first, last, rows, counts):
+    """counts (bins, nx) int64 of bins [first, last): the filled columns of each row."""
+    nx, width = rows.shape[1], rows.shape[2]
+    for b in range(first, last):
         for ix in range(nx):
             for w in range(width):
                 counts[b, ix] += _popcount(rows[b, ix, w])
-    return counts
 
 
 @njit(cache=True, nogil=True)
@@ -234,9 +235,9 @@ def _z_levels(words, starts, count):
     return levels
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _untranspose(words, nx, ny, nz, reached):
-    for ix in prange(nx):
+@njit(cache=True, nogil=True)
+def _untranspose(first, last, words, nx, ny, nz, reached):
+    for ix in range(first, last):
         for iy in range(ny):
             for iz in range(nz):
                 voxel = (ix * ny + iy) * nz + iz

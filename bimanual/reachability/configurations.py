@@ -7,7 +7,9 @@ the thread count, so a resumed or parallel build samples what a straight one doe
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from bimanual.threads import in_ranges
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -21,11 +23,11 @@ def _uniform(key, counter):
     return (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _configurations(key, uniform_count, lower, upper, frontier, step, q):
-    samples, dof = q.shape
+@njit(cache=True, nogil=True)
+def _configurations(first, last, key, uniform_count, lower, upper, frontier, step, q):
+    dof = q.shape[1]
     per_sample = np.uint64(2 + 3 * dof)
-    for n in prange(samples):
+    for n in range(first, last):
         base = np.uint64(n) * per_sample
         if n < uniform_count or frontier.shape[0] == 0:
             for j in range(dof):
@@ -49,6 +51,7 @@ def configurations(chain, seed: int, batch: int, size: int, frontier: np.ndarray
     key = np.uint64((seed * 1_000_003 + batch) * 0xD1B54A32D192ED03 % 2**64)
     uniform_count = size - int(round(size * explore)) if len(frontier) else size
     q = np.empty((size, chain.dof))
-    _configurations(key, uniform_count, chain.lower.astype(np.float64), chain.upper.astype(np.float64),
-                    np.ascontiguousarray(frontier, dtype=np.float64).reshape(-1, chain.dof), float(step), q)
+    in_ranges(_configurations, size, key, uniform_count, chain.lower.astype(np.float64),
+              chain.upper.astype(np.float64), np.ascontiguousarray(frontier, dtype=np.float64).reshape(-1, chain.dof),
+              float(step), q, block=4096)
     return q

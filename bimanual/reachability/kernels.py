@@ -11,9 +11,10 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from bimanual.reachability.bits import has_cell
+from bimanual.threads import in_ranges
 
 _QUERY_BLOCK = 512
 
@@ -106,17 +107,17 @@ def cell_of(pose, binning):
                                                   binning.reference_y, rolls, rolls / (2.0 * np.pi))
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _orientations(rotations, lookup, side, reference_x, reference_y, rolls, out):
+@njit(cache=True, nogil=True)
+def _orientations(first, last, rotations, lookup, side, reference_x, reference_y, rolls, out):
     half, roll_scale = side / 2.0, rolls / (2.0 * np.pi)
-    for n in prange(rotations.shape[0]):
+    for n in range(first, last):
         out[n] = _orientation(rotations[n], lookup, side, half, reference_x, reference_y, rolls, roll_scale)
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _directions(axes, lookup, side, out):
+@njit(cache=True, nogil=True)
+def _directions(first, last, axes, lookup, side, out):
     half = side / 2.0
-    for n in prange(axes.shape[0]):
+    for n in range(first, last):
         out[n] = _direction(axes[n, 0], axes[n, 1], axes[n, 2], lookup, side, half)
 
 
@@ -124,7 +125,8 @@ def orientation_bins(bins, rotations: np.ndarray) -> np.ndarray:
     """Orientation bin (N,) of rotations (N, 3, 3)."""
     rotations = np.ascontiguousarray(rotations, dtype=np.float64)
     out = np.empty(len(rotations), dtype=np.int64)
-    _orientations(rotations, bins.direction_table, bins.table_side, bins.reference_x, bins.reference_y, bins.rolls, out)
+    in_ranges(_orientations, len(rotations), rotations, bins.direction_table, bins.table_side, bins.reference_x,
+              bins.reference_y, bins.rolls, out, block=4096)
     return out
 
 
@@ -132,23 +134,22 @@ def direction_bins(bins, axes: np.ndarray) -> np.ndarray:
     """Direction bin (N,) of unit vectors (N, 3)."""
     axes = np.ascontiguousarray(axes, dtype=np.float64)
     out = np.empty(len(axes), dtype=np.int64)
-    _directions(axes, bins.direction_table, bins.table_side, out)
+    in_ranges(_directions, len(axes), axes, bins.direction_table, bins.table_side, out, block=4096)
     return out
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _cells(poses, binning, voxels, orientations):
-    for n in prange(poses.shape[0]):
+@njit(cache=True, nogil=True)
+def _cells(first, last, poses, binning, voxels, orientations):
+    for n in range(first, last):
         voxels[n], orientations[n] = cell_of(poses[n], binning)
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _query(poses, binning, reached, index, found, values):
-    samples = poses.shape[0]
+@njit(cache=True, nogil=True)
+def _query(first, last, poses, binning, reached, index, found, values):
     # in blocks: first the cells, then the reads of the bits, which are then independent of each
     # other, so the processor overlaps their cache misses
-    for block in prange((samples + _QUERY_BLOCK - 1) // _QUERY_BLOCK):
-        start, stop = block * _QUERY_BLOCK, min(samples, (block + 1) * _QUERY_BLOCK)
+    for start in range(first, last, _QUERY_BLOCK):
+        stop = min(last, start + _QUERY_BLOCK)
         voxels = np.empty(stop - start, dtype=np.int64)
         orientations = np.empty(stop - start, dtype=np.int64)
         for n in range(start, stop):
@@ -168,7 +169,7 @@ def cells(grid, bins, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     poses = np.ascontiguousarray(poses, dtype=np.float64)
     voxels = np.empty(len(poses), dtype=np.int64)
     orientations = np.empty(len(poses), dtype=np.int64)
-    _cells(poses, binning_of(grid, bins), voxels, orientations)
+    in_ranges(_cells, len(poses), poses, binning_of(grid, bins), voxels, orientations, block=4096)
     return voxels, orientations
 
 
@@ -178,5 +179,6 @@ def query(reachability, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     grid, bins = reachability.grid, reachability.bins
     found = np.empty(len(poses), dtype=np.bool_)
     values = np.empty(len(poses), dtype=np.float64)
-    _query(poses, binning_of(grid, bins), reachability.reached, reachability.voxel_index(), found, values)
+    in_ranges(_query, len(poses), poses, binning_of(grid, bins), reachability.reached, reachability.voxel_index(),
+              found, values, block=_QUERY_BLOCK)
     return found, values

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from bimanual.errors import InvalidInputError
-from bimanual.planning.pipeline import Steps, resolved_inputs
+from bimanual.planning.shared import Steps, resolved_inputs
 
 if TYPE_CHECKING:
     from bimanual.geometry.objects import ObjectModel
@@ -69,15 +69,15 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
     from bimanual.planning.hands import arm_hand
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
-    from bimanual.planning.pipeline import (
+    from bimanual.planning.ranking import unified_quality
+    from bimanual.planning.scene import Table, hands_touch
+    from bimanual.planning.shared import (
         actuated_contacts,
         arm_plan,
         document_object_spec,
         hand_grasps,
         refuse_hands_without_grasps,
     )
-    from bimanual.planning.ranking import unified_quality
-    from bimanual.planning.scene import Table, hands_touch
     from bimanual.planning.task import hand_space, task_direction
     from bimanual.planning.verify import IKVerdict, verify_pair
     from bimanual.reachability.defaults import default_map

@@ -1,0 +1,113 @@
+"""What the bimanual planner (bimanual.planning.pipeline) and the transfer planner
+(bimanual.transfer.plan) share: the inputs resolved once, the per-step record and its
+NoPlanError, each hand's grasps from the database, a stored grasp's actuated contacts, and an
+arm's part of a plan document."""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from bimanual.errors import BimanualError
+from bimanual.grasp.contacts import ContactSet
+
+if TYPE_CHECKING:
+    from bimanual.geometry.objects import ObjectModel
+    from bimanual.kinematics.robots import RobotSetup
+
+
+class NoPlanError(BimanualError):
+    """No grasp pair survives a step of the planner; ``document`` holds what was found."""
+
+    def __init__(self, message: str, document: dict):
+        super().__init__(message)
+        self.document = document
+
+
+def resolved_inputs(setup, target) -> tuple[RobotSetup, ObjectModel]:
+    """The setup and object of a request: as given when they are objects, else resolved once
+    from a setup name and an object name or spec."""
+    from bimanual.geometry.objects import ObjectModel, resolve_object
+    from bimanual.kinematics.robots import RobotSetup, robot_setup
+
+    return (setup if isinstance(setup, RobotSetup) else robot_setup(setup),
+            target if isinstance(target, ObjectModel) else resolve_object(target))
+
+
+def actuated_contacts(grasp: dict, friction: float, center_of_mass, torque_scale: float) -> ContactSet:
+    """The contacts of a stored grasp that carry actuated force (passive ones left out), with
+    their realizable normal-force limits (N, per cone edge where stored), in the object frame."""
+    active = [c for c in grasp["contacts"] if not c.get("passive", False)]
+    edges = [c.get("edge_limits") for c in active]
+    return ContactSet.create([c["position"] for c in active], [c["normal"] for c in active], friction,
+                             force_limits=[c["force_limit"] for c in active],
+                             actuators=np.array([c["actuator"] for c in active], dtype=int),
+                             center_of_mass=center_of_mass, torque_scale=torque_scale,
+                             links=[c["link"] for c in active],
+                             edge_limits=None if any(e is None for e in edges) else np.array(edges, dtype=float))
+
+
+def hand_grasps(hands: dict, target: ObjectModel, db: str, count: int, seed: int = 0, progress=None) -> dict:
+    """{key: the first ``count`` stored grasps of hands[key] (a HandModel) on the object}, each
+    hand's built into the database first where it has too few (once per hand)."""
+    from bimanual.db import GraspDatabase
+    from bimanual.synthesis.build import build_grasps
+
+    by_hand = {}
+    for hand in hands.values():
+        if hand.spec.name not in by_hand:
+            build_grasps(hand.spec.data, target, db, count, seed=seed, progress=progress)
+            with GraspDatabase(db, create=False) as database:
+                by_hand[hand.spec.name] = database.grasps(hand.spec.name, target.name)[:count]
+    return {key: by_hand[hand.spec.name] for key, hand in hands.items()}
+
+
+def refuse_hands_without_grasps(rows: dict, hands: dict, object_name: str, document: dict) -> None:
+    """NoPlanError (exit 3) naming the hand when one of the hands ({key: HandModel}) has no
+    force-closure grasp of the object (rows: {key: its stored grasps}): its build went
+    through every hypothesis and found none."""
+    for key, grasps in rows.items():
+        if not grasps:
+            document["steps"] = []
+            raise NoPlanError(f"step 'grasps': the {key} hand ({hands[key].spec.name}) has no force-closure "
+                              f"grasp of {object_name} (every approach hypothesis was tried)", document)
+
+
+def arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm: np.ndarray) -> dict:
+    """One arm's part of a plan: its grasp (id, hand, object_T_hand, hand joints, contacts in
+    the object frame with their realizable normal force, N), world_T_tcp and arm joints
+    ({name: rad})."""
+    return {"grasp": grasp["id"], "hand": hand.spec.name, "object_T_hand": grasp["object_T_hand"],
+            "world_T_tcp": np.asarray(world_T_tcp).tolist(),
+            "arm_joints": {name: float(v) for name, v in zip(setup.arm(arm).joints, q_arm)},
+            "hand_joints": grasp["joints"],
+            "contacts": [{"position": c["position"], "normal": c["normal"], "link": c["link"],
+                          "force_limit": c.get("force_limit")} for c in grasp["contacts"]]}
+
+
+def document_object_spec(target: ObjectModel):
+    """The object spec as a plan document keeps it, to be drawn again (bimanual view): a
+    catalogue name or spec as given, a user mesh's spec with its file's absolute path."""
+    return target.spec if target.spec is not None else target.name
+
+
+class Steps:
+    """The per-step record of a plan: pairs in and out and seconds; a step that leaves none
+    raises NoPlanError naming it."""
+
+    def __init__(self):
+        self.records, self.start = [], None
+
+    def begin(self):
+        self.start = time.perf_counter()
+
+    def end(self, name: str, count_in: int, count_out: int, document: dict) -> None:
+        self.records.append({"step": name, "in": int(count_in), "out": int(count_out),
+                             "seconds": round(time.perf_counter() - self.start, 4)})
+        if count_out == 0:
+            document["steps"] = self.records
+            raise NoPlanError(f"no grasp pair survives step '{name}' ({count_in} in, 0 out; "
+                              + ", ".join(f"{r['step']}: {r['in']} -> {r['out']}" for r in self.records[:-1])
+                              + ")", document)
