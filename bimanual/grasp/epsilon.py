@@ -270,4 +270,5 @@ def hull_volume(points: np.ndarray) -> float:
             simplices = ConvexHull(points, qhull_options="QJ").simplices
         except QhullError:
             return 0.0
+    points = np.ascontiguousarray(points, dtype=np.float64)      # one compiled layout
     return simplex_volume_sum(points, simplices.astype(np.int64), points.mean(axis=0)) / factorial(points.shape[1])

@@ -198,7 +198,7 @@ def _shoot(gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, direction
             for k in range(6):
                 x[r] += inverse[r, k] * target[k]
         limit = -1e-15 * np.max(np.abs(x))
-        j, value = -1, np.inf
+        j, value = np.int64(-1), np.inf        # np.int64: not a literal (one compiled _replace)
         for k in range(7):
             if x[k] < limit:
                 crossing = -inverse[k, 6] / x[k]

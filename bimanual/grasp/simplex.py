@@ -33,14 +33,14 @@ def _optimise(tableau, basis, columns, cost_tolerance, tolerance):
     that Bland's rule cannot settle)."""
     rows = tableau.shape[0] - 1
     for _ in range(50 * (rows + columns)):
-        entering = -1
+        entering = np.int64(-1)                  # np.int64: not a literal (one compiled _pivot)
         for j in range(columns):
             if tableau[rows, j] < -cost_tolerance:
                 entering = j
                 break
         if entering < 0:
             return OPTIMAL
-        leaving, best = -1, np.inf
+        leaving, best = np.int64(-1), np.inf
         for r in range(rows):
             if tableau[r, entering] > tolerance:
                 ratio = tableau[r, -1] / tableau[r, entering]

@@ -55,6 +55,9 @@ from bimanual.reachability.kernels import (
 )
 from bimanual.reachability.self_collision import SphereCover
 from bimanual.reachability.sphere_tests import (
+    ALL_MOVED,
+    EVERY_HIT,
+    FIRST_ONLY,
     PairBuffers,
     cover_arrays,
     pair_buffers,
@@ -309,18 +312,21 @@ def _new_cells(first, last, q, chain, binning, reached, sweep_sign, check, whole
                 if orbit > 0:     # the joint frames of this angle, for the collision test
                     forward_frames(q, n, angle, last_angle, constants, axes, frames, fk_pose, before_last, turn)
                 if sweep_sign == 0:
-                    if pair_hits(frames, whole, every, whole.pairs.shape[0], True, 0, buffers, scratch):
+                    if pair_hits(frames, whole, every, whole.pairs.shape[0], FIRST_ONLY, ALL_MOVED, buffers, scratch):
                         mask = np.uint64(0)
-                elif pair_hits(frames, proximal, every, proximal.pairs.shape[0], True, 0, buffers, scratch):
+                elif pair_hits(frames, proximal, every, proximal.pairs.shape[0], FIRST_ONLY, ALL_MOVED, buffers,
+                               scratch):
                     mask = np.uint64(0)
                 else:
                     # the pairs the hand's swept solids may touch; only those are tested per bin
-                    touching = pair_hits(frames, swept, every, swept.pairs.shape[0], False, 0, swept_buffers,
-                                         flagged)
-                    if touching and pair_hits(frames, core, flagged, touching, True, 0, core_buffers, scratch):
+                    touching = pair_hits(frames, swept, every, swept.pairs.shape[0], EVERY_HIT, ALL_MOVED,
+                                         swept_buffers, flagged)
+                    if touching and pair_hits(frames, core, flagged, touching, FIRST_ONLY, ALL_MOVED, core_buffers,
+                                              scratch):
                         mask = np.uint64(0)          # a core touches: every roll collides
                     elif touching:
-                        touching = pair_hits(frames, ring, flagged, touching, False, 0, ring_buffers, ringed)
+                        touching = pair_hits(frames, ring, flagged, touching, EVERY_HIT, ALL_MOVED, ring_buffers,
+                                             ringed)
                         for m in range(int(np.floor(low)), int(np.floor(high)) + 1):
                             if not touching:
                                 break                # no ring touches: no roll collides
@@ -330,7 +336,8 @@ def _new_cells(first, last, q, chain, binning, reached, sweep_sign, check, whole
                             middle = 0.5 * (max(low, m) + min(high, m + 1.0))
                             turned = lower + (middle - start) / (sweep_sign * roll_scale)
                             rotate_into(before_last, axes[dof - 1], turned, frames[dof - 1], turn)
-                            if pair_hits(frames, hand, ringed, touching, True, dof - 1, buffers, scratch):
+                            if pair_hits(frames, hand, ringed, touching, FIRST_ONLY, np.int64(dof - 1), buffers,
+                                         scratch):
                                 mask &= ~bit
             if mask and filled < slots:
                 keys[n, filled], masks[n, filled] = key, mask

@@ -167,6 +167,11 @@ def _static_pair_hit(moving, other, radii, offsets, bound, bound_radii, moved, o
     return False
 
 
+# pair_hits' flags as numpy scalars: numba compiles a function once per literal value it is
+# called with (True, False, 0), and pair_hits takes seconds to compile
+FIRST_ONLY, EVERY_HIT, ALL_MOVED = np.bool_(True), np.bool_(False), np.int64(0)
+
+
 @njit(cache=True, nogil=True)
 def pair_hits(frames, cover, which, count, first_only, first_moved, buffers, hits) -> int:
     """The pairs ``cover.pairs[which[:count]]`` whose spheres overlap for one configuration.
@@ -260,7 +265,7 @@ def _colliding(frames, cover, result):
     which = np.arange(pairs)
     hits = np.empty(pairs, dtype=np.int64)
     for n in range(frames.shape[0]):
-        result[n] = pair_hits(frames[n], cover, which, pairs, True, 0, buffers, hits) > 0
+        result[n] = pair_hits(frames[n], cover, which, pairs, FIRST_ONLY, ALL_MOVED, buffers, hits) > 0
 
 
 def colliding(cover, joint_frames: np.ndarray) -> np.ndarray:
