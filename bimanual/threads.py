@@ -11,7 +11,20 @@ against 46 s here), which is most of a fresh install's first map or plan.
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import ThreadPoolExecutor
+
+_POOLS: dict[tuple[int, int], ThreadPoolExecutor] = {}
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """The process's pool of ``threads`` threads, made once (a kernel called thousands of
+    times on a few rows would otherwise pay for new threads each time); a forked child makes
+    its own (it has none of its parent's threads)."""
+    key = (os.getpid(), threads)
+    if key not in _POOLS:
+        _POOLS[key] = ThreadPoolExecutor(threads, thread_name_prefix="bimanual-kernel")
+    return _POOLS[key]
 
 
 def in_ranges(kernel, count: int, *arguments, block: int = 1, threads: int | None = None) -> None:
@@ -27,6 +40,6 @@ def in_ranges(kernel, count: int, *arguments, block: int = 1, threads: int | Non
         for first, last in ranges:
             kernel(first, last, *arguments)
         return
-    with ThreadPoolExecutor(min(threads, len(ranges)), thread_name_prefix="bimanual-kernel") as pool:
-        for done in [pool.submit(kernel, first, last, *arguments) for first, last in ranges]:
-            done.result()
+    pool = _pool(threads)
+    for done in [pool.submit(kernel, first, last, *arguments) for first, last in ranges]:
+        done.result()

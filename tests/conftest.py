@@ -117,14 +117,18 @@ LAST_FILES = ["test_planning", "test_view"]
 
 def pytest_collection_modifyitems(config, items):
     """A test file's tests share a worker (pytest-xdist's --dist loadgroup), and so its
-    fixtures; the map files go first (--no-loadscope-reorder). On more than two workers every
-    other file is a group of its own."""
+    fixtures; the map files go first (--no-loadscope-reorder). On more than two workers, and
+    in the fast tier (-m "not slow", which builds no map), every other file is a group of its
+    own."""
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    fast_tier = "not slow" in (config.getoption("markexpr") or "")     # no map builds: every file its own group
 
     def module(item):
         return item.module.__name__.rpartition(".")[2]
 
     def group(item):
+        if fast_tier:
+            return module(item)
         if module(item) in MAP_FILES:
             return "map_files"
         return "other_files" if workers <= 2 else module(item)

@@ -127,14 +127,38 @@ def _support(u, gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, poin
 
 @njit(cache=True, nogil=True)
 def _inverse(vertices):
-    """inv([V^T; 1^T]) (7, 7), or an empty array when the simplex is flat."""
+    """inv([V^T; 1^T]) (7, 7), or an empty array when the simplex is flat: Gauss-Jordan with
+    partial pivoting, as LAPACK's LU would pivot (written out: numpy.linalg's bindings take
+    numba several seconds to compile, for a 7 x 7 system)."""
     system = np.ones((7, 7))
     system[:6, :] = vertices.T
     scale = max(np.max(np.abs(vertices)), 1e-300)
-    if abs(np.linalg.det(system)) < 1e-300:
-        return np.zeros((0, 0))
-    inverse = np.linalg.inv(system)
-    if not np.all(np.isfinite(inverse)) or np.max(np.abs(inverse)) * scale > 1e12:
+    inverse = np.eye(7)
+    determinant = 1.0
+    for c in range(7):
+        pivot = c
+        for r in range(c + 1, 7):
+            if abs(system[r, c]) > abs(system[pivot, c]):
+                pivot = r
+        if system[pivot, c] == 0.0:
+            return np.zeros((0, 0))
+        if pivot != c:
+            for k in range(7):
+                system[c, k], system[pivot, k] = system[pivot, k], system[c, k]
+                inverse[c, k], inverse[pivot, k] = inverse[pivot, k], inverse[c, k]
+            determinant = -determinant
+        value = system[c, c]
+        determinant *= value
+        for k in range(7):
+            system[c, k] /= value
+            inverse[c, k] /= value
+        for r in range(7):
+            if r != c and system[r, c] != 0.0:
+                factor = system[r, c]
+                for k in range(7):
+                    system[r, k] -= factor * system[c, k]
+                    inverse[r, k] -= factor * inverse[c, k]
+    if abs(determinant) < 1e-300 or not np.all(np.isfinite(inverse)) or np.max(np.abs(inverse)) * scale > 1e12:
         return np.zeros((0, 0))
     return inverse
 
