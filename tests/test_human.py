@@ -141,6 +141,23 @@ def cylinder_grasp():
     return hand, target, close_hand(hand, palm_pose(hand, axis, 0.07))
 
 
+@pytest.mark.parametrize("offset", [0.07, 0.0, -0.07])
+def test_the_closed_hand_keeps_every_joint_within_its_range(offset):
+    """A digit that closes on after a link touches goes on from where it is, never past its
+    joints' limits: every joint of the closed hand within the model file's range."""
+    from bimanual.geometry.objects import catalogue_object
+    from bimanual.human.closure import close_hand, palm_pose
+    from bimanual.human.muscles import MusculoskeletalHand
+
+    target = catalogue_object("cylinder_193g")
+    hand = MusculoskeletalHand(object_mesh=target.mesh)
+    grasp = close_hand(hand, palm_pose(hand, np.eye(3)[int(np.argmax(target.mesh.extents))], offset))
+    ranges = myohand_joint_ranges()
+    outside = {name: float(value) for name, value in zip(hand.joint_names, grasp.q)
+               if not ranges[name][0] - 1e-9 <= value <= ranges[name][1] + 1e-9}
+    assert not outside, outside
+
+
 def test_the_closed_hand_touches_the_cylinder_on_its_surface(cylinder_grasp):
     """Every touching contact on the mesh's surface (trimesh's distance), its normal the
     surface's inward normal there; each closed digit stopped at its first touch."""
@@ -204,9 +221,24 @@ def test_human_grasps_go_into_the_database_and_the_build_resumes(tmp_path):
     with GraspDatabase(str(db), create=False) as database:
         grasps = database.grasps("myohand", "cylinder_193g")
     assert len(grasps) == 4 and len({g["hypothesis"] for g in grasps}) == 4
+    ranges = myohand_joint_ranges()
     for grasp in grasps:
         assert grasp["force_closure"] and grasp["metrics"]["Q_C1"] > 0 and len(grasp["joints"]) == 23
         assert {"Q_A1", "Q_B1", "Q_C2", "Q_D1", "Q_D2"} <= set(grasp["metrics"])
+        outside = {name: value for name, value in grasp["joints"].items()
+                   if not ranges[name][0] - 1e-9 <= value <= ranges[name][1] + 1e-9}
+        assert not outside, outside                       # every joint within the model file's range
+
+
+def myohand_joint_ranges() -> dict[str, tuple[float, float]]:
+    """{joint: (lower, upper) rad} of MyoHand as its model file gives them (MuJoCo compiles the
+    file here, apart from the project's hand model)."""
+    import mujoco
+    import myo_sim
+
+    model = myo_sim.load_spec("myohand_r").compile()
+    return {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j): tuple(map(float, model.jnt_range[j]))
+            for j in range(model.njnt)}
 
 
 def test_a_realizable_normal_force_is_the_edge_of_what_the_muscles_hold(hand):

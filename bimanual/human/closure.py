@@ -103,10 +103,13 @@ def close_hand(hand, world_T_object: np.ndarray) -> HumanGrasp:
     for digit, joints in DIGITS.items():
         indices = hand.joint_indices(joints)
         start = q[indices].copy()
-        travel = _closing_limits(hand, q, indices, digit) - start
+        limit = _closing_limits(hand, q, indices, digit)
+        travel = limit - start
         active = list(range(len(indices)))
         while active:
-            touched = _close_until_touch(hand, q, [indices[k] for k in active], travel[active])
+            # the joints still closing go on from where they are to their limit, never past it
+            moving = [indices[k] for k in active]
+            touched = _close_until_touch(hand, q, moving, limit[active] - q[moving])
             if touched is None:
                 break
             # the joints that carry the touching body stop; the ones beyond it close on
