@@ -158,6 +158,30 @@ def test_the_closed_hand_keeps_every_joint_within_its_range(offset):
     assert not outside, outside
 
 
+def test_every_digit_closes_its_joints_the_way_its_long_flexor_pulls():
+    """The closing direction of each flexion joint is the one in which the digit's long flexor
+    (FPL for the thumb, FDP2-5 for the fingers) shortens: the MuJoCo tendon lengths, apart
+    from the tip-distance rule that chooses it (the thumb's IP once closed into extension)."""
+    from bimanual.geometry.objects import catalogue_object
+    from bimanual.human.closure import DIGITS, PRESHAPE, _closing_limits, _thumb_preshape, palm_pose
+    from bimanual.human.muscles import MusculoskeletalHand
+
+    target = catalogue_object("cylinder_193g")
+    hand = MusculoskeletalHand(object_mesh=target.mesh)
+    hand.place_object(palm_pose(hand, np.eye(3)[int(np.argmax(target.mesh.extents))], 0.07))
+    q = _thumb_preshape(hand, hand.posture(PRESHAPE))
+    flexors = {"thumb": "FPL_r", "index": "FDP2_r", "middle": "FDP3_r", "ring": "FDP4_r", "little": "FDP5_r"}
+    for digit, joints in DIGITS.items():
+        flexor = hand.muscle_names.index(flexors[digit])
+        indices = hand.joint_indices(joints)
+        for j, limit in zip(indices, _closing_limits(hand, q, indices, digit)):
+            if "cmc" in hand.joint_names[j]:
+                continue                                  # the thumb's base positions it, FPL barely crosses it
+            trial = q.copy()
+            trial[j] += 0.02 * np.sign(limit - q[j])
+            assert hand.muscle_lengths(trial)[flexor] < hand.muscle_lengths(q)[flexor], hand.joint_names[j]
+
+
 def test_the_closed_hand_touches_the_cylinder_on_its_surface(cylinder_grasp):
     """Every touching contact on the mesh's surface (trimesh's distance), its normal the
     surface's inward normal there; each closed digit stopped at its first touch."""

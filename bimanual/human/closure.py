@@ -153,13 +153,14 @@ def _close_until_touch(hand, q: np.ndarray, joints: list[int], travel: np.ndarra
 
 
 def _closing_limits(hand, q: np.ndarray, indices: list[int], digit: str) -> np.ndarray:
-    """Per joint of a digit, the limit towards which its tip nears the object's origin."""
+    """Per joint of a digit, the limit towards which its tip nears the object's origin (the
+    tip: the distal phalanx's centre of mass, which every joint of the digit moves)."""
     tip = FINGERTIPS[digit]
     target = hand.data.mocap_pos[0].copy()
     limits = hand.joint_limits
 
     def distance(trial: np.ndarray) -> float:
-        return float(np.linalg.norm(hand.body_pose(trial, tip)[:3, 3] - target))
+        return float(np.linalg.norm(hand.body_centre(trial, tip) - target))
 
     chosen = []
     for j in indices:

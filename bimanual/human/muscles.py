@@ -214,6 +214,12 @@ class MusculoskeletalHand:
         pose[:3, 3] = self.data.xpos[index]
         return pose
 
+    def body_centre(self, q: np.ndarray, body: str) -> np.ndarray:
+        """The body's centre of mass (3,) at q (world frame, m): a point of the phalanx itself,
+        which its own joint moves (the body's origin sits on that joint)."""
+        self.set_posture(q)
+        return np.asarray(self.data.xipos[self._body(body)], dtype=float).copy()
+
     def point_jacobian(self, q: np.ndarray, body: str, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(3, joints) each: the linear velocity of a point fixed to ``body`` (world
         coordinates at q, m) and the body's angular velocity, per joint velocity."""
