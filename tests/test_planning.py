@@ -418,6 +418,9 @@ def test_a_setup_file_of_the_pandas_by_path_plans_as_the_bundled_setup(pandas_pl
 
     assert len(listed) == 1 and but_urdf(listed[0]["arms"]) == but_urdf(bundled.describe()["arms"])
     assert listed[0]["robots"][0]["urdf"] == str((tmp_path / "panda_description/urdf/panda.urdf").resolve())
+    # its map is checked against IK through the setup file too
+    assert main(["maps", "check", str(folder / "left.h5"), "--setup", str(setup_file), "--poses", "20", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["poses"] == 20
 
 
 @pytest.mark.parametrize("case", ["missing URDF", "unknown TCP frame", "unknown joint", "not a chain",

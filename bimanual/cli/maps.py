@@ -139,8 +139,14 @@ def _maps_check(args) -> int:
     from bimanual.reachability.ik_check import ik_check
     from bimanual.reachability.maps import ReachabilityMap
 
+    from bimanual.errors import InvalidInputError
+    from bimanual.kinematics.robots import setup_names
+
     raw = ReachabilityMap.load(args.file)
-    setup = robot_setup(raw.identity.robot)
+    if args.setup is None and raw.identity.robot not in setup_names():
+        raise InvalidInputError(f"{args.file}: a map of the setup {raw.identity.robot!r}, not a bundled one; give its "
+                                "setup file (--setup F.json)")
+    setup = robot_setup(args.setup or raw.identity.robot)
     reachability = ReachabilityMap.load(args.file, arm_identity(setup, raw.identity.arm))
     with Progress(args.poses, "IK check") as bar:
         result = ik_check(reachability, setup, raw.identity.arm, count=args.poses, seed=args.seed, progress=bar)
@@ -227,6 +233,8 @@ def add_commands(commands) -> None:
     export.set_defaults(run=_maps_export)
     check = maps.add_parser("check", help="compare a map with IK on sampled poses (accuracy, false +/-)")
     check.add_argument("file")
+    check.add_argument("--setup", default=None, help="the map's setup file F.json, for a map of your own robot "
+                       "(default: the bundled setup the map names)")
     check.add_argument("--poses", type=integer(1, 10_000_000), default=400, help="test poses, half from FK, half uniform (default 400)")
     check.add_argument("--seed", type=integer(0), default=0)
     check.add_argument("--json", action="store_true")
