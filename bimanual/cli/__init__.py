@@ -50,13 +50,12 @@ def build_parser() -> argparse.ArgumentParser:
 # (``InvalidInputError.parameters``); any other parameter p is the option --p with "-" for "_".
 OPTIONS = {"target_count": "--grasps", "batch_size": "--batch", "giver": "--from", "address": "--ray",
            "count": "--points"}
-NO_OPTION = ("ik_attempts", "attempts")          # the planners' own counts, not options
 
 
 def _options_of(error) -> str:
     """The options at fault in a library error, named as the commands have them ("--grasps: "),
     or nothing."""
-    names = [OPTIONS.get(p, "--" + p.replace("_", "-")) for p in getattr(error, "parameters", ()) if p not in NO_OPTION]
+    names = [OPTIONS.get(p, "--" + p.replace("_", "-")) for p in getattr(error, "parameters", ())]
     return f"{', '.join(dict.fromkeys(names))}: " if names else ""
 
 

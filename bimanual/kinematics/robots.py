@@ -20,6 +20,7 @@ import numpy as np
 
 from bimanual.errors import InvalidInputError
 from bimanual.resources import data_folder
+from bimanual.spatial import rigid_pose
 
 
 @dataclass
@@ -225,9 +226,11 @@ class RobotSetup:
         placements, the arms), so that a changed file gets maps of its own."""
         if self.source == self.name:
             return self.name
+        from bimanual.kinematics.models import file_sha256
+
         digest = hashlib.sha256()
         for instance in self.instances.values():
-            digest.update(Path(instance.urdf).read_bytes())
+            digest.update(file_sha256(instance.urdf).encode())
             digest.update(np.ascontiguousarray(instance.world_T_base).tobytes())
             digest.update(np.ascontiguousarray(instance.reference).tobytes())
         digest.update(json.dumps(self.spec["arms"], sort_keys=True).encode())
@@ -315,14 +318,8 @@ def setup_file_spec(spec, path: Path) -> dict:
             if not isinstance(dirs, list):
                 fail(f"robot {entry['name']}: \"package_dirs\" must be a list of folders")
             robot["package_dirs"] = [absolute(d, f"robot {entry['name']}: a package dir") for d in dirs]
-        pose = np.asarray(entry.get("world_T_base", np.eye(4)), dtype=object)
-        try:
-            pose = np.asarray(pose, dtype=float)
-        except (TypeError, ValueError):
-            pose = None
-        if pose is None or pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
-            fail(f"robot {entry['name']}: \"world_T_base\" must be a 4x4 matrix of numbers")
-        robot["world_T_base"] = pose.tolist()
+        robot["world_T_base"] = rigid_pose(entry.get("world_T_base", np.eye(4)),
+                                           f"{path}: robot {entry['name']}: world_T_base").tolist()
         checked.append(robot)
     names = {r["name"] for r in checked}
     arms = spec.get("arms")

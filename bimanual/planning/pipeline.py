@@ -94,7 +94,7 @@ def plan(request: PlanRequest, progress=None) -> dict:
         raise InvalidInputError("the safety factor must be > 0")
     if request.top < 1 or request.grasps < 1 or request.ik_attempts < 1:
         raise InvalidInputError("the ranked pairs, the grasps per hand and the IK attempts must be at least 1",
-                                ("top", "grasps", "ik_attempts"))
+                                ("top", "grasps"))
     arms = ("left", "right")
     if not set(arms) <= set(setup.arms):
         raise InvalidInputError(f"setup {setup.name} needs a left and a right arm")

@@ -42,7 +42,6 @@ def default_map(setup, arm: str) -> ReachabilityMap:
     from bimanual.kinematics.robots import RobotSetup, robot_setup
 
     setup = setup if isinstance(setup, RobotSetup) else robot_setup(setup)
-    robot = setup.name
     path = default_map_path(setup, arm)
     ready = _cached_default(setup, arm, path)
     if ready is not None:
@@ -54,7 +53,7 @@ def default_map(setup, arm: str) -> ReachabilityMap:
         except BlockingIOError:
             import sys
 
-            print(f"bimanual: another command is building the default map of {robot} {arm}; waiting for it",
+            print(f"bimanual: another command is building the default map of {setup.name} {arm}; waiting for it",
                   file=sys.stderr)
             fcntl.flock(lock, fcntl.LOCK_EX)
         ready = _cached_default(setup, arm, path)             # built while we waited

@@ -95,7 +95,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     if request.measure not in MEASURES:
         raise InvalidInputError(f"the measure is one of {', '.join(MEASURES)}", ("measure",))
     if request.grasps < 1 or request.attempts < 1:
-        raise InvalidInputError("the grasps per hand and the attempts must be at least 1", ("grasps", "attempts"))
+        raise InvalidInputError("the grasps per hand and the attempts must be at least 1", ("grasps",))
     receiver = "right" if request.giver == "left" else "left"
     arms = {"giver": request.giver, "receiver": receiver}
     hands = {role: arm_hand(setup, arm) for role, arm in arms.items()}
