@@ -198,10 +198,12 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
         if norm <= 1e-10 * size:
             flat[h] = True
             continue
-        normals[h] /= norm
+        for j in range(dimension):
+            normals[h, j] /= norm
         offsets[h] = np.dot(normals[h], base)
         if np.dot(normals[h], interior) > offsets[h]:
-            normals[h] = -normals[h]
+            for j in range(dimension):
+                normals[h, j] = -normals[h, j]
             offsets[h] = -offsets[h]
     proper = np.flatnonzero(~flat)
     if len(proper) == 0:
@@ -217,7 +219,8 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
                 break
         if parent < 0:
             return INVALID, facet_count, 0
-        normals[h] = normals[parent]
+        for j in range(dimension):
+            normals[h, j] = normals[parent, j]
         offsets[h] = offsets[parent]
     for h in range(new_count):
         if offsets[h] - np.dot(normals[h], interior) <= tolerance:
@@ -225,9 +228,11 @@ def insert_point(points: np.ndarray, point_count: int, facets: np.ndarray, equat
     # write the new facets over the visible ones, then after the rows in use
     for h in range(new_count):
         row = visible[h] if h < visible_count else facet_count + h - visible_count
-        facets[row, :dimension - 1] = horizon[h]
+        for j in range(dimension - 1):                     # element by element: see simplex._pivot
+            facets[row, j] = horizon[h, j]
         facets[row, dimension - 1] = point_count           # the largest index: the row stays sorted
-        equations[row, :dimension] = normals[h]
+        for j in range(dimension):
+            equations[row, j] = normals[h, j]
         equations[row, dimension] = -offsets[h]
     for h in range(new_count, visible_count):
         facets[visible[h]] = -1

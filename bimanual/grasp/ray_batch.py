@@ -131,7 +131,9 @@ def _inverse(vertices):
     partial pivoting, as LAPACK's LU would pivot (written out: numpy.linalg's bindings take
     numba several seconds to compile, for a 7 x 7 system)."""
     system = np.ones((7, 7))
-    system[:6, :] = vertices.T
+    for r in range(6):            # element by element: see simplex._pivot
+        for c in range(7):
+            system[r, c] = vertices[c, r]
     scale = max(np.max(np.abs(vertices)), 1e-300)
     inverse = np.eye(7)
     determinant = 1.0
@@ -172,11 +174,16 @@ def _replace(vertices, inverse, j, point):
         for k in range(6):
             moved[r] += inverse[r, k] * step[k]
     denominator = 1.0 + moved[j]
-    vertices[j] = point
+    for k in range(6):
+        vertices[j, k] = point[k]
     if abs(denominator) < 1e-8:
         return _inverse(vertices)
-    row = inverse[j] / denominator
-    return inverse - np.outer(moved, row)
+    updated = np.empty((7, 7))
+    for r in range(7):                 # inverse - outer(moved, inverse[j] / denominator), written out
+        scale = moved[r] / denominator
+        for c in range(7):
+            updated[r, c] = inverse[r, c] - scale * inverse[j, c]
+    return updated
 
 
 @njit(cache=True, nogil=True)
@@ -192,7 +199,8 @@ def _shoot(gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, direction
         for v in range(7):
             _support(starts[s, v], gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, point,
                      best_value, best_index)
-            vertices[v] = point
+            for k in range(6):
+                vertices[v, k] = point[k]
         size = max(np.max(np.abs(vertices)), 1e-300)
         inverse = _inverse(vertices)
         if inverse.shape[0] == 7:
@@ -214,7 +222,8 @@ def _shoot(gens_a, groups_a, lo_a, hi_a, gens_b, groups_b, lo_b, hi_b, direction
     else:
         return FAILED
     target = np.zeros(7)
-    target[:6] = direction
+    for k in range(6):
+        target[k] = direction[k]
     value = 0.0
     for _ in range(max_iterations):
         x = np.zeros(7)

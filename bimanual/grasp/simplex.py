@@ -18,10 +18,17 @@ OPTIMAL, INFEASIBLE, UNBOUNDED, PIVOT_LIMIT = 0, 1, 2, 3
 
 @njit(cache=True, nogil=True)
 def _pivot(tableau, basis, row, column):
-    tableau[row] /= tableau[row, column]
+    # element by element, as every row update in these kernels: assigning a row from an array
+    # compiles numba's shape-mismatch message, seconds of compile for nothing
+    width = tableau.shape[1]
+    scale = tableau[row, column]
+    for j in range(width):
+        tableau[row, j] /= scale
     for r in range(tableau.shape[0]):
-        if r != row and tableau[r, column] != 0.0:
-            tableau[r] -= tableau[r, column] * tableau[row]
+        factor = tableau[r, column]
+        if r != row and factor != 0.0:
+            for j in range(width):
+                tableau[r, j] -= factor * tableau[row, j]
     basis[row] = column
 
 
@@ -66,11 +73,13 @@ def solve(cost, matrix, rhs, tolerance=1e-10):
     basis = np.empty(rows, dtype=np.int64)
     for r in range(rows):
         sign = -1.0 if rhs[r] < 0 else 1.0
-        tableau[r, :columns] = sign * matrix[r]
+        for j in range(columns):              # element by element: see _pivot
+            tableau[r, j] = sign * matrix[r, j]
         tableau[r, columns + r] = 1.0
         tableau[r, -1] = sign * rhs[r]
         basis[r] = columns + r
-        tableau[rows, :columns] -= tableau[r, :columns]
+        for j in range(columns):
+            tableau[rows, j] -= tableau[r, j]
         tableau[rows, -1] -= tableau[r, -1]
     if _optimise(tableau, basis, columns, tolerance, tolerance) == PIVOT_LIMIT:
         return PIVOT_LIMIT, np.inf, np.zeros(columns)
@@ -84,10 +93,12 @@ def solve(cost, matrix, rhs, tolerance=1e-10):
                     break
     # phase 2: the reduced costs of c over the basis found (rows still artificial are redundant)
     tableau[rows] = 0.0
-    tableau[rows, :columns] = cost
+    for j in range(columns):
+        tableau[rows, j] = cost[j]
     for r in range(rows):
         if basis[r] < columns and cost[basis[r]] != 0.0:
-            tableau[rows] -= cost[basis[r]] * tableau[r]
+            for j in range(tableau.shape[1]):
+                tableau[rows, j] -= cost[basis[r]] * tableau[r, j]
     for r in range(rows):
         if basis[r] >= columns:
             tableau[r, :columns] = 0.0        # a redundant row: keep it out of the ratio tests

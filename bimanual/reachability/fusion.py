@@ -186,7 +186,11 @@ def _pose_stacks(world_T_hand1, world_T_hand2) -> tuple[np.ndarray, np.ndarray]:
 def fuse_per_voxel(first: ReachabilityMap, second: ReachabilityMap, world_T_hand1: np.ndarray,
                    world_T_hand2: np.ndarray, mode: str) -> np.ndarray:
     """The seeds' algorithms as written: a query per voxel (and per bin), for checking. Returns
-    the occupied voxels (voxels,) bool of map 1's grid."""
+    the occupied voxels (voxels,) bool of map 1's grid. The poses are rigid by construction, so
+    the maps' query kernel answers them without ReachabilityMap.query's checks of each pose
+    (two thirds of the time over the 2 x directions x rolls queries of every voxel)."""
+    from bimanual.reachability.kernels import query
+
     grid = first.grid
     centers = grid.center_of(np.arange(grid.count))
     if mode == "constrained":
@@ -201,5 +205,5 @@ def fuse_per_voxel(first: ReachabilityMap, second: ReachabilityMap, world_T_hand
         pose_1[:, :3, :3], pose_1[:, :3, 3] = rotation_1, centers
         pose_2 = pose_1.copy()
         pose_2[:, :3, :3], pose_2[:, :3, 3] = rotation_2, centers + offset
-        occupied |= first.query(pose_1)[0] & second.query(pose_2)[0]
+        occupied |= query(first, pose_1)[0] & query(second, pose_2)[0]
     return occupied

@@ -82,7 +82,9 @@ def _placed(b, frames, joint, joint_T_body, bound_centres, world, bound, state):
         if joint[b] >= 0:
             place(frames[joint[b]], joint_T_body[b], world[b])
         else:
-            world[b, :3] = joint_T_body[b, :3]
+            for i in range(3):                     # element by element: see bimanual.grasp.simplex._pivot
+                for j in range(4):
+                    world[b, i, j] = joint_T_body[b, i, j]
         for i in range(3):
             bound[b, i] = world[b, i, 3] + world[b, i, 0] * bound_centres[b, 0] \
                 + world[b, i, 1] * bound_centres[b, 1] + world[b, i, 2] * bound_centres[b, 2]
