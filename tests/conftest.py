@@ -107,12 +107,12 @@ def normal_force_limited_q_alpha(contacts, direction, kind, edges=256, groups=No
 
 
 # numba compiles the map build's kernels once per install (then its cache on disk serves every
-# process), in about a minute. On two workers, one runs the test files that build maps and
-# the other every other file, the planner's and the viewer's last: they build maps too, and
-# by then they are compiled (no kernel is compiled twice at once), and the two workers end
-# about together (cold: 216 + 69 s of map files against 219 + 40 s of the others).
-MAP_FILES = ["test_reachability", "test_ray"]
-LAST_FILES = ["test_planning", "test_view"]
+# process), in about half a minute. On two workers, one runs the test files that build maps
+# (the viewer's last) and the other every other file, the planner's last: it builds maps too,
+# and by then they are compiled (no kernel is compiled twice at once). The two workers end
+# about together (cold: 168 + 129 + 39 s of map files against 331 s of the others).
+MAP_FILES = ["test_reachability", "test_ray", "test_view"]
+LAST_FILES = ["test_planning"]
 
 
 def pytest_collection_modifyitems(config, items):
