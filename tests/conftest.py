@@ -10,6 +10,9 @@ from scipy.optimize import linprog
 
 from bimanual.grasp.contacts import ContactSet
 
+# docs/own-robot.md's example: a setup file of two arms that are not example-robot-data's
+EXAMPLE_SETUP = str(Path(__file__).resolve().parents[1] / "docs" / "examples" / "two_arm_cell" / "setup.json")
+
 
 def random_contacts(rng, count, friction=0.5, radius=0.05, tilt=0.4, actuators=None, **kwargs):
     """Contacts on a sphere-like object with inward normals tilted by up to ``tilt`` rad."""

@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from conftest import EXAMPLE_SETUP
 
 from bimanual.kinematics.robots import robot_setup
 from bimanual.reachability.build import arm_identity, build_map
@@ -18,7 +19,7 @@ from bimanual.reachability.grid import OrientationBins, VoxelGrid, fibonacci_sph
 from bimanual.reachability.maps import MapFileError, ReachabilityMap
 
 
-@pytest.mark.parametrize("name", ["baxter", "talos", "pr2", "tiago_dual", "two_pandas"])
+@pytest.mark.parametrize("name", ["baxter", "talos", "pr2", "tiago_dual", "two_pandas", EXAMPLE_SETUP])
 def test_vectorised_fk_matches_pinocchio(name):
     setup = robot_setup(name)
     for arm in setup.arms:
@@ -392,7 +393,7 @@ def _poses_from_rows(rows):
     return poses
 
 
-@pytest.mark.parametrize("name", ["baxter", "two_pandas"])
+@pytest.mark.parametrize("name", ["baxter", "two_pandas", "talos"])      # TALOS: a shoulder beside the torso
 def test_the_sphere_cover_misses_no_collision_fcl_sees(name):
     from bimanual.reachability.exact_bodies import ExactBodies
     from bimanual.reachability.self_collision import colliding, sphere_cover

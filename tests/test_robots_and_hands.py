@@ -3,13 +3,14 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import EXAMPLE_SETUP
 
 from bimanual.errors import InvalidInputError
 from bimanual.kinematics.hands import hand_model, hand_spec, hand_spec_names
 from bimanual.kinematics.robots import robot_setup, setup_names
 
 
-@pytest.mark.parametrize("name", ["baxter", "talos", "pr2", "tiago_dual", "two_pandas"])
+@pytest.mark.parametrize("name", ["baxter", "talos", "pr2", "tiago_dual", "two_pandas", EXAMPLE_SETUP])
 def test_each_setup_loads_and_its_fk_matches_pinocchio(name):
     setup = robot_setup(name)
     assert set(setup.arms) == {"left", "right"}
@@ -31,6 +32,37 @@ def test_each_setup_loads_and_its_fk_matches_pinocchio(name):
             pin.framesForwardKinematics(instance.model, data, q)
             expected = instance.world_T_base @ data.oMf[instance.model.getFrameId(arm.tcp_frame)].homogeneous
             np.testing.assert_allclose(ours[k], expected, atol=1e-12)
+
+
+def test_each_bundled_setup_names_an_example_object_and_pose():
+    """`robots list --json` gives each bundled setup an example: a catalogue object and, where
+    the default resting pose is not the one that plans, a pose above the setup's table."""
+    from bimanual.cli.common import pose_from_text
+    from bimanual.geometry.objects import catalogue
+    from bimanual.planning.scene import Table
+
+    for name in setup_names():
+        setup = robot_setup(name)
+        example = setup.describe()["example"]
+        assert example["object"] in catalogue(), name
+        if "object_pose" in example:
+            pose = pose_from_text(example["object_pose"])
+            np.testing.assert_allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-12)
+            assert pose[2, 3] > Table.of(setup).height, name
+
+
+def test_links_that_are_no_bodies_leave_the_collision_model():
+    """TIAGo's hand safety boxes (its setup's "not_bodies") are in its URDF's collision model
+    and in no pair of the setup's; every other body stays."""
+    from bimanual.kinematics.models import load_robot
+
+    setup = robot_setup("tiago_dual")
+    instance = setup.instances["tiago_dual"]
+    full = load_robot("tiago_dual").collision_model
+    links = [instance.model.frames[g.parentFrame].name for g in full.geometryObjects]
+    assert {"hand_left_safety_box", "hand_right_safety_box"} <= set(links)
+    kept = [g.name for g in instance.collision_model.geometryObjects]
+    assert kept == [g.name for g, link in zip(full.geometryObjects, links) if not link.endswith("_safety_box")]
 
 
 def test_two_pandas_are_one_panda_shifted():

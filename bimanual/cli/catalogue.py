@@ -28,7 +28,11 @@ def _robots_list(args) -> int:
 
     def line(row):
         arms = ", ".join(f"{name}: {len(arm['joints'])} joints -> {arm['tcp_frame']}" for name, arm in row["arms"].items())
-        return f"{row['name']:12} {arms}  ({row['self_collision_pairs']} self-collision pairs)"
+        example = row["example"] or {}
+        shown = f"  example: --object {example['object']}" if example else ""
+        if "object_pose" in example:
+            shown += f" --object-pose {example['object_pose']}"
+        return f"{row['name']:12} {arms}  ({row['self_collision_pairs']} self-collision pairs){shown}"
 
     rows = [robot_setup(name).describe() for name in (args.setup or setup_names())]
     emit(rows, args.json, lambda rs: "\n".join(line(r) for r in rs))

@@ -92,7 +92,8 @@ class RobotSetup:
             robot = _robot_of(entry)
             model = robot.model
             reference = robot.q0 if robot.q0 is not None else pin.neutral(model)
-            collision = robot.collision_model.copy()
+            collision = _without_links(robot.collision_model.copy(), model, entry.get("not_bodies", []),
+                                       f"setup {self.name}, robot {entry['name']}")
             self.instances[entry["name"]] = RobotInstance(
                 entry["name"], entry.get("model") or Path(entry["urdf"]).stem, model, model.createData(), collision,
                 np.asarray(entry["world_T_base"], dtype=float), np.array(reference), robot.urdf, robot.srdf)
@@ -216,7 +217,8 @@ class RobotSetup:
                                 "root_frame": self.world_frame, "tcp_frame": arm.tcp_frame,
                                 "joints": list(arm.joints), "hand": arm.hand}
                          for name, arm in self.arms.items()},
-                "self_collision_pairs": len(self.collision_pairs)}
+                "self_collision_pairs": len(self.collision_pairs),
+                "example": self.spec.get("example")}
 
 
     @cached_property
@@ -235,6 +237,20 @@ class RobotSetup:
             digest.update(np.ascontiguousarray(instance.reference).tobytes())
         digest.update(json.dumps(self.spec["arms"], sort_keys=True).encode())
         return f"{self.name}-{digest.hexdigest()[:12]}"
+
+
+def _without_links(collision, model, links: list[str], where: str):
+    """The collision model without the geometry of ``links``: links a URDF gives collision
+    geometry that is no body (TIAGo's "safety boxes", a planner's padding around each hand
+    that a held object is always inside)."""
+    if not isinstance(links, list) or not all(isinstance(link, str) for link in links):
+        raise InvalidInputError(f'{where}: "not_bodies" must be a list of link names')
+    for link in links:
+        if not model.existFrame(link):
+            raise InvalidInputError(f'{where}: "not_bodies" names {link!r}, a link the model does not have')
+        for name in [g.name for g in collision.geometryObjects if model.frames[g.parentFrame].name == link]:
+            collision.removeGeometryObject(name)
+    return collision
 
 
 def _robot_of(entry: dict):

@@ -82,8 +82,25 @@ def sphere_cover(setup, arm_name: str, cell: float = 0.05, margin: float = 0.01,
 
     Pairs that the spheres find touching in most of ``calibration`` random configurations
     while python-fcl on the real bodies never does (neighbouring links, which the spheres'
-    margin makes overlap) are left out.
+    margin makes overlap) are left out. Where the spheres find a pair touching in nearly every
+    configuration and python-fcl seldom (TALOS's shoulder beside its torso), the spheres are
+    too coarse for it: its two bodies are covered again with cells and margin a fifth and a
+    half of the others', and the pairs calibrated again.
     """
+    cover, named = _cover(setup, arm_name, cell, margin, frozenset(), seed)
+    if not calibration or not len(cover.pairs):
+        return with_static_clusters(with_distance_fields(without_fixed_pairs(cover)))
+    kept, coarse = _kept_pairs(setup, arm_name, cover, named, calibration, seed)
+    if len(coarse):
+        cover, named = _cover(setup, arm_name, cell, margin, frozenset(cover.pairs[coarse].ravel().tolist()), seed)
+        kept, _ = _kept_pairs(setup, arm_name, cover, named, calibration, seed)
+    cover.pairs = cover.pairs[kept]
+    return with_static_clusters(with_distance_fields(without_fixed_pairs(cover)))
+
+
+def _cover(setup, arm_name: str, cell: float, margin: float, fine: frozenset, seed: int):
+    """The SphereCover of every pair of the setup's with a moving body (``fine`` bodies by
+    index covered finer), and those pairs as the setup names them."""
     import pinocchio as pin
 
     from bimanual.geometry.collision import pinocchio_geometry_mesh
@@ -106,7 +123,8 @@ def sphere_cover(setup, arm_name: str, cell: float = 0.05, margin: float = 0.01,
             else:
                 transform = instance.world_T_base @ parent_pose
             mesh = pinocchio_geometry_mesh(item.geometry, item.meshPath, item.meshScale)
-            centres, radii = _spheres_of(mesh, cell, margin)
+            centres, radii = _spheres_of(mesh, cell / 5, margin / 2) if len(bodies) in fine \
+                else _spheres_of(mesh, cell, margin)
             index_of[(name, number)] = len(bodies)
             bodies.append((ancestor, transform, centres, radii))
     named = [pair for pair in setup.collision_pairs
@@ -117,11 +135,8 @@ def sphere_cover(setup, arm_name: str, cell: float = 0.05, margin: float = 0.01,
     radii = np.concatenate([b[3] for b in bodies])
     bound_centres = np.array([0.5 * (b[2].min(axis=0) + b[2].max(axis=0)) for b in bodies])
     bound_radii = np.array([(np.linalg.norm(b[2] - c, axis=1) + b[3]).max() for b, c in zip(bodies, bound_centres)])
-    cover = SphereCover(np.array([b[0] for b in bodies]), np.array([b[1] for b in bodies]), centres, radii,
-                        offsets, bound_centres, bound_radii, pairs)
-    if calibration and len(pairs):
-        cover.pairs = pairs[_kept_pairs(setup, arm_name, cover, named, calibration, seed)]
-    return with_static_clusters(with_distance_fields(without_fixed_pairs(cover)))
+    return SphereCover(np.array([b[0] for b in bodies]), np.array([b[1] for b in bodies]), centres, radii,
+                       offsets, bound_centres, bound_radii, pairs), named
 
 
 def without_fixed_pairs(cover: SphereCover) -> SphereCover:
@@ -218,8 +233,10 @@ def _lower_distances(grid, lower, step, centres, radii, reach):
                         grid[i, j, k] = gap
 
 
-def _kept_pairs(setup, arm_name, cover, named, count, seed) -> np.ndarray:
-    """Indices of the pairs kept, the ones the calibration samples hit most often first."""
+def _kept_pairs(setup, arm_name, cover, named, count, seed) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the pairs kept, the ones the calibration samples hit most often first; and
+    of the pairs the spheres find touching in over 90 % of the samples and python-fcl in at
+    most 5 % (but some): too coarse a cover for them."""
     from bimanual.reachability.chain import ArmChain
 
     chain = ArmChain.from_setup(setup, arm_name)
@@ -237,5 +254,7 @@ def _kept_pairs(setup, arm_name, cover, named, count, seed) -> np.ndarray:
             exact_hits[n, k] = exact.pair_collides(named[p])
     keep = np.ones(len(cover.pairs), dtype=bool)
     keep[suspicious[~exact_hits.any(axis=0)]] = False
+    exact_rate = exact_hits.mean(axis=0)
+    coarse = suspicious[(sphere_hits.mean(axis=0)[suspicious] > 0.9) & (exact_rate > 0) & (exact_rate <= 0.05)]
     order = np.argsort(-sphere_hits.mean(axis=0), kind="stable")      # the likeliest first: tests stop early
-    return order[keep[order]]
+    return order[keep[order]], coarse
