@@ -393,7 +393,8 @@ def _poses_from_rows(rows):
     return poses
 
 
-@pytest.mark.parametrize("name", ["baxter", "two_pandas", "talos"])      # TALOS: a shoulder beside the torso
+# TALOS: a shoulder beside the torso, covered finer (8 s: in the whole suite, not the fast tier)
+@pytest.mark.parametrize("name", ["baxter", "two_pandas", pytest.param("talos", marks=pytest.mark.slow)])
 def test_the_sphere_cover_misses_no_collision_fcl_sees(name):
     from bimanual.reachability.exact_bodies import ExactBodies
     from bimanual.reachability.self_collision import colliding, sphere_cover
