@@ -87,18 +87,18 @@ def sphere_cover(setup, arm_name: str, cell: float = 0.05, margin: float = 0.01,
     too coarse for it: its two bodies are covered again with cells and margin a fifth and a
     half of the others', and the pairs calibrated again.
     """
-    cover, named = _cover(setup, arm_name, cell, margin, frozenset(), seed)
+    cover, named = _cover(setup, arm_name, cell, margin, frozenset())
     if not calibration or not len(cover.pairs):
         return with_static_clusters(with_distance_fields(without_fixed_pairs(cover)))
     kept, coarse = _kept_pairs(setup, arm_name, cover, named, calibration, seed)
     if len(coarse):
-        cover, named = _cover(setup, arm_name, cell, margin, frozenset(cover.pairs[coarse].ravel().tolist()), seed)
+        cover, named = _cover(setup, arm_name, cell, margin, frozenset(cover.pairs[coarse].ravel().tolist()))
         kept, _ = _kept_pairs(setup, arm_name, cover, named, calibration, seed)
     cover.pairs = cover.pairs[kept]
     return with_static_clusters(with_distance_fields(without_fixed_pairs(cover)))
 
 
-def _cover(setup, arm_name: str, cell: float, margin: float, fine: frozenset, seed: int):
+def _cover(setup, arm_name: str, cell: float, margin: float, fine: frozenset):
     """The SphereCover of every pair of the setup's with a moving body (``fine`` bodies by
     index covered finer), and those pairs as the setup names them."""
     import pinocchio as pin
