@@ -49,7 +49,7 @@ from bimanual.kinematics.hands import hand_model  # noqa: E402
 from bimanual.progress import Progress  # noqa: E402
 from bimanual.spatial import rotation_about, rotation_between  # noqa: E402
 from bimanual.synthesis.closure import close_hand  # noqa: E402
-from bimanual.transfer.clouds import area_outside, minimum_box  # noqa: E402
+from bimanual.transfer.clouds import area_outside, hand_box  # noqa: E402
 
 OBJECTS = ("detergent_bottle", "coffee_mug", "cookie_box", "feeding_bottle", "milk_box")
 FRICTION, CONE_SAMPLES, OWS_FACES = 0.35, 8, 300          # GraspStudio's defaults
@@ -166,6 +166,8 @@ def simox_grasps(hand, target, measure: SimoxMeasure, count: int, rng: np.random
                 continue
             points = np.array([c.position for c in closure.contacts])
             normals = np.array([c.normal for c in closure.contacts])
+            # the quality builds its hull again: qhull's "QJ" joggle draws from a generator that
+            # every hull advances, and the published figures come from that second hull
             if not holds_origin(measure.wrenches(points, normals).reshape(-1, 6)):
                 continue
             found.append({"object_T_hand": object_T_hand.copy(), "joints": closure.joints,
@@ -174,10 +176,6 @@ def simox_grasps(hand, target, measure: SimoxMeasure, count: int, rng: np.random
             bar.update(1)
     print(f"  {len(found)} force-closure grasps in {attempts} attempts ({100 * len(found) / attempts:.1f} %)")
     return found
-
-
-def hand_box(hand, grasp: dict):
-    return minimum_box(hand.surface_vertices(grasp["object_T_hand"], hand.configuration(grasp["joints"])))
 
 
 # -- the study ---------------------------------------------------------------------------

@@ -133,14 +133,12 @@ def _maps_export(args) -> int:
 
 
 def _maps_check(args) -> int:
-    from bimanual.kinematics.robots import robot_setup
+    from bimanual.errors import InvalidInputError
+    from bimanual.kinematics.robots import robot_setup, setup_names
     from bimanual.progress import Progress
     from bimanual.reachability.build import arm_identity
     from bimanual.reachability.ik_check import ik_check
     from bimanual.reachability.maps import ReachabilityMap
-
-    from bimanual.errors import InvalidInputError
-    from bimanual.kinematics.robots import setup_names
 
     raw = ReachabilityMap.load(args.file)
     if args.setup is None and raw.identity.robot not in setup_names():
