@@ -424,7 +424,7 @@ def test_a_setup_file_of_the_pandas_by_path_plans_as_the_bundled_setup(pandas_pl
 
 
 @pytest.mark.parametrize("case", ["missing URDF", "unknown TCP frame", "unknown joint", "not a chain",
-                                  "unreadable mesh", "not JSON", "unknown not_bodies link"])
+                                  "unreadable mesh", "not JSON", "unknown not_bodies link", "bad example"])
 def test_a_bad_setup_file_is_one_line_and_exit_2(case, tmp_path, capsys):
     """A missing URDF, a TCP frame or joint the URDF does not have, arm joints that are not one
     chain, a collision mesh that cannot be read, a file that is not JSON: one line, exit 2."""
@@ -436,19 +436,22 @@ def test_a_bad_setup_file_is_one_line_and_exit_2(case, tmp_path, capsys):
                "unknown joint": {"right": {"joints": joints[:6] + ["panda_joint9"]}},
                "not a chain": {"left": {"joints": [joints[1], joints[0], *joints[2:]]}},
                "unreadable mesh": {"robots": {"package_dirs": [str(tmp_path / "empty")]}},
-               "not JSON": {}, "unknown not_bodies link": {"robots": {"not_bodies": ["panda_nowhere"]}}}[case]
+               "not JSON": {}, "unknown not_bodies link": {"robots": {"not_bodies": ["panda_nowhere"]}}, "bad example": {}}[case]
     path = pandas_by_file(tmp_path, **changes)
     if case == "unreadable mesh":       # the copied URDF's meshes are found through package_dirs alone
         (tmp_path / "empty").mkdir()
     if case == "not JSON":
         path.write_text("{not json")
+    if case == "bad example":
+        path.write_text(json.dumps({**json.loads(path.read_text()), "example": {"object_pose": "0,0,0,0,0,0"}}))
     assert main(["robots", "list", "--setup", str(path)]) == 2
     error = capsys.readouterr().err.strip()
     assert len(error.splitlines()) == 1 and error.startswith("bimanual: error: ") and "Traceback" not in error
     expected = {"missing URDF": "no such URDF file", "unknown TCP frame": "no frame 'no_such_frame'",
                 "unknown joint": "no joint panda_joint9", "not a chain": "not one chain",
                 "unreadable mesh": "could not be found", "not JSON": "not valid JSON",
-                "unknown not_bodies link": "a link the model does not have"}[case]
+                "unknown not_bodies link": "a link the model does not have",
+                "bad example": '"example" must be'}[case]
     assert expected in error, error
 
 

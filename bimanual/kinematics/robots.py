@@ -356,4 +356,8 @@ def setup_file_spec(spec, path: Path) -> dict:
         if isinstance(hand, str) and hand.endswith(".json"):
             hand = absolute(hand, f"arm {arm_name}: \"hand\"")
         resolved_arms[arm_name] = {**arm, "hand": hand}
+    example = spec.get("example")
+    if example is not None and not (isinstance(example, dict) and isinstance(example.get("object"), str)
+                                    and isinstance(example.get("object_pose", ""), str)):
+        fail('"example" must be {"object": a name or mesh, "object_pose": "x,y,z,roll,pitch,yaw"} (the pose optional)')
     return {**spec, "world_frame": spec.get("world_frame", "world"), "robots": checked, "arms": resolved_arms}
