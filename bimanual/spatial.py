@@ -26,6 +26,19 @@ def turned(vectors: np.ndarray, unit_axes: np.ndarray, angles: np.ndarray) -> np
     return vectors[:, None, :] * cosines + cross(unit_axes, vectors)[:, None, :] * sines + along * (1 - cosines)
 
 
+def tilted_directions(directions: np.ndarray, alpha: float, azimuths: int) -> np.ndarray:
+    """(R, k, 3): for each unit direction (R, 3), itself (k = 1) for alpha = 0, else its
+    ``azimuths`` tilts by alpha (rad) (k = azimuths), turned about it from a side axis."""
+    directions = np.asarray(directions, dtype=float).reshape(-1, 3)
+    if alpha == 0:
+        return directions[:, None, :]
+    helpers = np.where((np.abs(directions[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    sides = cross(directions, helpers)
+    sides /= np.linalg.norm(sides, axis=1, keepdims=True)
+    tilted = turned(directions, sides, np.array([alpha]))[:, 0]
+    return turned(tilted, directions, 2 * np.pi * np.arange(azimuths) / azimuths)
+
+
 def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     """(3, 3) rotation by ``angle`` (rad) about ``axis`` (3,), normalised here (Rodrigues'
     formula: I cos + [k]x sin + k k^T (1 - cos))."""

@@ -4,7 +4,7 @@ import trimesh
 
 from bimanual.errors import InvalidInputError
 from bimanual.geometry.collision import Body, box_geometry, collide, distance, mesh_geometry, table_body
-from bimanual.geometry.objects import catalogue, catalogue_object, load_mesh_object
+from bimanual.geometry.objects import ObjectModel, catalogue, catalogue_object, load_mesh_object
 from bimanual.kinematics.hands import hand_model
 from bimanual.spatial import pose, rotation_about
 
@@ -25,6 +25,24 @@ def test_surface_samples_have_inward_normals():
     # trimesh's signed distance is positive inside: a step along the inward normal enters
     assert np.all(trimesh.proximity.signed_distance(item.mesh, points + 0.002 * normals) > 0)
     assert np.all(trimesh.proximity.signed_distance(item.mesh, points - 0.002 * normals) < 0)
+
+
+def test_the_narrowest_antipodal_width_against_analytic_shapes():
+    """A box's is its thinnest side (a tilted chord is longer); a cylinder's lies between the
+    chord tilted to the friction cone's rim, 2 r cos(atan mu), and the diameter; a ring's is
+    its wall, and a mug's its handle, not its body."""
+    def width(mesh, friction=0.5):
+        return ObjectModel("shape", mesh, 0.1, np.asarray(mesh.center_mass), friction).narrowest_width()
+
+    assert width(trimesh.creation.box(extents=(0.03, 0.05, 0.07))) == pytest.approx(0.03, abs=1e-6)
+    radius, friction = 0.025, 0.5
+    cylinder = width(trimesh.creation.cylinder(radius=radius, height=0.2, sections=256), friction)
+    assert 2 * radius * np.cos(np.arctan(friction)) * (1 - 1e-3) <= cylinder <= 2 * radius
+    assert cylinder < 2 * radius * 0.99                      # the tilted chords count
+    ring = trimesh.creation.annulus(r_min=0.04, r_max=0.05, height=0.1, sections=256)
+    assert width(ring) == pytest.approx(0.01, rel=0.01)
+    mug = catalogue_object("coffee_mug")
+    assert mug.narrowest_width() < 0.2 * min(mug.size)
 
 
 def test_user_meshes_are_scaled_checked_and_repaired(tmp_path):

@@ -499,10 +499,12 @@ def test_a_users_hand_file_and_a_bad_one(tmp_path):
     hand, hand_T_tcp = arm_hand(robot_setup("two_pandas"), "right", str(tmp_path / "mine.json"))
     assert hand.spec.name == "my_panda_gripper" and hand.spec.limits_source == "user"
     np.testing.assert_allclose(hand_T_tcp[:3, 3], [0, 0, 0.1034], atol=1e-4)     # the Panda's TCP
-    del data["joints"]
-    (tmp_path / "bad.json").write_text(json.dumps(data))
-    with pytest.raises(InvalidInputError, match="lacks"):
-        hand_data(str(tmp_path / "bad.json"))
+    without_joints = {key: value for key, value in data.items() if key != "joints"}
+    for bad, message in (({**data, "opening": {"value": -0.01, "source": "mine"}}, "opening must be a number > 0"),
+                         ({**data, "opening": 0.08}, "a field has the wrong type"), (without_joints, "lacks")):
+        (tmp_path / "bad.json").write_text(json.dumps(bad))
+        with pytest.raises(InvalidInputError, match=message):
+            hand_data(str(tmp_path / "bad.json"))
     with pytest.raises(InvalidInputError, match="unknown hand"):
         hand_data("no_such_hand")
 
@@ -675,6 +677,34 @@ def test_the_users_mesh_plans_as_the_catalogue_object_does(pandas_plan, tmp_path
 
     assert Path(document["object_spec"]["mesh"]).is_absolute()
     assert resolve_object(document["object_spec"]).name == "my_box"
+
+
+@pytest.mark.parametrize("command", [["plan"], ["transfer", "plan", "--from", "left"]])
+def test_a_gripper_that_opens_less_than_the_object_is_refused_before_anything_is_built(command, tmp_path):
+    """Baxter's grippers open 41.7 mm (twice the finger joints' travel in the URDF) and the
+    cookie box is 55 mm at its thinnest: both planners exit 3 at step 'grasps' saying so, with
+    no database and no map written."""
+    import subprocess
+    import sys
+
+    from bimanual.kinematics.hands import hand_spec
+    from bimanual.kinematics.models import load_robot
+
+    model = load_robot("baxter").model
+    for side in ("left", "right"):
+        joints = [model.getJointId(f"{side[0]}_gripper_{finger}_finger_joint") for finger in ("l", "r")]
+        travel = sum(model.upperPositionLimit[model.idx_qs[j]] - model.lowerPositionLimit[model.idx_qs[j]]
+                     for j in joints)
+        assert hand_spec(f"baxter_gripper_{side}").opening == pytest.approx(travel, abs=1e-6)
+    database = tmp_path / "grasps.db"
+    result = subprocess.run([sys.executable, "-m", "bimanual.cli", *command, "--setup", "baxter", "--object",
+                             "cookie_box", "--db", str(database)], capture_output=True, text=True,
+                            env={**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")})
+    assert result.returncode == 3, result.stderr
+    assert result.stderr.strip().count("\n") == 0
+    assert "step 'grasps': the object's narrowest width 55.0 mm exceeds the" in result.stderr
+    assert "gripper's opening 41.7 mm (baxter_gripper_" in result.stderr
+    assert not database.exists() and not (tmp_path / "cache").exists()
 
 
 def test_a_hand_without_grasps_is_named_at_the_grasps_step():

@@ -16,10 +16,13 @@ def _hands_list(args) -> int:
                      "actuators": len(model.spec.actuators), "closure_rule": model.spec.closure_rule,
                      "torque_limits": model.spec.torque_limits,
                      "motor_limits": {motor: limit for motor, limit in model.spec.motors.values()},
-                     "torque_source": model.spec.torque_source, "limits_source": model.spec.limits_source})
-    emit(rows, args.json, lambda rs: "\n".join(f"{r['name']:20} {r['robot']:20} {len(r['joints']):3} joints  "
+                     "torque_source": model.spec.torque_source, "limits_source": model.spec.limits_source,
+                     "opening": model.spec.opening, "opening_source": model.spec.opening_source or None})
+    emit(rows, args.json, lambda rs: "\n".join((f"{r['name']:20} {r['robot']:20} {len(r['joints']):3} joints  "
                                                   f"{r['actuators']:3} actuators  {r['closure_rule']:13} "
-                                                  f"limits: {r['limits_source']}" for r in rs))
+                                                  f"limits: {r['limits_source']:5}"
+                                                  + ("" if r["opening"] is None else
+                                                     f"  opening {1000 * r['opening']:.1f} mm")).rstrip() for r in rs))
     return 0
 
 

@@ -60,6 +60,31 @@ class ObjectModel:
         points, faces = trimesh.sample.sample_surface_even(self.mesh, count, seed=seed)
         return np.asarray(points), -np.asarray(self.mesh.face_normals[faces])
 
+    def narrowest_width(self, samples: int = 2000) -> float:
+        """The shortest antipodal chord, m: over about ``samples`` surface points, the first
+        exit of a ray into the object along the inward normal or tilted to the friction cone's
+        rim (8 azimuths), kept where the exit's outward normal also holds the ray in its cone
+        (the two contacts of a parallel gripper can squeeze along it: Nguyen's antipodal
+        pair). A parallel gripper whose opening is below it cannot hold the object between
+        its jaws; a sampled minimum, so a feature narrower than the sample spacing can be
+        missed (the figure then errs high). Cached per sample count."""
+        from bimanual.spatial import tilted_directions
+
+        cached = getattr(self, "_narrowest_width", {})
+        if samples not in cached:
+            points, inward = self.surface_samples(samples, seed=0)
+            half_angle = 0.999 * np.arctan(self.friction)
+            directions = np.concatenate([inward[:, None, :], tilted_directions(inward, half_angle, 8)], axis=1)
+            directions = directions.reshape(-1, 3)
+            starts = np.repeat(points, len(directions) // len(points), axis=0)
+            starts_inside = np.repeat(points + 1e-5 * inward, len(directions) // len(points), axis=0)
+            exits, rays, faces = self.mesh.ray.intersects_location(starts_inside, directions, multiple_hits=False)
+            antipodal = np.sum(directions[rays] * self.mesh.face_normals[faces], axis=1) >= np.cos(half_angle)
+            chords = np.linalg.norm(exits[antipodal] - starts[rays[antipodal]], axis=1)
+            cached[samples] = float(chords.min()) if len(chords) else float("inf")
+            self._narrowest_width = cached
+        return cached[samples]
+
     def mesh_path(self) -> str:
         """An STL file of the mesh (object frame, metres): the source file for a user mesh,
         else a copy written once into the user's cache folder."""

@@ -8,7 +8,9 @@ from it for every grasp), torque limits with their source (per joint, or per mot
 below), closing directions, the closure
 rule (the characterisation paper Table 3), the approach axis and palm point, preshapes, the three fingers whose
 contacts span the grasp polygon's plane and the abduction joints (Q_B2, Q_B3: the characterisation paper A.0.5),
-and the hand's own Volume_max of Q_C2 (the characterisation paper A.0.8) with how it was found.
+and the hand's own Volume_max of Q_C2 (the characterisation paper A.0.8) with how it was found,
+and, for a parallel gripper, its opening (the widest gap between its jaws, m) with its source:
+the planners refuse an object whose narrowest antipodal width exceeds it before building anything.
 
 Motors. An actuator may be one motor behind a rigid kinematic coupling (a URDF's mimic joints,
 or the Hey5's underactuated fingers, whose virtual joints follow their motor at q_j = q_m / s_j):
@@ -74,6 +76,8 @@ class HandSpec:
     volume_max: float = VOLUME_MAX_HUMAN_HAND
     volume_max_source: str = "León et al., Appendix 2 (0.7673: five contacts, human hand)"
     limits_source: str = "maker"      # "maker" (a datasheet, see torque_source), "urdf" or "user"
+    opening: float | None = None      # a parallel gripper's widest jaw gap, m (None: not stated)
+    opening_source: str = ""
     data: dict = field(default_factory=dict, repr=False, compare=False)   # the JSON it was made from
 
     @classmethod
@@ -97,9 +101,13 @@ class HandSpec:
                 limits_source=str(data.get("limits_source", "maker")), data=dict(data),
                 **({"volume_max": float(data["volume_max"]["value"]),
                     "volume_max_source": str(data["volume_max"]["source"])} if "volume_max" in data else {}),
+                **({"opening": float(data["opening"]["value"]),
+                    "opening_source": str(data["opening"]["source"])} if "opening" in data else {}),
             )
         except KeyError as missing:
             raise InvalidInputError(f"hand spec {data.get('name', '?')!r} lacks {missing}") from None
+        except (TypeError, ValueError, AttributeError) as wrong:
+            raise InvalidInputError(f"hand spec {data.get('name', '?')!r}: a field has the wrong type ({wrong})") from None
         spec.check()
         return spec
 
@@ -131,6 +139,8 @@ class HandSpec:
             raise InvalidInputError(f"hand {self.name}: limits_source must be maker, urdf or user")
         if not (np.isfinite(self.volume_max) and self.volume_max > 0):
             raise InvalidInputError(f"hand {self.name}: volume_max must be a number > 0")
+        if self.opening is not None and not (np.isfinite(self.opening) and self.opening > 0):
+            raise InvalidInputError(f"hand {self.name}: opening must be a number > 0 (m)")
 
     @property
     def polygon_order(self) -> list[int]:

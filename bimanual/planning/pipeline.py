@@ -25,6 +25,7 @@ from bimanual.planning.shared import (
     arm_plan,
     document_object_spec,
     hand_grasps,
+    refuse_grippers_too_small,
     refuse_hands_without_grasps,
     resolved_inputs,
 )
@@ -113,6 +114,7 @@ def plan(request: PlanRequest, progress=None) -> dict:
     steps = Steps()
 
     # 1. unimanual grasps, built where the database has too few
+    refuse_grippers_too_small({arm: hands[arm].hand for arm in arms}, target, document)
     rows = hand_grasps({arm: hands[arm].hand for arm in arms}, target, request.db, request.grasps,
                        request.seed, progress)
     refuse_hands_without_grasps(rows, {arm: hands[arm].hand for arm in arms}, target.name, document)

@@ -1,6 +1,6 @@
 """What the bimanual planner (bimanual.planning.pipeline) and the transfer planner
 (bimanual.transfer.plan) share: the inputs resolved once, the per-step record and its
-NoPlanError, each hand's grasps from the database, a stored grasp's actuated contacts, and an
+NoPlanError, the check that each gripper opens wide enough, each hand's grasps from the database, a stored grasp's actuated contacts, and an
 arm's part of a plan document."""
 
 from __future__ import annotations
@@ -62,6 +62,24 @@ def hand_grasps(hands: dict, target: ObjectModel, db: str, count: int, seed: int
             with GraspDatabase(db, create=False) as database:
                 by_hand[hand.spec.name] = database.grasps(hand.spec.name, target.name)[:count]
     return {key: by_hand[hand.spec.name] for key, hand in hands.items()}
+
+
+def refuse_grippers_too_small(hands: dict, target: ObjectModel, document: dict) -> None:
+    """NoPlanError (exit 3) before anything is built, naming the hand, when a parallel gripper
+    of ``hands`` ({key: HandModel}) opens less than the object's narrowest antipodal width
+    (ObjectModel.narrowest_width). Hands with no stated opening, and objects whose smallest
+    box extent fits the opening (they fit between the jaws whole), are not measured."""
+    for key, hand in hands.items():
+        opening = hand.spec.opening
+        if opening is None or opening >= min(target.size):
+            continue
+        width = target.narrowest_width()
+        if width > opening:
+            document["steps"] = []
+            raise NoPlanError(f"step 'grasps': the object's narrowest width {1000 * width:.1f} mm exceeds the "
+                              f"{key} gripper's opening {1000 * opening:.1f} mm ({hand.spec.name}, from "
+                              f"{'its URDF' if hand.spec.opening_source.startswith('urdf') else 'its maker'}; "
+                              "a hand file may state your gripper's own opening)", document)
 
 
 def refuse_hands_without_grasps(rows: dict, hands: dict, object_name: str, document: dict) -> None:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual.errors import InvalidInputError
-from bimanual.spatial import cross, rotation_about, rotation_between, turned
+from bimanual.spatial import rotation_about, rotation_between, tilted_directions
 
 
 ORDERS = ("shuffled", "tilts_in_turn")
@@ -80,19 +80,6 @@ def surface_grid_rays(mesh, delta: float) -> list[ApproachRay]:
     hits, _, triangles = mesh.ray.intersects_location(origins, directions, multiple_hits=False)
     inward = -np.asarray(mesh.face_normals)[triangles]
     return [ApproachRay(hit, normal) for hit, normal in zip(hits, inward)]
-
-
-def tilted_directions(directions: np.ndarray, alpha: float, azimuths: int) -> np.ndarray:
-    """(R, k, 3): for each unit direction (R, 3), itself (k = 1) for alpha = 0, else its
-    ``azimuths`` tilts by alpha (rad) (k = azimuths), turned about it from a side axis."""
-    directions = np.asarray(directions, dtype=float).reshape(-1, 3)
-    if alpha == 0:
-        return directions[:, None, :]
-    helpers = np.where((np.abs(directions[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    sides = cross(directions, helpers)
-    sides /= np.linalg.norm(sides, axis=1, keepdims=True)
-    tilted = turned(directions, sides, np.array([alpha]))[:, 0]
-    return turned(tilted, directions, 2 * np.pi * np.arange(azimuths) / azimuths)
 
 
 def hand_pose(point: np.ndarray, direction: np.ndarray, roll: float, standoff: float,

@@ -76,6 +76,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
         arm_plan,
         document_object_spec,
         hand_grasps,
+        refuse_grippers_too_small,
         refuse_hands_without_grasps,
     )
     from bimanual.planning.task import hand_space, task_direction
@@ -108,6 +109,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
                 "world_T_object_handover": None, "giver": None, "receiver": None}
     steps = Steps()
 
+    refuse_grippers_too_small({role: hand for role, (hand, _) in hands.items()}, target, document)
     rows = hand_grasps({role: hand for role, (hand, _) in hands.items()}, target, request.db,
                        request.grasps, request.seed, progress)
     refuse_hands_without_grasps(rows, {role: hand for role, (hand, _) in hands.items()}, target.name, document)
