@@ -60,9 +60,9 @@ def main() -> None:
             start = time.perf_counter()
             try:
                 document, outcome = plan(PlanRequest(setup_name, object_name, pose, args.db, grasps=args.grasps,
-                                                     fusion=args.fusion)), "plan found"
+                                                     fusion=args.fusion)).to_json(), "plan found"
             except NoPlanError as error:
-                document, outcome = error.document, f"no plan: {error}"
+                document, outcome = error.document.to_json(), f"no plan: {error}"
             seconds = time.perf_counter() - start
             print(f"\n{setup_name}, {object_name}, {label}: {seconds:.2f} s in all (target 10 s); {outcome}")
             for step in document["steps"]:

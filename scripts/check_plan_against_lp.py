@@ -38,7 +38,7 @@ def main() -> None:
     world_T_object = resting_pose(Table.of(setup), target.mesh)
     wrench = None if args.task_wrench is None else np.array([float(v) for v in args.task_wrench.split(",")])
     request = PlanRequest(setup, target, world_T_object, args.db or default_db(), task_wrench=wrench, top=20)
-    document = plan(request)
+    document = plan(request).to_json()
     direction, _ = task_direction(world_T_object, document["task_wrench"], target.radius)
     required = document["required"]
     hands = {arm: arm_hand(setup, arm, None, {}).hand for arm in ("left", "right")}

@@ -47,9 +47,9 @@ def main() -> None:
     pose[2, 3] += 0.25
     try:
         document = plan(PlanRequest("baxter", "tape_reel", pose, args.db, grasps=args.grasps, fusion=args.fusion,
-                                    top=10**9, seed=args.seed))
+                                    top=10**9, seed=args.seed)).to_json()
     except NoPlanError as error:          # the ranking is what this experiment needs
-        document = error.document
+        document = error.document.to_json()
         if "ranked" not in document:
             raise
     candidates = document["ranked"]

@@ -121,7 +121,7 @@ def pandas_plan(tmp_path_factory):
     setup = robot_setup("two_pandas")
     world_T_object = resting_pose(Table.of(setup), catalogue_object("cookie_box").mesh)
     request = PlanRequest("two_pandas", "cookie_box", world_T_object, str(folder / "g.db"), grasps=30, maps=maps, top=15)
-    return setup, request, plan(request), folder
+    return setup, request, plan(request).to_json(), folder
 
 
 @pytest.mark.slow
@@ -276,7 +276,7 @@ def test_a_plan_reads_a_read_only_database_and_writes_nothing(pandas_plan, tmp_p
     folder.chmod(0o555)
     try:
         again = plan(dataclasses.replace(request, db=str(db)))
-        assert again["plan"] == document["plan"]
+        assert again.to_json()["plan"] == document["plan"]
         assert db.read_bytes() == before and os.listdir(folder) == ["g.db"]
     finally:
         folder.chmod(0o755)
@@ -350,8 +350,8 @@ def test_plan_and_transfer_documents_validate_against_the_shipped_schema(pandas_
     plans.validate(json.loads(json.dumps(document)))
     with pytest.raises(NoPlanError) as failed:
         plan(dataclasses.replace(request, task_wrench=np.array([0.0, 0.0, -1e6, 0.0, 0.0, 0.0])))
-    assert failed.value.document["plan"] is None
-    plans.validate(json.loads(json.dumps(failed.value.document)))
+    assert failed.value.document.plan is None
+    plans.validate(json.loads(json.dumps(failed.value.document.to_json())))
     broken = json.loads(json.dumps(document))
     broken["plan"]["left"]["world_T_tcp"] = broken["plan"]["left"]["world_T_tcp"][:3]
     with pytest.raises(jsonschema.ValidationError):
@@ -362,7 +362,7 @@ def test_plan_and_transfer_documents_validate_against_the_shipped_schema(pandas_
         plans.validate(broken)
     transfer = plan_transfer(TransferRequest("two_pandas", "cookie_box", request.world_T_object, "left", request.db,
                                              grasps=30, points=800, maps=request.maps))
-    document_validator("transfer").validate(json.loads(json.dumps(transfer)))
+    document_validator("transfer").validate(json.loads(json.dumps(transfer.to_json())))
 
 
 def pandas_by_file(folder: Path, **changes) -> Path:
@@ -554,7 +554,7 @@ def test_a_transfer_plan_passes_between_hands_that_do_not_meet(pandas_plan):
     setup, request, _, folder = pandas_plan
     maps = request.maps
     document = plan_transfer(TransferRequest("two_pandas", "cookie_box", request.world_T_object, "left",
-                                             request.db, grasps=30, points=800, maps=maps))
+                                             request.db, grasps=30, points=800, maps=maps)).to_json()
     assert [s["step"] for s in document["steps"]] == ["giver grasps", "receiver grasps", "hand-over pose", "ik"]
     # the giver holds the box alone, as the receiver does; the receiver is the top of a ranking
     # by U^Q of its Q-alpha and the reachability index (eq. 22 recomputed here)
@@ -711,13 +711,14 @@ def test_a_hand_without_grasps_is_named_at_the_grasps_step():
     """The planners stop at step 'grasps' (exit 3) naming the hand that cannot hold the object,
     not later with a message about pairs or a hand spec printed whole."""
     from bimanual.kinematics.hands import hand_model
+    from bimanual.planning.documents import PlanDocument
     from bimanual.planning.shared import NoPlanError, refuse_hands_without_grasps
 
     hand = hand_model("baxter_gripper_left")
-    document = {"plan": None}
+    document = PlanDocument("baxter", "cookie_box", "cookie_box", np.eye(4).tolist(), [0.0] * 6, 4.41)
     with pytest.raises(NoPlanError, match=r"step 'grasps': the giver hand \(baxter_gripper_left\) has no "
                                           r"force-closure grasp of cookie_box"):
         refuse_hands_without_grasps({"giver": [], "receiver": [{"id": 1}]}, {"giver": hand, "receiver": hand},
                                     "cookie_box", document)
-    assert document["steps"] == [] and document["plan"] is None
+    assert document.steps == [] and document.plan is None
     refuse_hands_without_grasps({"left": [{"id": 1}]}, {"left": hand}, "cookie_box", document)     # grasps: no error

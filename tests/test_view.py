@@ -38,7 +38,7 @@ def _plan_document(setup) -> dict:
         grasp = {"id": 1 if arm_name == "left" else 2, "object_T_hand": (np.linalg.inv(world_T_object) @ world_T_tcp).tolist(),
                  "joints": hand.joint_values(hand.configuration({})),
                  "contacts": [{"position": [0.0, 0.0, 0.1], "normal": [0.0, 0.0, -1.0], "link": "x", "force_limit": 10.0}]}
-        document["plan"][arm_name] = arm_plan(setup, arm_name, hand, grasp, world_T_tcp, q_arm)
+        document["plan"][arm_name] = arm_plan(setup, arm_name, hand, grasp, world_T_tcp, q_arm).to_json()
     return document
 
 

@@ -150,10 +150,11 @@ def number_list(text: str, what: str) -> tuple[float, ...]:
 
 
 def run_planner(make_plan, total: int, label: str, args, draw, summary, failure: str) -> int:
-    """Run a planner with a progress bar (``make_plan(bar) -> document``), write
-    ``args.output`` and ``args.picture`` (``draw(document, path)``), print the document (JSON
-    with ``args.json``, else ``summary``); exit status 0, or 3 when no plan is found (the
-    one-line message starts with ``failure``, the document still written)."""
+    """Run a planner with a progress bar (``make_plan(bar) -> document``, a record with
+    ``to_json``), write ``args.output`` and ``args.picture`` (``draw(document's JSON, path)``),
+    print the document (JSON with ``args.json``, else ``summary`` of its JSON); exit status
+    0, or 3 when no plan is found (the one-line message starts with ``failure``, the document
+    still written)."""
     import sys
 
     from bimanual.planning.shared import NoPlanError
@@ -166,6 +167,7 @@ def run_planner(make_plan, total: int, label: str, args, draw, summary, failure:
         except NoPlanError as error:
             print(f"bimanual: {failure}: {error}", file=sys.stderr)
             document, status = error.document, 3
+    document = document.to_json()
     if args.output:
         with atomic_output(args.output) as temporary:
             temporary.write_text(json.dumps(document, indent=1))

@@ -12,6 +12,7 @@ import numpy as np
 
 from bimanual.errors import BimanualError
 from bimanual.grasp.contacts import ContactSet
+from bimanual.planning.documents import ArmPlan, StepRecord
 
 if TYPE_CHECKING:
     from bimanual.geometry.objects import ObjectModel
@@ -19,9 +20,10 @@ if TYPE_CHECKING:
 
 
 class NoPlanError(BimanualError):
-    """No grasp pair survives a step of the planner; ``document`` holds what was found."""
+    """No grasp pair survives a step of the planner; ``document`` (a PlanDocument or
+    TransferDocument) holds what was found."""
 
-    def __init__(self, message: str, document: dict):
+    def __init__(self, message: str, document):
         super().__init__(message)
         self.document = document
 
@@ -64,7 +66,7 @@ def hand_grasps(hands: dict, target: ObjectModel, db: str, count: int, seed: int
     return {key: by_hand[hand.spec.name] for key, hand in hands.items()}
 
 
-def refuse_grippers_too_small(hands: dict, target: ObjectModel, document: dict) -> None:
+def refuse_grippers_too_small(hands: dict, target: ObjectModel, document) -> None:
     """NoPlanError (exit 3) before anything is built, naming the hand, when a parallel gripper
     of ``hands`` ({key: HandModel}) opens less than the object's narrowest antipodal width
     (ObjectModel.narrowest_width). Hands with no stated opening, and objects whose smallest
@@ -75,34 +77,32 @@ def refuse_grippers_too_small(hands: dict, target: ObjectModel, document: dict) 
             continue
         width = target.narrowest_width()
         if width > opening:
-            document["steps"] = []
             raise NoPlanError(f"step 'grasps': the object's narrowest width {1000 * width:.1f} mm exceeds the "
                               f"{key} gripper's opening {1000 * opening:.1f} mm ({hand.spec.name}, from "
                               f"{'its URDF' if hand.spec.opening_source.startswith('urdf') else 'its maker'}; "
                               "a hand file may state your gripper's own opening)", document)
 
 
-def refuse_hands_without_grasps(rows: dict, hands: dict, object_name: str, document: dict) -> None:
+def refuse_hands_without_grasps(rows: dict, hands: dict, object_name: str, document) -> None:
     """NoPlanError (exit 3) naming the hand when one of the hands ({key: HandModel}) has no
     force-closure grasp of the object (rows: {key: its stored grasps}): its build went
     through every hypothesis and found none."""
     for key, grasps in rows.items():
         if not grasps:
-            document["steps"] = []
             raise NoPlanError(f"step 'grasps': the {key} hand ({hands[key].spec.name}) has no force-closure "
                               f"grasp of {object_name} (every approach hypothesis was tried)", document)
 
 
-def arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm: np.ndarray) -> dict:
+def arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm: np.ndarray) -> ArmPlan:
     """One arm's part of a plan: its grasp (id, hand, object_T_hand, hand joints, contacts in
     the object frame with their realizable normal force, N), world_T_tcp and arm joints
     ({name: rad})."""
-    return {"grasp": grasp["id"], "hand": hand.spec.name, "object_T_hand": grasp["object_T_hand"],
-            "world_T_tcp": np.asarray(world_T_tcp).tolist(),
-            "arm_joints": {name: float(v) for name, v in zip(setup.arm(arm).joints, q_arm)},
-            "hand_joints": grasp["joints"],
-            "contacts": [{"position": c["position"], "normal": c["normal"], "link": c["link"],
-                          "force_limit": c.get("force_limit")} for c in grasp["contacts"]]}
+    return ArmPlan(grasp=grasp["id"], hand=hand.spec.name, object_T_hand=grasp["object_T_hand"],
+                  world_T_tcp=np.asarray(world_T_tcp).tolist(),
+                  arm_joints={name: float(v) for name, v in zip(setup.arm(arm).joints, q_arm)},
+                  hand_joints=grasp["joints"],
+                  contacts=[{"position": c["position"], "normal": c["normal"], "link": c["link"],
+                             "force_limit": c.get("force_limit")} for c in grasp["contacts"]])
 
 
 def document_object_spec(target: ObjectModel):
@@ -112,20 +112,20 @@ def document_object_spec(target: ObjectModel):
 
 
 class Steps:
-    """The per-step record of a plan: pairs in and out and seconds; a step that leaves none
-    raises NoPlanError naming it."""
+    """The per-step record of a plan, kept in its document (``document.steps``): pairs in and
+    out and seconds; a step that leaves none raises NoPlanError naming it."""
 
-    def __init__(self):
-        self.records, self.start = [], None
+    def __init__(self, document):
+        self.document, self.start = document, None
 
     def begin(self):
         self.start = time.perf_counter()
 
-    def end(self, name: str, count_in: int, count_out: int, document: dict) -> None:
-        self.records.append({"step": name, "in": int(count_in), "out": int(count_out),
-                             "seconds": round(time.perf_counter() - self.start, 4)})
+    def end(self, name: str, count_in: int, count_out: int) -> StepRecord:
+        records = self.document.steps
+        records.append(StepRecord(name, int(count_in), int(count_out), round(time.perf_counter() - self.start, 4)))
         if count_out == 0:
-            document["steps"] = self.records
             raise NoPlanError(f"no grasp pair survives step '{name}' ({count_in} in, 0 out; "
-                              + ", ".join(f"{r['step']}: {r['in']} -> {r['out']}" for r in self.records[:-1])
-                              + ")", document)
+                              + ", ".join(f"{r.step}: {r.count_in} -> {r.count_out}" for r in records[:-1])
+                              + ")", self.document)
+        return records[-1]

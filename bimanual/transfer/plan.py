@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from bimanual.errors import InvalidInputError
+from bimanual.planning.documents import HandPlan, RankedReceiver, TransferDocument, TriedPair
 from bimanual.planning.shared import Steps, resolved_inputs
 
 if TYPE_CHECKING:
@@ -64,8 +65,9 @@ class TransferRequest:
         self.setup, self.object = resolved_inputs(self.setup, self.object)
 
 
-def plan_transfer(request: TransferRequest, progress=None) -> dict:
-    """The transfer plan document (see the README's `bimanual transfer plan`)."""
+def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
+    """The transfer plan document (bimanual.planning.documents.TransferDocument); a step that
+    leaves nothing raises NoPlanError with the document so far."""
     from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
     from bimanual.planning.hands import arm_hand
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
@@ -102,12 +104,10 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     hands = {role: arm_hand(setup, arm) for role, arm in arms.items()}
     table = Table.of(setup)
     obstacles = [table.body()]
-    document = {"setup": setup.name, "object": target.name, "object_spec": document_object_spec(target),
-                "from": request.giver,
-                "to": receiver,
-                "measure": MEASURES[request.measure], "world_T_object": world_T_object.tolist(),
-                "world_T_object_handover": None, "giver": None, "receiver": None}
-    steps = Steps()
+    document = TransferDocument(setup=setup.name, object=target.name, object_spec=document_object_spec(target),
+                                giver_arm=request.giver, receiver_arm=receiver, measure=MEASURES[request.measure],
+                                world_T_object=world_T_object.tolist())
+    steps = Steps(document)
 
     refuse_grippers_too_small({role: hand for role, (hand, _) in hands.items()}, target, document)
     rows = hand_grasps({role: hand for role, (hand, _) in hands.items()}, target, request.db,
@@ -131,20 +131,20 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
     alone = {role: single_q_alphas(PackedSpaces.of([hand_space(actuated_contacts(
         g, target.friction, target.center_of_mass, target.radius)) for g in rows[role]]),
         np.arange(len(rows[role])), direction) for role in rows}
-    document["required"] = required
+    document.required = required
     usable = np.flatnonzero(maps["giver"].query(giver_tcp).reachable & ~touching & (alone["giver"] >= required))
     measure = np.array([_score(tq[g["id"]][MEASURES[request.measure]]) for g in rows["giver"]])
     finite = np.where(np.isfinite(measure), measure, np.max(measure[np.isfinite(measure)], initial=0.0))
     score = unified_quality(alone["giver"][usable], finite[usable], request.weights) if len(usable) else usable
     givers = [int(k) for k in usable[np.argsort(-score, kind="stable")]]
-    steps.end("giver grasps", len(rows["giver"]), len(givers), document)
+    steps.end("giver grasps", len(rows["giver"]), len(givers))
 
     # 2. receiver grasps strong enough alone whose hand does not meet the giver's
     steps.begin()
     collide = colliding_pairs(hands["giver"].hand, placed["giver"], hands["receiver"].hand, placed["receiver"])
     strong = alone["receiver"] >= required
     receivers = {i: [int(j) for j in np.flatnonzero(strong & ~collide[i])] for i in givers}
-    steps.end("receiver grasps", len(givers) * len(rows["receiver"]), sum(map(len, receivers.values())), document)
+    steps.end("receiver grasps", len(givers) * len(rows["receiver"]), sum(map(len, receivers.values())))
 
     # 3. hand-over poses: per giver grasp in measure order, each receiver's best pose from the
     # fused maps; the receivers ranked by U^Q of their own Q-alpha and the smaller reachability
@@ -170,8 +170,9 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
         index = np.array([min(found[j][0][1]) for j in candidates])
         u_q = unified_quality(alone["receiver"][candidates], index, request.weights)
         order = np.argsort(-u_q, kind="stable")
-        ranked = [{"grasp": rows["receiver"][candidates[k]]["id"], "q_alpha": float(alone["receiver"][candidates[k]]),
-                   "reachability_index": float(index[k]), "u_q": float(u_q[k]), "ik": None} for k in order]
+        ranked = [RankedReceiver(grasp=rows["receiver"][candidates[k]]["id"],
+                                 q_alpha=float(alone["receiver"][candidates[k]]),
+                                 reachability_index=float(index[k]), u_q=float(u_q[k])) for k in order]
         started = time.perf_counter()
         for entry, k in zip(ranked, order):
             j = candidates[k]
@@ -184,35 +185,45 @@ def plan_transfer(request: TransferRequest, progress=None) -> dict:
                 held.move(world_T_handover)
                 verdict, joints = verify_pair(setup, tcps, obstacles, rng, grasps=grasps, held_body=held)
                 if verdict is IKVerdict.OK:
-                    chosen = (i, j, world_T_handover, indices, tcps, joints)
+                    chosen = Handover(i, j, world_T_handover, indices, tcps, joints)
                     break
-            entry["ik"] = verdict
-            tried.append({"giver": rows["giver"][i]["id"], "receiver": entry["grasp"], "result": verdict})
+            entry.ik = verdict
+            tried.append(TriedPair(giver=rows["giver"][i]["id"], receiver=entry.grasp, result=verdict))
             if chosen is not None or len(tried) >= request.ik_attempts:
                 break
         ik_seconds += time.perf_counter() - started
-        document["receivers"] = ranked[:request.top]
+        document.receivers = ranked[:request.top]
         if chosen is not None or len(tried) >= request.ik_attempts:
             break
-    document["tried"] = tried
-    document["pairs_with_handover_pose"] = with_pose
-    steps.end("hand-over pose", examined, with_pose, document)
-    steps.records[-1]["seconds"] = round(steps.records[-1]["seconds"] - ik_seconds, 4)
+    document.tried = tried
+    document.pairs_with_handover_pose = with_pose
+    record = steps.end("hand-over pose", examined, with_pose)
+    record.seconds = round(record.seconds - ik_seconds, 4)
     steps.begin()
-    steps.end("ik", len(tried), int(chosen is not None), document)
-    steps.records[-1]["seconds"] = round(ik_seconds, 4)
-    document["steps"] = steps.records
+    steps.end("ik", len(tried), int(chosen is not None)).seconds = round(ik_seconds, 4)
 
-    i, j, world_T_handover, indices, tcps, joints = chosen
-    document["world_T_object_handover"] = world_T_handover.tolist()
-    document["reachability_index"] = {"giver": indices[0], "receiver": indices[1]}
-    for role, k in (("giver", i), ("receiver", j)):
+    document.world_T_object_handover = chosen.world_T_object.tolist()
+    document.reachability_index = {"giver": chosen.indices[0], "receiver": chosen.indices[1]}
+    for role, k in (("giver", chosen.giver), ("receiver", chosen.receiver)):
         arm = arms[role]
-        document[role] = {"arm": arm, **arm_plan(setup, arm, hands[role].hand, rows[role][k], tcps[arm], joints[arm])}
-    document["giver"]["transfer_quality"] = {m: tq[rows["giver"][i]["id"]][m] for m in MEASURES.values()}
-    document["giver"]["q_alpha"] = float(alone["giver"][i])
-    document["receiver"]["q_alpha"] = float(alone["receiver"][j])
+        part = arm_plan(setup, arm, hands[role].hand, rows[role][k], chosen.world_T_tcp[arm], chosen.joints[arm])
+        setattr(document, role, HandPlan(**vars(part), arm=arm, q_alpha=float(alone[role][k])))
+    document.giver.transfer_quality = {m: tq[rows["giver"][chosen.giver]["id"]][m] for m in MEASURES.values()}
     return document
+
+
+@dataclass
+class Handover:
+    """The transfer IK solved: the giver's and receiver's grasp indices, where the object is
+    passed (world_T_object, 4x4), each arm's reachability index there, the TCPs ({arm:
+    world_T_tcp}) and arm joints ({arm: (dof,) rad})."""
+
+    giver: int
+    receiver: int
+    world_T_object: np.ndarray
+    indices: tuple
+    world_T_tcp: dict
+    joints: dict
 
 
 def _score(value) -> float:
