@@ -101,7 +101,7 @@ def test_group_d_postures_and_the_hand_object_jacobian(rng):
     assert q_d2(contacts, matrix.T) == pytest.approx(1.0)
     scaled = matrix.T @ np.diag([1.0, 2.0, 1.0, 1.0, 1.0, 1.0])
     assert q_d2(contacts, scaled) == pytest.approx(0.5)
-    with pytest.raises(InvalidInputError):
+    with pytest.raises(ValueError, match="rows"):
         q_d2(contacts, np.ones((4, 2)))
 
 

@@ -78,5 +78,5 @@ def test_sensitivity_indices_by_hand():
         pytest.approx((np.sqrt(4 / 2) + np.sqrt(0.5 / 4)) / 2)
     gsi = global_sensitivity_index([si, 0.2])
     assert normalized_gsi(gsi, (0.1, 0.6)) == pytest.approx(100 * gsi / 0.5)
-    with pytest.raises(InvalidInputError):
+    with pytest.raises(ValueError, match="per reference grasp"):
         sensitivity_index([1.0], [])

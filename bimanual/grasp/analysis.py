@@ -73,7 +73,7 @@ def sensitivity_index(references, variants, form: str = "rms") -> float:
     """
     references = np.asarray(references, dtype=float)
     if len(references) != len(variants) or len(references) == 0:
-        raise InvalidInputError("one list of variants is needed per reference grasp")
+        raise ValueError("one list of variants is needed per reference grasp")
     return float(np.mean([variation_deviation(x0, xs, form) for x0, xs in zip(references, variants)]))
 
 

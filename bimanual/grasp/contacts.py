@@ -185,7 +185,7 @@ class ContactSet:
         """The contacts selected by a boolean mask (n,), everything else kept."""
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != (self.count,) or not mask.any():
-            raise InvalidInputError(f"a subset needs a boolean mask of {self.count} with at least one contact")
+            raise ValueError(f"a subset needs a boolean mask of {self.count} with at least one contact")
         return self._changed(positions=self.positions[mask], normals=self.normals[mask], friction=self.friction[mask],
                              torsional_friction=self.torsional_friction[mask], force_limits=self.force_limits[mask],
                              actuators=self.actuators[mask], links=[n for n, keep in zip(self.links, mask) if keep],

@@ -256,7 +256,7 @@ def q_d1(joints, reference, lower, upper) -> float:
     """1 - mean(((y - a) / R)^2), R the range from a to the limit on y's side (eq. 20)."""
     joints, reference, lower, upper = (np.asarray(v, dtype=float) for v in (joints, reference, lower, upper))
     if not (joints.shape == reference.shape == lower.shape == upper.shape) or joints.ndim != 1 or len(joints) == 0:
-        raise InvalidInputError("joints, reference and limits must be four equal-length vectors")
+        raise ValueError("joints, reference and limits must be four equal-length vectors")
     ranges = np.where(joints < reference, reference - lower, upper - reference)
     ratio = np.divide(joints - reference, ranges, out=np.zeros_like(joints), where=ranges > 0)
     return 1.0 - float(np.mean(ratio**2))
@@ -272,7 +272,7 @@ def q_d2(contacts: ContactSet, hand_jacobian) -> float:
     matrix = grasp_matrix(contacts)
     jacobian = np.asarray(hand_jacobian, dtype=float)
     if jacobian.ndim != 2 or jacobian.shape[0] != matrix.shape[1]:
-        raise InvalidInputError(f"the hand Jacobian needs {matrix.shape[1]} rows, got {jacobian.shape}")
+        raise ValueError(f"the hand Jacobian needs {matrix.shape[1]} rows, got {jacobian.shape}")
     singular = _singular_values(np.linalg.pinv(matrix).T @ jacobian)
     return float(singular[-1] / singular[0]) if singular[0] > 0 else 0.0
 

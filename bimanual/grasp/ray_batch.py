@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from bimanual.errors import InvalidInputError
 from bimanual.grasp.ray_shooting import (
     aligned_simplex_directions,
     regular_simplex_directions,
@@ -50,7 +49,7 @@ class PackedSpaces:
         generators, groups, starts = [], [], [0]
         for space in spaces:
             if space.kind != "U" or space.generators is None:
-                raise InvalidInputError("packing needs GWS_U with linearised cones")
+                raise ValueError("packing needs GWS_U with linearised cones")
             row_of_contact = np.argmax(space.actuation_matrix, axis=0)              # each contact's actuator
             count, per_contact = space.generators.shape[:2]
             generators.append(space.generators.reshape(-1, 6))

@@ -58,7 +58,7 @@ def cone_loads(normals, jacobians, friction, rows) -> tuple[np.ndarray, np.ndarr
     rows = np.asarray(rows, dtype=float)
     count = len(normals)
     if jacobians.shape[:2] != (count, 3) or rows.ndim != 2 or rows.shape[1] != jacobians.shape[2]:
-        raise InvalidInputError(f"jacobians must be ({count}, 3, q) and the torque rows (m, q), got "
+        raise ValueError(f"jacobians must be ({count}, 3, q) and the torque rows (m, q), got "
                                 f"{jacobians.shape} and {rows.shape}")
     if not (np.all(np.isfinite(normals)) and np.all(np.isfinite(jacobians)) and np.all(np.isfinite(rows))):
         raise InvalidInputError("normals, jacobians or torque rows contain NaN or infinity")

@@ -179,7 +179,7 @@ class FusionMaps:
 def _pose_stacks(world_T_hand1, world_T_hand2) -> tuple[np.ndarray, np.ndarray]:
     world_T_hand1, world_T_hand2 = np.asarray(world_T_hand1, float), np.asarray(world_T_hand2, float)
     if world_T_hand1.shape != world_T_hand2.shape or world_T_hand1.ndim != 3:
-        raise InvalidInputError("give the two hands' poses as two (N, 4, 4) arrays")
+        raise ValueError("give the two hands' poses as two (N, 4, 4) arrays")
     return world_T_hand1, world_T_hand2
 
 
