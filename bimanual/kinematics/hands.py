@@ -107,7 +107,8 @@ class HandSpec:
         except KeyError as missing:
             raise InvalidInputError(f"hand spec {data.get('name', '?')!r} lacks {missing}") from None
         except (TypeError, ValueError, AttributeError) as wrong:
-            raise InvalidInputError(f"hand spec {data.get('name', '?')!r}: a field has the wrong type ({wrong})") from None
+            raise InvalidInputError(f"hand spec {data.get('name', '?')!r}: a field has the wrong type "
+                                    f"({wrong})") from None
         spec.check()
         return spec
 

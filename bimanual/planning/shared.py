@@ -1,7 +1,7 @@
 """What the bimanual planner (bimanual.planning.pipeline) and the transfer planner
 (bimanual.transfer.plan) share: the inputs resolved once, the per-step record and its
-NoPlanError, the check that each gripper opens wide enough, each hand's grasps from the database, a stored grasp's actuated contacts, and an
-arm's part of a plan document."""
+NoPlanError, the check that each gripper opens wide enough, each hand's grasps from the
+database, a stored grasp's actuated contacts, and an arm's part of a plan document."""
 
 from __future__ import annotations
 
