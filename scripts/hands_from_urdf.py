@@ -9,7 +9,8 @@ joint limits and the motors' torque limits (the URDF ``effort`` of the motor joi
 figure with a source is known, so ``"limits_source": "urdf"``) are read from the URDF; the
 approach axis and palm point are measured on the model (the axis from the root towards the
 open fingertips, or, for the Hey5, the way the fingers curl through PAL's grasping frame; the
-palm point where a small sphere pushed into the open hand along it first touches). What the script cannot read is stated per hand below (which links form
+palm point where a small sphere pushed into the open hand along it first touches; PR2's opening, the
+upper limit of its gap joint). What the script cannot read is stated per hand below (which links form
 which finger, the closure rule).
 
 Usage: python scripts/hands_from_urdf.py [--write]   (prints the files; --write stores them in
@@ -65,6 +66,14 @@ def urdf_efforts(urdf: str) -> dict[str, float]:
         if limit is not None and limit.get("effort") is not None:
             efforts[joint.get("name")] = float(limit.get("effort"))
     return efforts
+
+
+def urdf_upper_limit(urdf: str, joint: str) -> float:
+    """The upper position limit of a URDF joint (m or rad)."""
+    for element in ElementTree.parse(urdf).getroot().iter("joint"):
+        if element.get("name") == joint:
+            return float(element.find("limit").get("upper"))
+    raise KeyError(joint)
 
 
 def frame_positions(robot, root: str, frames: list[str], joints: dict[str, float]) -> np.ndarray:
@@ -166,11 +175,15 @@ def pr2_gripper(side: str) -> dict:
     fingers = {f"{k}_finger": {"links": [f"{p}_gripper_{k}_finger_link", f"{p}_gripper_{k}_finger_tip_link"],
                                "closing_joints": [f"{p}_gripper_{k}_finger_joint", f"{p}_gripper_{k}_finger_tip_joint"]}
                for k in ("l", "r")}
-    return hand_file(f"pr2_gripper_{side}", f"Willow Garage PR2 parallel gripper ({side} arm): one motor, the finger "
+    data = hand_file(f"pr2_gripper_{side}", f"Willow Garage PR2 parallel gripper ({side} arm): one motor, the finger "
                      "and tip joints coupled by the URDF's mimic joints so the pads stay parallel", "pr2",
                      f"{p}_gripper_palm_link", fingers, [f"{p}_gripper_palm_link"],
                      [("grip", f"{p}_gripper_l_finger_joint", coupling)], -1.0, STOP_FINGER_TEXT,
                      {j: 0.548 for j in coupling}, ["l_finger", "r_finger"])
+    gap = urdf_upper_limit(robot.urdf, f"{p}_gripper_joint")      # the URDF's gap joint: the jaws' distance
+    data["opening"] = {"value": gap, "source": f"urdf: the upper limit of the gap joint {p}_gripper_joint "
+                                               f"({gap:g} m) in example-robot-data's pr2.urdf"}
+    return data
 
 
 def talos_gripper(side: str) -> dict:
