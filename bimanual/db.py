@@ -23,6 +23,7 @@ import json
 import os
 import sqlite3
 from contextlib import closing, contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import quote
 
@@ -65,6 +66,36 @@ CREATE TABLE IF NOT EXISTS pairs (
     left_grasp INTEGER NOT NULL REFERENCES grasps(id), right_grasp INTEGER NOT NULL REFERENCES grasps(id),
     hands_collide INTEGER NOT NULL, PRIMARY KEY (left_grasp, right_grasp));
 """
+
+
+@dataclass(frozen=True)
+class StoredGrasp:
+    """A grasp as the database keeps it: ``object_T_hand`` (4x4 list: the hand's root frame in
+    the object frame, m), the hand's ``joints`` ({name: rad, or m if prismatic}), its
+    ``contacts`` in the object frame (each {position (m), normal (unit, inward), link, finger,
+    actuator, force_limit (N: the realizable normal force; edge_limits per cone edge where
+    stored), passive}), its ``id``, the ``hand`` and ``object`` names, whether it is in
+    ``force_closure``, its ``metrics`` ({name: value}), the generation ``parameters`` and the
+    ``hypothesis`` it came from."""
+
+    object_T_hand: list
+    joints: dict
+    contacts: list
+    id: int = 0
+    hand: str = ""
+    object: str = ""
+    force_closure: bool = True
+    metrics: dict = field(default_factory=dict)
+    parameters: dict = field(default_factory=dict)
+    hypothesis: int | None = None
+
+    @classmethod
+    def from_row(cls, row: dict, grasp_id: int = 0) -> StoredGrasp:
+        """The stored grasp of a database row (:func:`grasp_row`'s, JSON text decoded)."""
+        return cls(object_T_hand=json.loads(row["object_T_hand"]), joints=json.loads(row["joints"]),
+                   contacts=json.loads(row["contacts"]), id=grasp_id, hand=row["hand"], object=row["object"],
+                   force_closure=bool(row["force_closure"]), metrics=json.loads(row["metrics"]),
+                   parameters=json.loads(row["parameters"]), hypothesis=row["hypothesis"])
 
 
 class DatabaseError(BimanualError):
@@ -239,10 +270,12 @@ class GraspDatabase:
                        (count, grasps, len(rows), seconds, build_id))
 
     # -- reading -----------------------------------------------------------------------
-    def grasps(self, hand: str | None = None, object_name: str | None = None) -> list[dict]:
-        """Stored grasps (decoded), optionally of one hand and object, by id."""
+    def grasps(self, hand: str | None = None, object_name: str | None = None) -> list[StoredGrasp]:
+        """Stored grasps, optionally of one hand and object, by id."""
         query, arguments = "SELECT id, hand, object, object_T_hand, joints, contacts, force_closure, metrics, " \
                            "parameters, hypothesis FROM grasps", []
+        columns = ("id", "hand", "object", "object_T_hand", "joints", "contacts", "force_closure", "metrics",
+                   "parameters", "hypothesis")
         conditions = []
         if hand is not None:
             conditions.append("hand = ?")
@@ -253,9 +286,7 @@ class GraspDatabase:
         if conditions:
             query += " WHERE " + " AND ".join(conditions)
         rows = self.connection.execute(query + " ORDER BY id", arguments).fetchall()
-        return [{"id": r[0], "hand": r[1], "object": r[2], "object_T_hand": json.loads(r[3]), "joints": json.loads(r[4]),
-                 "contacts": json.loads(r[5]), "force_closure": bool(r[6]), "metrics": json.loads(r[7]),
-                 "parameters": json.loads(r[8]), "hypothesis": r[9]} for r in rows]
+        return [StoredGrasp.from_row(dict(zip(columns, r)), r[0]) for r in rows]
 
     def pair_collisions(self, left_ids, right_ids) -> np.ndarray | None:
         """(len(left_ids), len(right_ids)) bool of stored bimanual pairs (True: the hands

@@ -24,14 +24,16 @@ def export_document(database: GraspDatabase, hand: str, object_name: str) -> dic
     grasps = database.grasps(hand, object_name)
     if not grasps:
         raise InvalidInputError(f"{database.path}: no grasps of hand {hand!r} on {object_name!r}")
-    transfer = database.transfer_qualities([g["id"] for g in grasps])     # the four TQ, where computed
-    for g in grasps:
-        g["metrics"].update({k: v for k, v in transfer.get(g["id"], {}).items() if k.startswith("TQ") and v is not None})
+    transfer = database.transfer_qualities([g.id for g in grasps])     # the four TQ, where computed
+
+    def metrics(g) -> dict:
+        return {**g.metrics, **{k: v for k, v in transfer.get(g.id, {}).items() if k.startswith("TQ") and v is not None}}
+
     return {"hand": hand, "object": object_name, "friction": info["friction"], "torque_scale": info["torque_scale"],
             "center_of_mass": info["center_of_mass"], "mass": info["mass"],
-            "grasps": [{"id": g["id"], "hand": g["hand"], "object": g["object"], "object_T_hand": g["object_T_hand"],
-                        "joints": g["joints"], "contacts": g["contacts"], "force_closure": g["force_closure"],
-                        "metrics": g["metrics"], "generation": g["parameters"]} for g in grasps]}
+            "grasps": [{"id": g.id, "hand": g.hand, "object": g.object, "object_T_hand": g.object_T_hand,
+                        "joints": g.joints, "contacts": g.contacts, "force_closure": g.force_closure,
+                        "metrics": metrics(g), "generation": g.parameters} for g in grasps]}
 
 
 def write_export(document: dict, output: str | Path) -> str:

@@ -16,8 +16,8 @@ def metric_table(database: GraspDatabase, hand: str | None = None, object_name: 
     grasps = database.grasps(hand, object_name)
     if not grasps:
         raise InvalidInputError(f"{database.path}: no grasps to analyse")
-    names = [n for n in METRIC_NAMES if any(n in g["metrics"] for g in grasps)]
-    return {n: np.array([g["metrics"].get(n, np.nan) for g in grasps], dtype=float) for n in names}
+    names = [n for n in METRIC_NAMES if any(n in g.metrics for g in grasps)]
+    return {n: np.array([g.metrics.get(n, np.nan) for g in grasps], dtype=float) for n in names}
 
 
 def variability(table: dict[str, np.ndarray]) -> dict[str, dict]:

@@ -65,14 +65,14 @@ def built(hand: str, object_name: str, count: int, workers: int, order: str = "s
         return seconds, summary, spread(grasps, resolve_object(object_name))
 
 
-def spread(grasps: list[dict], target) -> float:
+def spread(grasps: list, target) -> float:
     """How evenly the grasps cover the object: the share of 26 directions from its centre of
     mass (cube faces, edges and corners) in which some grasp's mean contact point lies
     (within 45 degrees)."""
     directions = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)],
                           dtype=float)
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
-    centres = np.array([np.mean([c["position"] for c in g["contacts"]], axis=0) for g in grasps]) - target.center_of_mass
+    centres = np.array([np.mean([c["position"] for c in g.contacts], axis=0) for g in grasps]) - target.center_of_mass
     centres /= np.maximum(np.linalg.norm(centres, axis=1, keepdims=True), 1e-12)
     return float(np.mean((centres @ directions.T).max(axis=0) > np.cos(np.pi / 4)))
 

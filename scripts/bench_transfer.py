@@ -79,7 +79,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
     ratios, axis_ratios = [], []
     for grasp in grasps[:5]:
-        vertices = hand.surface_vertices(np.eye(4), hand.configuration(grasp["joints"]))
+        vertices = hand.surface_vertices(np.eye(4), hand.configuration(grasp.joints))
         box = minimum_box(vertices)
         ratios.append(box.volume / random_search_volume(vertices, args.rotations, rng))
         axis_ratios.append(box.volume / float(np.prod(np.ptp(vertices, axis=0))))

@@ -43,7 +43,7 @@ def main() -> None:
     required = document["required"]
     hands = {arm: arm_hand(setup, arm, None, {}).hand for arm in ("left", "right")}
     rows = hand_grasps(hands, target, request.db, request.grasps)
-    by_id = {arm: {g["id"]: g for g in rows[arm]} for arm in rows}
+    by_id = {arm: {g.id: g for g in rows[arm]} for arm in rows}
 
     def pair_lp(left_id, right_id):
         return torque_limited_q_alpha([joint_limited_contacts(hands["left"], by_id["left"][left_id], target),

@@ -9,12 +9,11 @@ then random ones). Ours never exceeds the LP; 1.000 is exact.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import numpy as np
 
-from bimanual.db import grasp_row
+from bimanual.db import StoredGrasp, grasp_row
 from bimanual.geometry.objects import catalogue_object
 from bimanual.grasp.ray_shooting import q_alpha
 from bimanual.grasp.torque_limited import torque_limited_q_alpha
@@ -42,8 +41,7 @@ def ratios(hand_name: str, object_name: str, count: int, directions: np.ndarray)
         grasp = evaluate_grasp(hand, target, hypothesis, closure)
         if grasp is None or not grasp.force_closure:
             continue
-        row = grasp_row(grasp, hand_name, object_name)
-        record = {**row, **{key: json.loads(row[key]) for key in ("object_T_hand", "joints", "contacts")}}
+        record = StoredGrasp.from_row(grasp_row(grasp, hand_name, object_name))
         space = hand_space(actuated_contacts(record, target.friction, target.center_of_mass, target.radius))
         reference = joint_limited_contacts(hand, record, target)
         for direction in directions:

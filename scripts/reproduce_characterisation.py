@@ -68,8 +68,8 @@ def main() -> None:
             with Progress(args.grasps, f"{hand} on {name} (mu {args.friction})") as bar:
                 build_grasps(hand, objects[name], args.db, args.grasps, seed=args.seed, progress=bar)
     with GraspDatabase(args.db, create=False) as database:
-        grasps = [g for g in database.grasps() if g["hand"] in HANDS and g["object"] in OBJECTS]
-    table = {m: np.array([g["metrics"].get(m, np.nan) for g in grasps]) for m in METRICS}
+        grasps = [g for g in database.grasps() if g.hand in HANDS and g.object in OBJECTS]
+    table = {m: np.array([g.metrics.get(m, np.nan) for g in grasps]) for m in METRICS}
 
     print(f"\n1. Variability over {len(grasps)} force-closure grasps ({len(HANDS)} hands x {len(OBJECTS)} objects); "
           "paper's values in brackets (882,000 grasps)")
@@ -107,7 +107,7 @@ def main() -> None:
         for name in OBJECTS:
             target = resolve_object(objects[name])
             body = target.collision_body()
-            pair = [g for g in grasps if g["hand"] == hand_name and g["object"] == name]
+            pair = [g for g in grasps if g.hand == hand_name and g.object == name]
             chosen = rng.choice(len(pair), size=min(args.references, len(pair)), replace=False)
             hypotheses = HypothesisSet(target.mesh, hand.spec, ApproachParameters(), args.seed)
             references = [synthesize(hand, target, body, hypotheses[pair[k]["hypothesis"]], area) for k in chosen]

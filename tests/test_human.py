@@ -244,12 +244,12 @@ def test_human_grasps_go_into_the_database_and_the_build_resumes(tmp_path):
     assert more["force_closure"] == 4 and more["hypotheses"] > first["hypotheses"]
     with GraspDatabase(str(db), create=False) as database:
         grasps = database.grasps("myohand", "cylinder_193g")
-    assert len(grasps) == 4 and len({g["hypothesis"] for g in grasps}) == 4
+    assert len(grasps) == 4 and len({g.hypothesis for g in grasps}) == 4
     ranges = myohand_joint_ranges()
     for grasp in grasps:
-        assert grasp["force_closure"] and grasp["metrics"]["Q_C1"] > 0 and len(grasp["joints"]) == 23
-        assert {"Q_A1", "Q_B1", "Q_C2", "Q_D1", "Q_D2"} <= set(grasp["metrics"])
-        outside = {name: value for name, value in grasp["joints"].items()
+        assert grasp.force_closure and grasp.metrics["Q_C1"] > 0 and len(grasp.joints) == 23
+        assert {"Q_A1", "Q_B1", "Q_C2", "Q_D1", "Q_D2"} <= set(grasp.metrics)
+        outside = {name: value for name, value in grasp.joints.items()
                    if not ranges[name][0] - 1e-9 <= value <= ranges[name][1] + 1e-9}
         assert not outside, outside                       # every joint within the model file's range
 

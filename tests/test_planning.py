@@ -90,8 +90,8 @@ def test_pairs_collide_exactly_when_fcl_finds_two_bodies_overlapping(panda_grasp
     from bimanual.planning.pairs import PlacedHands, colliding_pairs
 
     left_hand, right_hand = HandModel(hand_spec("panda_gripper")), HandModel(hand_spec("panda_gripper"))
-    poses = np.array([g["object_T_hand"] for g in panda_grasps])
-    joints = [g["joints"] for g in panda_grasps]
+    poses = np.array([g.object_T_hand for g in panda_grasps])
+    joints = [g.joints for g in panda_grasps]
     left, right = PlacedHands.of(left_hand, poses, joints), PlacedHands.of(right_hand, poses, joints)
     result = colliding_pairs(left_hand, left, right_hand, right)
     brute = np.zeros_like(result)
@@ -193,12 +193,12 @@ def test_ranked_pairs_follow_eq_22_and_never_interpenetrate(pandas_plan):
         assert pair["q_alpha"] >= document["required"]
     assert [p["u_q"] for p in ranked] == sorted((p["u_q"] for p in ranked), reverse=True)
     with GraspDatabase(request.db, create=False) as database:
-        by_id = {g["id"]: g for g in database.grasps()}
+        by_id = {g.id: g for g in database.grasps()}
     left_hand, right_hand = HandModel(hand_spec("panda_gripper")), HandModel(hand_spec("panda_gripper"))
     for pair in ranked:
         left, right = by_id[pair["left"]], by_id[pair["right"]]
-        left_hand.place(np.asarray(left["object_T_hand"]), left_hand.configuration(left["joints"]))
-        right_hand.place(np.asarray(right["object_T_hand"]), right_hand.configuration(right["joints"]))
+        left_hand.place(np.asarray(left.object_T_hand), left_hand.configuration(left.joints))
+        right_hand.place(np.asarray(right.object_T_hand), right_hand.configuration(right.joints))
         assert not any(collide(a.body, b.body) for a in left_hand.geometries for b in right_hand.geometries)
 
 
@@ -248,7 +248,7 @@ def test_pairs_are_stored_and_reused(pandas_plan):
 
     setup, request, document, _ = pandas_plan
     with GraspDatabase(request.db, create=False) as database:
-        ids = [g["id"] for g in database.grasps("panda_gripper", "cookie_box")][:request.grasps]
+        ids = [g.id for g in database.grasps("panda_gripper", "cookie_box")][:request.grasps]
         stored = database.pair_collisions(ids, ids)
         assert stored is not None and stored.shape == (len(ids), len(ids))
         assert (~stored).sum() == document["steps"][0]["out"]
@@ -477,10 +477,10 @@ def test_user_hand_limits_scale_the_realizable_forces(tmp_path):
         with pytest.raises(DatabaseError, match="torque or motor limits"):   # one name, other limits: refused
             database.register_hand("panda_gripper", "panda", urdf, urdf_sha256,
                                    {"torque_limits": halved["torque_limits"]})
-    assert [g["hypothesis"] for g in full] == [g["hypothesis"] for g in half]
+    assert [g.hypothesis for g in full] == [g.hypothesis for g in half]
     for a, b in zip(full, half):
-        np.testing.assert_allclose([c["force_limit"] for c in b["contacts"]],
-                                   [c["force_limit"] / 2 for c in a["contacts"]], rtol=1e-12)
+        np.testing.assert_allclose([c["force_limit"] for c in b.contacts],
+                                   [c["force_limit"] / 2 for c in a.contacts], rtol=1e-12)
     hand, _ = arm_hand(robot_setup("two_pandas"), "left", limits={"panda_finger_joint1": 35.0})
     assert hand.spec.limits_source == "user" and hand.spec.torque_limits["panda_finger_joint1"] == 35.0
 
@@ -589,11 +589,11 @@ def test_a_transfer_plan_passes_between_hands_that_do_not_meet(pandas_plan):
         assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) <= 1e-3
         assert np.linalg.norm(pin.log3(reached[:3, :3].T @ target[:3, :3])) <= 0.01
     with GraspDatabase(request.db, create=False) as database:
-        by_id = {g["id"]: g for g in database.grasps("panda_gripper", "cookie_box")}
+        by_id = {g.id: g for g in database.grasps("panda_gripper", "cookie_box")}
     hands = [HandModel(hand_spec("panda_gripper")), HandModel(hand_spec("panda_gripper"))]
     for hand, role in zip(hands, ("giver", "receiver")):
         grasp = by_id[document[role]["grasp"]]
-        hand.place(np.asarray(grasp["object_T_hand"]), hand.configuration(grasp["joints"]))
+        hand.place(np.asarray(grasp.object_T_hand), hand.configuration(grasp.joints))
     assert not any(collide(a.body, b.body) for a in hands[0].geometries for b in hands[1].geometries)
     assert set(document["giver"]["transfer_quality"]) == {"TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}
     assert min(document["reachability_index"].values()) > 0

@@ -2,12 +2,11 @@
 an independent linear program over J^T f on real grasps (pinocchio Jacobians), and a patch's
 value independent of how finely it is sampled."""
 
-import json
 
 import numpy as np
 import pytest
 
-from bimanual.db import grasp_row
+from bimanual.db import StoredGrasp, grasp_row
 from bimanual.geometry.objects import catalogue_object
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.ray_shooting import q_alpha
@@ -22,8 +21,7 @@ from bimanual.synthesis.grasps import evaluate_grasp, joint_limited_contacts
 
 def stored(grasp, hand_name, object_name):
     """A Grasp as the database hands it back (its JSON fields parsed)."""
-    row = grasp_row(grasp, hand_name, object_name)
-    return {**row, **{key: json.loads(row[key]) for key in ("object_T_hand", "joints", "contacts", "metrics")}}
+    return StoredGrasp.from_row(grasp_row(grasp, hand_name, object_name))
 
 
 def force_closure_grasps(hand_name, object_name, count, seed=0):
@@ -103,7 +101,7 @@ def test_a_jaws_patch_gives_the_same_q_alpha_however_finely_sampled(extra):
 
     hand, target, (grasp,) = force_closure_grasps("panda_gripper", "cookie_box", 1)
     rng = np.random.default_rng(2)
-    original = [c for c, record in zip(stored_contacts(hand, grasp), grasp["contacts"]) if not record["passive"]]
+    original = [c for c, record in zip(stored_contacts(hand, grasp), grasp.contacts) if not record["passive"]]
     contacts = list(original)
     for finger in {c.finger for c in original}:
         members = [c for c in original if c.finger == finger]
@@ -111,10 +109,10 @@ def test_a_jaws_patch_gives_the_same_q_alpha_however_finely_sampled(extra):
         for _ in range(extra):
             point = rng.dirichlet(np.ones(len(members))) @ np.array([c.position for c in members])
             contacts.append(HandContact(point, members[0].normal, members[0].link, finger, members[0].joint_id))
-    object_T_hand = np.array(grasp["object_T_hand"])
+    object_T_hand = np.array(grasp.object_T_hand)
 
     def space_of(these):
-        allowed = contact_force_limits(hand, hand.configuration(grasp["joints"]), object_T_hand, these,
+        allowed = contact_force_limits(hand, hand.configuration(grasp.joints), object_T_hand, these,
                                        target.friction)
         assert not allowed.passive.any()
         return hand_space(ContactSet.create([c.position for c in these], [c.normal for c in these], target.friction,
@@ -122,9 +120,9 @@ def test_a_jaws_patch_gives_the_same_q_alpha_however_finely_sampled(extra):
                                             center_of_mass=target.center_of_mass, torque_scale=target.radius,
                                             edge_limits=allowed.edge_limits))
 
-    record = {"contacts": [{"position": c.position.tolist(), "normal": c.normal.tolist(), "link": c.link,
-                            "finger": c.finger, "passive": False} for c in contacts],
-              "joints": grasp["joints"], "object_T_hand": grasp["object_T_hand"]}
+    record = StoredGrasp(contacts=[{"position": c.position.tolist(), "normal": c.normal.tolist(), "link": c.link,
+                                    "finger": c.finger, "passive": False} for c in contacts],
+                         joints=grasp.joints, object_T_hand=grasp.object_T_hand)
     reference = joint_limited_contacts(hand, record, target)
     sampled, five = space_of(contacts), space_of(original)
     for direction in directions():

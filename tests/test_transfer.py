@@ -5,6 +5,7 @@ import pytest
 import trimesh
 from scipy.spatial import Delaunay
 
+from bimanual.db import StoredGrasp
 from bimanual.geometry.objects import catalogue_object
 from bimanual.grasp.epsilon import epsilon_qhull
 from bimanual.kinematics.hands import hand_model
@@ -23,7 +24,7 @@ def grasp_of(hand, object_T_hand, joints=None, contacts=None):
                             {"position": [-0.0275, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]},
                             {"position": [0.0, 0.0, 0.105], "normal": [0.0, 0.0, -1.0]},
                             {"position": [0.0, 0.08, 0.0], "normal": [0.0, -1.0, 0.0]}]
-    return {"object_T_hand": object_T_hand.tolist(), "joints": joints, "contacts": contacts}
+    return StoredGrasp(object_T_hand=object_T_hand.tolist(), joints=joints, contacts=contacts)
 
 
 def test_the_object_cloud_is_even_and_on_the_surface():
@@ -121,7 +122,7 @@ def test_transfer_quality_command_stores_and_exports_the_four_values(tmp_path):
                "--object", "cylinder_193g", "--points", "400", "--workers", "1", "--json"]
     first = json.loads(subprocess.run(command, capture_output=True, text=True, check=True).stdout)
     with GraspDatabase(db, create=False) as database:
-        ids = [g["id"] for g in database.grasps("panda_gripper", "cylinder_193g")]
+        ids = [g.id for g in database.grasps("panda_gripper", "cylinder_193g")]
     assert [r["id"] for r in first] == ids
     assert all(set(r) == {"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"} for r in first)
     assert all(0 <= r["TQ_MQ"] <= 1 and 0 < r["TQ_NP"] < 1 and 0 < r["TQ_SA"] < 1 for r in first)

@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 
+from bimanual.db import StoredGrasp
 from bimanual.kinematics.robots import robot_setup
 from bimanual.planning.shared import arm_plan
 
@@ -35,9 +36,11 @@ def _plan_document(setup) -> dict:
         q_arm = np.array([setup.instances[arm.robot].reference[i] for i in arm.q_indices])
         world_T_tcp = setup.tcp_poses(arm_name, q_arm)[0]
         hand = hand_model(arm.hand)
-        grasp = {"id": 1 if arm_name == "left" else 2, "object_T_hand": (np.linalg.inv(world_T_object) @ world_T_tcp).tolist(),
-                 "joints": hand.joint_values(hand.configuration({})),
-                 "contacts": [{"position": [0.0, 0.0, 0.1], "normal": [0.0, 0.0, -1.0], "link": "x", "force_limit": 10.0}]}
+        grasp = StoredGrasp(id=1 if arm_name == "left" else 2,
+                            object_T_hand=(np.linalg.inv(world_T_object) @ world_T_tcp).tolist(),
+                            joints=hand.joint_values(hand.configuration({})),
+                            contacts=[{"position": [0.0, 0.0, 0.1], "normal": [0.0, 0.0, -1.0], "link": "x",
+                                       "force_limit": 10.0}])
         document["plan"][arm_name] = arm_plan(setup, arm_name, hand, grasp, world_T_tcp, q_arm).to_json()
     return document
 
@@ -240,7 +243,7 @@ def test_a_grasp_database_is_browsed_grasp_by_grasp(tmp_path):
             viewer.controls["grasp"].value = k
             names = set(viewer.nodes)
             seen.append(names)
-            assert sum(n.startswith("/grasps/contacts/") for n in names) == len(grasp["contacts"])
+            assert sum(n.startswith("/grasps/contacts/") for n in names) == len(grasp.contacts)
             assert sum(n.startswith("/grasps/hand/") for n in names) == hand_geometries
             assert "/grasps/object" in names
     finally:

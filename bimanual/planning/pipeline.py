@@ -164,8 +164,8 @@ def grasps_of_the_hands(scene: Scene, request: PlanRequest, document: PlanDocume
     scene.rows = hand_grasps(hands, scene.target, request.db, request.grasps, request.seed, progress)
     refuse_hands_without_grasps(scene.rows, hands, scene.target.name, document)
     for arm in scene.arms:
-        object_T_hands = np.array([g["object_T_hand"] for g in scene.rows[arm]]).reshape(-1, 4, 4)
-        scene.placed[arm] = PlacedHands.of(hands[arm], object_T_hands, [g["joints"] for g in scene.rows[arm]])
+        object_T_hands = np.array([g.object_T_hand for g in scene.rows[arm]]).reshape(-1, 4, 4)
+        scene.placed[arm] = PlacedHands.of(hands[arm], object_T_hands, [g.joints for g in scene.rows[arm]])
         scene.world_T_tcp[arm] = scene.world_T_object @ object_T_hands @ scene.hands[arm].hand_T_tcp
 
 
@@ -176,7 +176,7 @@ def pairs_whose_hands_do_not_collide(scene: Scene, db: str, steps: Steps) -> np.
     from bimanual.planning.pairs import colliding_pairs
 
     steps.begin()
-    ids = {arm: [g["id"] for g in scene.rows[arm]] for arm in scene.arms}
+    ids = {arm: [g.id for g in scene.rows[arm]] for arm in scene.arms}
     with GraspDatabase(db, create=False) as database:
         collide = database.pair_collisions(ids["left"], ids["right"])
         if collide is None:
@@ -296,7 +296,7 @@ def ranked_pairs(scene: Scene, request: PlanRequest, pairs: np.ndarray, qualitie
     ranking = Ranking(pairs[strong], [q for q, keep in zip(qualities, strong) if keep], left_tcp[strong],
                       right_tcp[strong], volumes.above[strong], volumes.total[strong], u_q,
                       np.argsort(-u_q, kind="stable"),
-                      {arm: [g["id"] for g in scene.rows[arm]] for arm in scene.arms})
+                      {arm: [g.id for g in scene.rows[arm]] for arm in scene.arms})
     steps.end("ranking", len(ranking.pairs), len(ranking.pairs))
     return ranking
 

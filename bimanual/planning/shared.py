@@ -15,6 +15,7 @@ from bimanual.grasp.contacts import ContactSet
 from bimanual.planning.documents import ArmPlan, StepRecord
 
 if TYPE_CHECKING:
+    from bimanual.db import StoredGrasp
     from bimanual.geometry.objects import ObjectModel
     from bimanual.kinematics.robots import RobotSetup
 
@@ -38,10 +39,10 @@ def resolved_inputs(setup, target) -> tuple[RobotSetup, ObjectModel]:
             target if isinstance(target, ObjectModel) else resolve_object(target))
 
 
-def actuated_contacts(grasp: dict, friction: float, center_of_mass, torque_scale: float) -> ContactSet:
+def actuated_contacts(grasp: StoredGrasp, friction: float, center_of_mass, torque_scale: float) -> ContactSet:
     """The contacts of a stored grasp that carry actuated force (passive ones left out), with
     their realizable normal-force limits (N, per cone edge where stored), in the object frame."""
-    active = [c for c in grasp["contacts"] if not c.get("passive", False)]
+    active = [c for c in grasp.contacts if not c.get("passive", False)]
     edges = [c.get("edge_limits") for c in active]
     return ContactSet.create([c["position"] for c in active], [c["normal"] for c in active], friction,
                              force_limits=[c["force_limit"] for c in active],
@@ -93,16 +94,16 @@ def refuse_hands_without_grasps(rows: dict, hands: dict, object_name: str, docum
                               f"grasp of {object_name} (every approach hypothesis was tried)", document)
 
 
-def arm_plan(setup, arm: str, hand, grasp: dict, world_T_tcp: np.ndarray, q_arm: np.ndarray) -> ArmPlan:
+def arm_plan(setup, arm: str, hand, grasp: StoredGrasp, world_T_tcp: np.ndarray, q_arm: np.ndarray) -> ArmPlan:
     """One arm's part of a plan: its grasp (id, hand, object_T_hand, hand joints, contacts in
     the object frame with their realizable normal force, N), world_T_tcp and arm joints
     ({name: rad})."""
-    return ArmPlan(grasp=grasp["id"], hand=hand.spec.name, object_T_hand=grasp["object_T_hand"],
+    return ArmPlan(grasp=grasp.id, hand=hand.spec.name, object_T_hand=grasp.object_T_hand,
                   world_T_tcp=np.asarray(world_T_tcp).tolist(),
                   arm_joints={name: float(v) for name, v in zip(setup.arm(arm).joints, q_arm)},
-                  hand_joints=grasp["joints"],
+                  hand_joints=grasp.joints,
                   contacts=[{"position": c["position"], "normal": c["normal"], "link": c["link"],
-                             "force_limit": c.get("force_limit")} for c in grasp["contacts"]])
+                             "force_limit": c.get("force_limit")} for c in grasp.contacts])
 
 
 def document_object_spec(target: ObjectModel):

@@ -37,12 +37,12 @@ def verify_pair(setup, world_T_tcps: dict, obstacles: list, rng: np.random.Gener
             return IKVerdict.NO_SOLUTION, None
         joints[arm] = solution
     bodies = _exact_bodies(setup)
-    hand_joints = None if grasps is None else {arm: grasp["joints"] for arm, grasp in grasps.items()}
+    hand_joints = None if grasps is None else {arm: grasp.joints for arm, grasp in grasps.items()}
     if bodies.colliding_pairs(joints, hand_joints, arm_against_arm=True) \
             or any(bodies.touching(obstacle) for obstacle in obstacles):
         return IKVerdict.COLLISION, None
     if held_body is not None:
-        grasping = frozenset(c["link"] for grasp in (grasps or {}).values() for c in grasp["contacts"])
+        grasping = frozenset(c["link"] for grasp in (grasps or {}).values() for c in grasp.contacts)
         if bodies.touching(held_body, fixed_to_base=True, allowed_links=grasping):
             return IKVerdict.COLLISION, None
     return IKVerdict.OK, joints

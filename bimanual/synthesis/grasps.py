@@ -192,22 +192,22 @@ def synthesize(hand, target, target_body, hypothesis: Hypothesis, area_max: floa
     return evaluate_grasp(hand, target, hypothesis, closure, area_max)
 
 
-def stored_contacts(hand, grasp: dict) -> list[HandContact]:
+def stored_contacts(hand, grasp) -> list[HandContact]:
     """The HandContacts of a stored grasp (its contacts' links give the joints that move them)."""
     joint_of_link = {geometry.link: geometry.joint_id for geometry in hand.geometries}
     return [HandContact(np.asarray(c["position"], dtype=float), np.asarray(c["normal"], dtype=float), c["link"],
-                        c.get("finger"), joint_of_link.get(c["link"], 0)) for c in grasp["contacts"]]
+                        c.get("finger"), joint_of_link.get(c["link"], 0)) for c in grasp.contacts]
 
 
-def joint_limited_contacts(hand, grasp: dict, target):
+def joint_limited_contacts(hand, grasp, target):
     """A stored grasp's actuated contacts with their Jacobians and the hand's torque rows, for
     the torque-limited linear program (bimanual.grasp.torque_limited)."""
     from bimanual.grasp.torque_limited import JointLimitedContacts
 
     contacts = stored_contacts(hand, grasp)
-    active = np.array([not c.get("passive", False) for c in grasp["contacts"]], dtype=bool)
-    object_T_hand = np.asarray(grasp["object_T_hand"], dtype=float)
-    jacobians, normals = contact_jacobians(hand, hand.configuration(grasp["joints"]), object_T_hand, contacts)
+    active = np.array([not c.get("passive", False) for c in grasp.contacts], dtype=bool)
+    object_T_hand = np.asarray(grasp.object_T_hand, dtype=float)
+    jacobians, normals = contact_jacobians(hand, hand.configuration(grasp.joints), object_T_hand, contacts)
     contact_set = ContactSet.create(np.array([c.position for c in contacts])[active], normals[active],
                                     target.friction, center_of_mass=target.center_of_mass,
                                     torque_scale=target.radius)

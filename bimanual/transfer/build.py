@@ -27,8 +27,8 @@ def _setup(hand_data: dict, object_spec, points: int, seed: int, parent_pid: int
     _WORKER.update(hand=hand_model_of(hand_data), scene=TransferScene(resolve_object(object_spec), points, seed))
 
 
-def _run_batch(grasps: list[dict]) -> dict:
-    return {g["id"]: _WORKER["scene"].quality(_WORKER["hand"], g).as_dict() for g in grasps}
+def _run_batch(grasps: list) -> dict:
+    return {g.id: _WORKER["scene"].quality(_WORKER["hand"], g).as_dict() for g in grasps}
 
 
 def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | None = None, points: int = 5000,
@@ -58,8 +58,8 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
             object_spec = {"catalogue": object_spec, "friction": object_row["friction"]}
         parameters = {"points": int(points), "seed": int(seed), "edges": CONE_EDGES,
                       "friction": float(object_row["friction"])}
-        done = database.transfer_qualities([g["id"] for g in grasps], second, parameters)
-        missing = [g for g in grasps if g["id"] not in done]
+        done = database.transfer_qualities([g.id for g in grasps], second, parameters)
+        missing = [g for g in grasps if g.id not in done]
         if progress is not None:
             progress.total = len(grasps)
             progress.update_to(len(grasps) - len(missing))
@@ -73,5 +73,5 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
                     done.update(values)
                     if progress is not None:
                         progress.update(len(values))
-    return [{"id": g["id"], **{k: done[g["id"]][k] for k in ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP")}} for g in grasps], \
+    return [{"id": g.id, **{k: done[g.id][k] for k in ("TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP")}} for g in grasps], \
         {**parameters, "second_hand": second}

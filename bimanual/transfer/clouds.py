@@ -72,10 +72,10 @@ def minimum_box(points: np.ndarray) -> Box:
     return Box(np.linalg.inv(to_box), np.asarray(extents, dtype=float))
 
 
-def hand_box(hand, grasp: dict) -> Box:
+def hand_box(hand, grasp) -> Box:
     """MBB-P_h of a stored grasp (a database row) of the HandModel ``hand``, object frame."""
-    return minimum_box(hand.surface_vertices(np.asarray(grasp["object_T_hand"], dtype=float),
-                                             hand.configuration(grasp["joints"])))
+    return minimum_box(hand.surface_vertices(np.asarray(grasp.object_T_hand, dtype=float),
+                                             hand.configuration(grasp.joints)))
 
 
 def area_outside(mesh, box: Box) -> float:

@@ -121,8 +121,8 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
     # alone (Q-alpha along the weight, as the planner's), ranked by the transfer measure
     steps.begin()
     maps = {role: request.maps.get(arm) or default_map(setup, arm) for role, arm in arms.items()}
-    object_T_hands = {role: np.array([g["object_T_hand"] for g in rows[role]]).reshape(-1, 4, 4) for role in rows}
-    placed = {role: PlacedHands.of(hands[role].hand, object_T_hands[role], [g["joints"] for g in rows[role]])
+    object_T_hands = {role: np.array([g.object_T_hand for g in rows[role]]).reshape(-1, 4, 4) for role in rows}
+    placed = {role: PlacedHands.of(hands[role].hand, object_T_hands[role], [g.joints for g in rows[role]])
               for role in rows}
     giver_tcp = world_T_object @ object_T_hands["giver"] @ hands["giver"].hand_T_tcp
     touching = hands_touch(hands["giver"].hand, world_T_object @ placed["giver"].poses, obstacles)
@@ -133,7 +133,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
         np.arange(len(rows[role])), direction) for role in rows}
     document.required = required
     usable = np.flatnonzero(maps["giver"].query(giver_tcp).reachable & ~touching & (alone["giver"] >= required))
-    measure = np.array([_score(tq[g["id"]][MEASURES[request.measure]]) for g in rows["giver"]])
+    measure = np.array([_score(tq[g.id][MEASURES[request.measure]]) for g in rows["giver"]])
     finite = np.where(np.isfinite(measure), measure, np.max(measure[np.isfinite(measure)], initial=0.0))
     score = unified_quality(alone["giver"][usable], finite[usable], request.weights) if len(usable) else usable
     givers = [int(k) for k in usable[np.argsort(-score, kind="stable")]]
@@ -170,7 +170,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
         index = np.array([min(found[j][0][1]) for j in candidates])
         u_q = unified_quality(alone["receiver"][candidates], index, request.weights)
         order = np.argsort(-u_q, kind="stable")
-        ranked = [RankedReceiver(grasp=rows["receiver"][candidates[k]]["id"],
+        ranked = [RankedReceiver(grasp=rows["receiver"][candidates[k]].id,
                                  q_alpha=float(alone["receiver"][candidates[k]]),
                                  reachability_index=float(index[k]), u_q=float(u_q[k])) for k in order]
         started = time.perf_counter()
@@ -188,7 +188,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
                     chosen = Handover(i, j, world_T_handover, indices, tcps, joints)
                     break
             entry.ik = verdict
-            tried.append(TriedPair(giver=rows["giver"][i]["id"], receiver=entry.grasp, result=verdict))
+            tried.append(TriedPair(giver=rows["giver"][i].id, receiver=entry.grasp, result=verdict))
             if chosen is not None or len(tried) >= request.ik_attempts:
                 break
         ik_seconds += time.perf_counter() - started
@@ -208,7 +208,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
         arm = arms[role]
         part = arm_plan(setup, arm, hands[role].hand, rows[role][k], chosen.world_T_tcp[arm], chosen.joints[arm])
         setattr(document, role, HandPlan(**vars(part), arm=arm, q_alpha=float(alone[role][k])))
-    document.giver.transfer_quality = {m: tq[rows["giver"][chosen.giver]["id"]][m] for m in MEASURES.values()}
+    document.giver.transfer_quality = {m: tq[rows["giver"][chosen.giver].id][m] for m in MEASURES.values()}
     return document
 
 

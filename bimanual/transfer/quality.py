@@ -99,11 +99,11 @@ class TransferScene:
         """Q_i of a grasp's contacts (see :func:`unit_grasp_quality`)."""
         return unit_grasp_quality(self.target, contacts, self.edges)
 
-    def quality(self, hand, grasp: dict) -> TransferQuality:
+    def quality(self, hand, grasp) -> TransferQuality:
         """The four TQ of a stored grasp (a row of the database) of the HandModel ``hand``."""
         box = hand_box(hand, grasp)
         free = ~box.contains(self.points)
-        q_p, q_i = min(self.q_of(free), self.q_g), self.grasp_quality(grasp["contacts"])   # P_p is part of P_g
+        q_p, q_i = min(self.q_of(free), self.q_g), self.grasp_quality(grasp.contacts)   # P_p is part of P_g
         return TransferQuality(q_p / self.q_g if self.q_g > 0 else 0.0, q_p / q_i if q_i > 0 else np.inf,
                                area_outside(self.target.mesh, box) / self.area, float(free.mean()), q_p, self.q_g,
                                q_i, box)

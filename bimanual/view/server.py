@@ -194,7 +194,7 @@ def _plan_grasps(document: dict, db: str) -> dict:
 
     name = resolve_object(document.get("object_spec", document["object"])).name
     with GraspDatabase(db, create=False) as database:
-        return {arm: {g["id"]: g for g in database.grasps(document["plan"][arm]["hand"], name)}
+        return {arm: {g.id: g for g in database.grasps(document["plan"][arm]["hand"], name)}
                 for arm in ("left", "right")}
 
 
@@ -212,9 +212,9 @@ def _show_pair_grasps(viewer: Viewer, document: dict, stored: dict, pair: dict, 
         if grasp is None:
             continue                                      # another database than the plan's
         hand = hand_model(document["plan"][arm]["hand"])
-        parts += hand_parts(hand, world_T_object @ np.asarray(grasp["object_T_hand"]), grasp["joints"],
+        parts += hand_parts(hand, world_T_object @ np.asarray(grasp.object_T_hand), grasp.joints,
                             f"hands/{arm}", colour)
-        parts += cone_parts(grasp["contacts"], world_T_object, target.friction, f"contacts/{arm}", colour)
+        parts += cone_parts(grasp.contacts, world_T_object, target.friction, f"contacts/{arm}", colour)
     viewer.show(parts, "/plan")
 
 
@@ -289,7 +289,7 @@ def show_database(viewer: Viewer, db: str, hand_name: str, object_spec) -> None:
     hand = None if hand_name == HUMAN_HAND else hand_model(hand_name)
     with GraspDatabase(db, create=False) as database:
         grasps = database.grasps(HUMAN_HAND if hand is None else hand.spec.name, target.name)
-        transfer = database.transfer_qualities([g["id"] for g in grasps]) if grasps else {}
+        transfer = database.transfer_qualities([g.id for g in grasps]) if grasps else {}
     if not grasps:
         raise InvalidInputError(f"{db} holds no grasps of {hand_name} on {target.name}")
     viewer.show([placed(target.mesh, np.eye(4), "object", (90, 140, 220), 0.8)], "/grasps")
@@ -301,13 +301,13 @@ def show_database(viewer: Viewer, db: str, hand_name: str, object_spec) -> None:
         grasp = grasps[int(chooser.value)]
         viewer.remove("/grasps/hand")
         viewer.remove("/grasps/contacts")
-        object_T_hand = np.asarray(grasp["object_T_hand"])
-        parts = human_hand_parts(object_T_hand, grasp["joints"], "hand", (230, 190, 160)) if hand is None else \
-            hand_parts(hand, object_T_hand, grasp["joints"], "hand", (60, 180, 75))
-        parts += cone_parts(grasp["contacts"], np.eye(4), target.friction, "contacts", (245, 130, 48))
+        object_T_hand = np.asarray(grasp.object_T_hand)
+        parts = human_hand_parts(object_T_hand, grasp.joints, "hand", (230, 190, 160)) if hand is None else \
+            hand_parts(hand, object_T_hand, grasp.joints, "hand", (60, 180, 75))
+        parts += cone_parts(grasp.contacts, np.eye(4), target.friction, "contacts", (245, 130, 48))
         viewer.show(parts, "/grasps")
-        metrics = {**grasp["metrics"], **{k: v for k, v in transfer.get(grasp["id"], {}).items() if k.startswith("TQ")}}
-        details.content = f"grasp **{grasp['id']}**  \n" + "  \n".join(
+        metrics = {**grasp.metrics, **{k: v for k, v in transfer.get(grasp.id, {}).items() if k.startswith("TQ")}}
+        details.content = f"grasp **{grasp.id}**  \n" + "  \n".join(
             f"{name}: {value:.4g}" if isinstance(value, (int, float)) else f"{name}: {value}"
             for name, value in metrics.items())
 
