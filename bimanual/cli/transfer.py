@@ -4,18 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from bimanual.cli.common import (
-    add_map_options,
-    add_object_options,
-    add_ray_option,
-    emit,
-    integer,
-    number,
-    number_list,
-    object_of,
-    ray_cluster,
-    run_planner,
-)
+from bimanual.cli.common import emit, number_list, object_of, ray_cluster, run_planner
 
 
 def _transfer_quality(args) -> int:
@@ -96,6 +85,8 @@ def _transfer_summary(document: dict) -> str:
 
 
 def add_commands(commands) -> None:
+    from bimanual.cli.common import add_map_options, add_object_options, add_ray_option, integer, number
+
     transfer = commands.add_parser("transfer", help="hand-to-hand transfer: transfer qualities of grasps, transfer plans")
     actions = transfer.add_subparsers(dest="action", metavar="ACTION")
     quality = actions.add_parser(

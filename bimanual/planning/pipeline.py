@@ -25,9 +25,7 @@ from bimanual.planning.shared import (
     actuated_contacts,
     arm_plan,
     document_object_spec,
-    hand_grasps,
-    refuse_grippers_too_small,
-    refuse_hands_without_grasps,
+    grasps_of_both_hands,
     resolved_inputs,
 )
 
@@ -103,7 +101,6 @@ def plan(request: PlanRequest, progress=None) -> PlanDocument:
     leaves no pair raises NoPlanError with the document so far."""
     scene, direction, document = checked_request(request)
     steps = Steps(document)
-    refuse_grippers_too_small(scene.hands_only(), scene.target, document)
     grasps_of_the_hands(scene, request, document, progress)                   # 1
     free = pairs_whose_hands_do_not_collide(scene, request.db, steps)        # 2
     reach, reachable = pairs_both_arms_reach(scene, request.maps, free, steps)  # 3
@@ -157,12 +154,12 @@ def checked_request(request: PlanRequest) -> tuple[Scene, np.ndarray, PlanDocume
 
 def grasps_of_the_hands(scene: Scene, request: PlanRequest, document: PlanDocument, progress) -> None:
     """Step 1: each hand's first ``request.grasps`` stored grasps, built where the database has
-    too few; the hands placed at them and world_T_tcp of each."""
+    too few (none built when a gripper opens too little for the object); the hands placed at
+    them and world_T_tcp of each."""
     from bimanual.planning.pairs import PlacedHands
 
     hands = scene.hands_only()
-    scene.rows = hand_grasps(hands, scene.target, request.db, request.grasps, request.seed, progress)
-    refuse_hands_without_grasps(scene.rows, hands, scene.target.name, document)
+    scene.rows = grasps_of_both_hands(hands, scene.target, request.db, request.grasps, request.seed, progress, document)
     for arm in scene.arms:
         object_T_hands = np.array([g.object_T_hand for g in scene.rows[arm]]).reshape(-1, 4, 4)
         scene.placed[arm] = PlacedHands.of(hands[arm], object_T_hands, [g.joints for g in scene.rows[arm]])

@@ -67,6 +67,17 @@ def hand_grasps(hands: dict, target: ObjectModel, db: str, count: int, seed: int
     return {key: by_hand[hand.spec.name] for key, hand in hands.items()}
 
 
+def grasps_of_both_hands(hands: dict, target: ObjectModel, db: str, count: int, seed: int, progress,
+                         document) -> dict:
+    """Both planners' step 'grasps': {key: the first ``count`` stored grasps of hands[key] (a
+    HandModel)}, built where the database has too few; NoPlanError (exit 3) before anything is
+    built when a gripper opens too little for the object, and after, when a hand has none."""
+    refuse_grippers_too_small(hands, target, document)
+    rows = hand_grasps(hands, target, db, count, seed, progress)
+    refuse_hands_without_grasps(rows, hands, target.name, document)
+    return rows
+
+
 def refuse_grippers_too_small(hands: dict, target: ObjectModel, document) -> None:
     """NoPlanError (exit 3) before anything is built, naming the hand, when a parallel gripper
     of ``hands`` ({key: HandModel}) opens less than the object's narrowest antipodal width

@@ -77,9 +77,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
         actuated_contacts,
         arm_plan,
         document_object_spec,
-        hand_grasps,
-        refuse_grippers_too_small,
-        refuse_hands_without_grasps,
+        grasps_of_both_hands,
     )
     from bimanual.planning.task import hand_space, task_direction
     from bimanual.planning.verify import IKVerdict, verify_pair
@@ -109,10 +107,8 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
                                 world_T_object=world_T_object.tolist())
     steps = Steps(document)
 
-    refuse_grippers_too_small({role: hand for role, (hand, _) in hands.items()}, target, document)
-    rows = hand_grasps({role: hand for role, (hand, _) in hands.items()}, target, request.db,
-                       request.grasps, request.seed, progress)
-    refuse_hands_without_grasps(rows, {role: hand for role, (hand, _) in hands.items()}, target.name, document)
+    rows = grasps_of_both_hands({role: mounted.hand for role, mounted in hands.items()}, target, request.db,
+                                request.grasps, request.seed, progress, document)
     values, _ = transfer_qualities(request.db, hands["giver"].hand.spec.data, target,
                                    hands["receiver"].hand.spec.name, request.points, request.seed)
     tq = {v["id"]: v for v in values}
