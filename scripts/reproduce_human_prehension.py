@@ -1,19 +1,17 @@
 #!/usr/bin/env python3
 """León et al.'s experiment on the MyoHand: the 50 mm x 200 mm cylinder at 193 g and 464 g,
-twelve grasps, the twelve measures, their correlations next to the paper's Tables 2 and 3,
-and the five aspects of its Fig. 8.
+the paper's grasps with the distal phalanges, the twelve measures beside the paper's Table 1
+ranges, their correlations next to its Tables 2 and 3, and the five aspects of its Fig. 8.
 
 The paper's twelve grasps are three grasp types (cylindrical, claw, lateral, postures from a
 subject's motion capture) x the cylinder vertical or horizontal x grasped at its centre or an
-extreme. There is no motion capture here: the hand closes on its own (bimanual.human.closure),
-so our twelve are three placements of the cylinder's axis across the palm (turned 0, +20 and
--20 degrees about the palm's normal) x the weight along the cylinder's axis ("vertical") or
-across it ("horizontal") x centred or 70 mm towards an end ("extreme"). The paper's hand had
-25 degrees of freedom and 34 muscles (tendons as straight lines, Landsmeer's model for the
-extensors); the MyoHand has 20 thumb and finger joints (plus 3 of the wrist, held) and 39
-muscle-tendon units with MuJoCo's wrapping paths, so the forces and Q_E1 differ in scale.
+extreme. Here the postures are synthesised (bimanual.human.postures): cylindrical and claw,
+centre and extreme, each with the weight along the cylinder's axis (vertical) or across it
+(horizontal): 8 of the 12. The lateral grasp is not synthesised yet. The paper's hand had 25
+degrees of freedom and 34 muscles; the MyoHand has 20 thumb and finger joints (plus 3 of the
+wrist, held) and 39 muscle-tendon units with MuJoCo's wrapping paths.
 
-Usage: python scripts/reproduce_human_prehension.py [--picture seed000_aspects.png]
+Usage: python scripts/reproduce_human_prehension.py [--picture human_aspects.png]
 """
 
 from __future__ import annotations
@@ -27,13 +25,18 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.geometry.objects import catalogue_object  # noqa: E402
-from bimanual.human.closure import close_hand, palm_pose  # noqa: E402
 from bimanual.human.measures import human_grasp_measures  # noqa: E402
 from bimanual.human.muscles import MusculoskeletalHand  # noqa: E402
+from bimanual.human.postures import GRASP_TYPES, ORIENTATIONS, POSITIONS, load_direction, paper_grasp  # noqa: E402
 
 MEASURES = ("Q_A1", "Q_A2", "Q_A3", "Q_B1", "Q_B2", "Q_B3", "Q_C1", "Q_C2", "Q_C3", "Q_D1", "Q_D2", "Q_E1N")
-TILTS = (0.0, np.radians(20), np.radians(-20))
-EXTREME = 0.07                       # m from the centre along the axis
+# the paper's Table 1: each measure's range over its twelve grasps (Q_C3 and Q_E1N: 193 g, 464 g)
+PAPER_RANGES = {"Q_A1": (0.0435, 0.3000), "Q_A2": (0.0675, 4.4394), "Q_A3": (0.0190, 0.1327),
+                "Q_B1": (0.3591, 0.8720), "Q_B2": (0.1007, 0.1921), "Q_B3": (0.3419, 0.4257),
+                "Q_C1": (0.0082, 0.0521), "Q_C2": (0.0043, 0.0115), "Q_D1": (0.7124, 0.8979),
+                "Q_D2": (0.0006, 0.0061)}
+PAPER_RANGES_BY_MASS = {"cylinder_193g": {"Q_C3": (0.0225, 0.0617), "Q_E1N": (0.9767, 0.9992)},
+                        "cylinder_464g": {"Q_C3": (0.0218, 0.0555), "Q_E1N": (0.9169, 0.9960)}}
 # the paper's Table 2 (193 g), lower triangle, rows and columns in MEASURES' order
 PAPER_TABLE_2 = [
     [1.0], [1.0, 1.0], [1.0, 1.0, 1.0], [0.1, 0.2, 0.1, 1.0], [0.7, 0.5, 0.7, 0.0, 1.0],
@@ -52,17 +55,33 @@ def grasps(name: str) -> list[dict]:
     hand = MusculoskeletalHand(object_mesh=target.mesh)
     axis = np.eye(3)[int(np.argmax(target.mesh.extents))]
     rows = []
-    for k, tilt in enumerate(TILTS):
-        for position, offset in (("centre", 0.0), ("extreme", EXTREME)):
-            grasp = close_hand(hand, palm_pose(hand, axis, offset, tilt))
-            world_axis = grasp.world_T_object[:3, :3] @ axis
-            down = np.array([0.0, 0.0, -1.0])
-            across = down - (down @ world_axis) * world_axis           # the weight across the axis
-            for orientation, gravity in (("vertical", -world_axis), ("horizontal", across)):
-                result = human_grasp_measures(hand, grasp, target, gravity=gravity)
-                rows.append({"label": f"tilt {np.degrees(tilt):+.0f} {orientation} {position}", "position": position,
+    for grasp_type in GRASP_TYPES:
+        for position in POSITIONS:
+            grasp = paper_grasp(hand, target, grasp_type, position)
+            for orientation in ORIENTATIONS:
+                down = load_direction(grasp.world_T_object, axis, orientation, hand)
+                result = human_grasp_measures(hand, grasp, target, gravity=down)
+                rows.append({"label": f"{grasp_type} {orientation} {position}", "position": position,
                              **{m: result["metrics"].get(m) for m in MEASURES}, "held": result["held"]})
     return rows
+
+
+def print_ranges(rows: list[dict], name: str) -> int:
+    """Our range of each measure beside the paper's Table 1 range; returns how many overlap."""
+    paper = {**PAPER_RANGES, **PAPER_RANGES_BY_MASS[name]}
+    overlapping = 0
+    print(f"Table 1 ranges, {name}: ours [min, max] / the paper's")
+    for m in MEASURES:
+        values = [float(r[m]) for r in rows if r[m] is not None]
+        low, high = paper[m]
+        if values:
+            meets = min(values) <= high and max(values) >= low
+            overlapping += meets
+            print(f"  {m:6s} [{min(values):.4g}, {max(values):.4g}] / [{low}, {high}]  {'overlap' if meets else '-'}")
+        else:
+            print(f"  {m:6s} none (no grasp held) / [{low}, {high}]  -")
+    print(f"  {overlapping} of {len(MEASURES)} measures overlap")
+    return overlapping
 
 
 def correlations(rows: list[dict]) -> np.ndarray:
@@ -97,11 +116,14 @@ def print_correlations(ours: np.ndarray, paper_rows, title: str) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--picture", default="seed000_aspects.png")
+    parser.add_argument("--picture", default="human_aspects.png")
     args = parser.parse_args()
     light, heavy = grasps("cylinder_193g"), grasps("cylinder_464g")
     print_table(light, "Table 1 (ours), object 1 = 193 g")
     print_table(heavy, "\nTable 1 (ours), object 2 = 464 g")
+    print()
+    print_ranges(light, "cylinder_193g")
+    print_ranges(heavy, "cylinder_464g")
     print()
     print_correlations(correlations(light), PAPER_TABLE_2, "Table 2: Pearson correlations, 193 g")
     ours = correlations(heavy)

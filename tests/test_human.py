@@ -130,7 +130,7 @@ def test_least_normal_forces_need_no_more_than_the_least_fatigue_forces(hand):
 
 @pytest.fixture(scope="module")
 def cylinder_grasp():
-    """Seed 000's 50 mm x 200 mm cylinder (193 g) closed on by the MyoHand, the hand near one end."""
+    """León et al.'s 50 mm x 200 mm cylinder (193 g) closed on by the MyoHand, the hand near one end."""
     from bimanual.geometry.objects import catalogue_object
     from bimanual.human.closure import close_hand, palm_pose
     from bimanual.human.muscles import MusculoskeletalHand
@@ -212,17 +212,114 @@ def test_the_closed_hand_touches_the_cylinder_on_its_surface(cylinder_grasp):
 
 
 def test_the_twelve_measures_of_a_human_grasp(cylinder_grasp):
-    from bimanual.human.measures import human_grasp_measures
+    """Every measure of the palm wrap is a number; only bodies within 0.1 mm of the cylinder
+    are contacts; the muscles' answer (held or not) agrees with the equilibria the output
+    carries, and with no passive stop torque none is claimed."""
+    from bimanual.human.measures import TOUCH, human_grasp_measures
 
     hand, target, grasp = cylinder_grasp
     result = human_grasp_measures(hand, grasp, target)
     metrics = result["metrics"]
-    for name in ("Q_A1", "Q_A2", "Q_A3", "Q_B1", "Q_B2", "Q_B3", "Q_C1", "Q_C2", "Q_C3", "Q_D1", "Q_D2", "Q_E1"):
+    for name in ("Q_A1", "Q_A2", "Q_A3", "Q_B1", "Q_B2", "Q_B3", "Q_C1", "Q_C2", "Q_C3", "Q_D1", "Q_D2"):
         assert name in metrics and metrics[name] is not None and np.isfinite(metrics[name]), name
-    assert result["held"] and metrics["Q_C3"] > 0
-    assert 0.0 < metrics["Q_E1N"] <= 1.0 and 0.0 <= metrics["Q_D1"] <= 1.0 and 0.0 <= metrics["Q_D2"] <= 1.0
-    tensions = np.array(list(result["muscle_tensions"].values()))
-    assert np.all(tensions >= 0) and np.all(tensions <= hand.f_max + 1e-6)
+    assert 0.0 <= metrics["Q_D1"] <= 1.0 and 0.0 <= metrics["Q_D2"] <= 1.0 and 0.0 < metrics["Q_B2"] < 1.0
+    assert TOUCH <= 1e-4 and all(c["gap_m"] <= TOUCH for c in result["contacts"])
+    assert result["stop_torque"].startswith("none")
+    if result["held"]:
+        assert metrics["Q_C3"] > 0 and 0.0 < metrics["Q_E1N"] <= 1.0 and len(result["equilibria"]) == 2
+    else:
+        assert metrics["Q_C3"] == 0 and metrics["Q_E1"] is None and result["equilibria"] == []
+
+
+def test_an_equilibrium_record_balances_the_object_and_every_joint(hand):
+    """The record of a held pinch: the contact forces and the weight sum to nothing on the
+    object, and each free joint's muscle torque plus its passive torque is what the contact
+    forces (and torsional moments) ask of it, J^T f + Jw^T tau n; tensions within 0..F_max."""
+    from bimanual.human.equilibrium import least_fatigue
+    from bimanual.human.measures import equilibrium_record
+
+    weight = 9.81 * 0.02
+    equations = pinch(hand, 0.02)
+    solved = least_fatigue(equations)
+    assert solved is not None
+    q = hand.posture(PINCH)
+    record = equilibrium_record(hand, q, equations.contacts, solved[0], np.eye(4), "least fatigue")
+    forces = np.array([c["force_N"] for c in record["contacts"]])
+    assert np.allclose(forces.sum(axis=0), [0.0, 0.0, weight], atol=1e-6 * max(1.0, np.abs(forces).max()))
+    asked = np.zeros(len(hand.free_joints))
+    for contact, entry in zip(equations.contacts, record["contacts"]):
+        linear, angular = hand.point_jacobian(q, contact.body, contact.position)
+        asked += linear[:, hand.free_joints].T @ entry["force_N"]
+        asked += angular[:, hand.free_joints].T @ (entry["torsion_Nm"] * contact.normal / np.linalg.norm(contact.normal))
+    given = np.array([j["muscle_torque_Nm"] + j["passive_Nm"] for j in record["joints"]])
+    assert np.allclose(given, asked, atol=1e-6 * max(1e-3, np.abs(asked).max()))
+    assert all(0.0 <= m["activation"] <= 1.0 + 1e-9 for m in record["muscles"])
+
+
+def test_area_max_is_the_largest_spread_of_the_tips(hand):
+    """Area_max is no smaller than the tips' polygon at 200 random abduction postures of the
+    open hand (sampled, not at the limits' corners) and than the neutral hand's; each tip lies
+    beyond every vertex of its distal phalanx's bone mesh, seen from the joint (the pad covers
+    the bone)."""
+    import mujoco
+
+    from bimanual.grasp.metrics import grasp_polygon, polygon_area
+    from bimanual.human.measures import ABDUCTION_JOINTS, spread_hand_area
+    from bimanual.human.muscles import FINGERTIPS
+
+    area_max = spread_hand_area(hand)
+    limits = hand.joint_limits[hand.joint_indices(ABDUCTION_JOINTS)]
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        q = hand.posture(dict(zip(ABDUCTION_JOINTS, rng.uniform(limits[:, 0], limits[:, 1]))))
+        assert polygon_area(grasp_polygon(np.array([hand.tip_point(q, d) for d in FINGERTIPS]))) <= area_max + 1e-12
+    q = hand.posture({})
+    model, data = hand.model, hand.data
+    for digit, body_name in FINGERTIPS.items():
+        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body_name)
+        origin = data.xpos[body]
+        reach = np.linalg.norm(hand.tip_point(q, digit) - origin)
+        for geom in np.flatnonzero((model.geom_bodyid == body) & (model.geom_type == mujoco.mjtGeom.mjGEOM_MESH)):
+            mesh = model.geom_dataid[geom]
+            start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+            local = model.mesh_vert[start:start + count]
+            world = data.geom_xpos[geom] + local @ data.geom_xmat[geom].reshape(3, 3).T
+            assert reach >= np.linalg.norm(world - origin, axis=1).max(), digit
+
+
+@pytest.mark.slow
+def test_the_papers_grasps_touch_with_the_distal_phalanges_alone():
+    """A claw grasp of the 193 g cylinder (the cylindrical grasp's search takes three times
+    as long, the same code): every touching body is a distal
+    phalanx, within 0.1 mm of the surface (trimesh's distance); the contacts are in force
+    closure (Q_C1 > 0); every joint is within the model file's ranges and each digit moved
+    from the open posture the way its long flexor pulls (its tendon is shorter)."""
+    import trimesh
+
+    from bimanual.geometry.objects import catalogue_object
+    from bimanual.human.measures import human_contacts, human_grasp_measures
+    from bimanual.human.muscles import FINGERTIPS, MusculoskeletalHand
+    from bimanual.human.postures import LONG_FLEXORS, TYPES, paper_grasp
+
+    target = catalogue_object("cylinder_193g")
+    hand = MusculoskeletalHand(object_mesh=target.mesh)
+    grasp_type = "claw"
+    grasp = paper_grasp(hand, target, grasp_type, "centre")
+    contacts = human_contacts(hand, grasp)
+    assert {c.body for c in contacts} <= set(FINGERTIPS.values()) and len(contacts) >= 4
+    object_T_world = np.linalg.inv(grasp.world_T_object)
+    points = np.array([c.position for c in contacts]) @ object_T_world[:3, :3].T + object_T_world[:3, 3]
+    _, distance, _ = trimesh.proximity.closest_point(target.mesh, points)
+    assert distance.max() < 1e-3                      # MuJoCo's contact point: between the two surfaces
+    assert human_grasp_measures(hand, grasp, target)["metrics"]["Q_C1"] > 0
+    ranges = myohand_joint_ranges()
+    for name, value in zip(hand.joint_names, grasp.q):
+        low, high = ranges[name]
+        assert low - 1e-9 <= value <= high + 1e-9, name
+    open_q = hand.posture(TYPES[grasp_type].open_posture)
+    for digit, flexor in LONG_FLEXORS.items():
+        k = hand.muscle_names.index(flexor)
+        assert hand.muscle_lengths(grasp.q)[k] < hand.muscle_lengths(open_q)[k], digit
 
 
 @pytest.mark.slow
@@ -285,3 +382,40 @@ def test_a_realizable_normal_force_is_the_edge_of_what_the_muscles_hold(hand):
                          b_eq=np.concatenate([np.zeros(len(equations.equality) - 6), [factor * limit]]),
                          bounds=bounds, method="highs")
         assert (result.status == 0) == feasible, factor
+
+
+def test_a_realizable_force_is_pycapacitys_force_polytope_within_the_friction_cone(hand):
+    """pycapacity's force polytope of a finger pad, {f | J^T f = R F, 0 <= F <= F_max} over the
+    thumb's and fingers' joints (its iterative convex hull method, from the same moment arms
+    and F_max), cut by the contact's friction cone as the project linearises it: its largest
+    normal force is ours (and, friction 0, its largest force along the normal alone). The
+    joints have no passive stop torque (none is given), so the two problems are the same."""
+    import pycapacity.human
+    from scipy.optimize import linprog
+
+    from bimanual.grasp.cones import linearized_cone_edges
+    from bimanual.human.equilibrium import GraspEquations, realizable_normal_force
+
+    q, free = hand.posture(PINCH), hand.free_joints
+    contacts = pinch(hand, 0.0).contacts
+    pad = 1                                                            # the index finger's
+    contact = contacts[pad]
+    jacobian = hand.point_jacobian(q, contact.body, contact.position)[0][:, free]
+    polytope = pycapacity.human.force_polytope(jacobian, hand.moment_arms(q)[free], np.zeros(len(hand.f_max)),
+                                               hand.f_max, 1e-3)
+    vertices = polytope.vertices                                       # (3, V) N
+    normal = contact.normal / np.linalg.norm(contact.normal)
+    for friction in (0.0, 0.5):
+        edges = linearized_cone_edges(normal[None], np.array([friction]), 8)[0]          # (8, 3)
+        count = vertices.shape[1]
+        # f = vertices @ lambda (sum lambda = 1) = edges^T w, w >= 0: the largest normal force n . f
+        result = linprog(np.r_[np.zeros(count), -(edges @ normal)],
+                         A_eq=np.vstack([np.hstack([vertices, -edges.T]), np.r_[np.ones(count), np.zeros(8)]]),
+                         b_eq=np.r_[np.zeros(3), 1.0], bounds=[(0, None)] * (count + 8), method="highs")
+        assert result.status == 0
+        theirs = -result.fun
+        equations = GraspEquations(hand, q, contacts, np.zeros(3), np.zeros(6), friction=friction,
+                                   torsional_length=0.0)
+        ours = realizable_normal_force(equations, pad)
+        assert ours > 1.0
+        assert theirs - 1e-6 <= ours <= theirs + 1e-2, (friction, ours, theirs)  # an inner hull within 1e-3 N

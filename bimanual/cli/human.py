@@ -22,6 +22,7 @@ def _human_grasp(args) -> int:
     from bimanual.human.closure import close_hand, palm_pose
     from bimanual.human.measures import human_grasp_measures
     from bimanual.human.muscles import MusculoskeletalHand
+    from bimanual.human.postures import load_direction, paper_grasp, posture_grasp
 
     if not (np.isfinite(args.specific_tension) and args.specific_tension > 0):
         raise InvalidInputError("--specific-tension must be a positive number of N/cm^2")
@@ -30,21 +31,34 @@ def _human_grasp(args) -> int:
     axis = {"x": 0, "y": 1, "z": 2}.get(args.axis, int(np.argmax(extents)))
     if not np.isfinite(args.offset) or abs(args.offset) > extents[axis] / 2:
         raise InvalidInputError(f"--offset {args.offset} m leaves the object ({extents[axis]:.3f} m along its axis)")
+    if args.posture and args.type != "wrap":
+        raise InvalidInputError("--posture goes with --type wrap (the paper's grasps are synthesised)")
     hand = MusculoskeletalHand(args.specific_tension * 1e4, object_mesh=target.mesh)
-    grasp = close_hand(hand, palm_pose(hand, np.eye(3)[axis], args.offset))
-    result = {"object": target.name, "mass_kg": target.mass, "offset_m": args.offset,
+    if args.type == "wrap":
+        pose = palm_pose(hand, np.eye(3)[axis], args.offset)
+        grasp = posture_grasp(hand, pose, args.posture) if args.posture else close_hand(hand, pose)
+        down = np.array([0.0, 0.0, -1.0])
+    else:
+        grasp = paper_grasp(hand, target, args.type, args.position)
+        down = load_direction(grasp.world_T_object, np.eye(3)[int(np.argmax(extents))], args.orientation, hand)
+    result = {"object": target.name, "mass_kg": target.mass, "type": args.type,
+              **({"offset_m": args.offset} if args.type == "wrap" else
+                 {"orientation": args.orientation, "position": args.position}),
               "closed": {k: round(v, 4) for k, v in grasp.closed.items()},
               "hand_joints": dict(zip(hand.joint_names, np.round(grasp.q, 6).tolist())),
-              **human_grasp_measures(hand, grasp, target)}
+              **human_grasp_measures(hand, grasp, target, gravity=down)}
     result["metrics"] = {k: (None if v is None else float(v)) for k, v in result["metrics"].items()}
 
     def table(r: dict) -> str:
-        lines = [f"MyoHand on {r['object']} ({r['mass_kg'] * 1000:.0f} g), offset {r['offset_m']:.3f} m: "
-                 f"{len(r['contacts'])} bodies touch ({', '.join(c['body'] for c in r['contacts'])})",
+        where = f"offset {r['offset_m']:.3f} m" if r["type"] == "wrap" else \
+            f"{r['type']}, {r['orientation']}, {r['position']}"
+        lines = [(f"MyoHand on {r['object']} ({r['mass_kg'] * 1000:.0f} g), {where}: "
+                  f"{len(r['contacts'])} bodies touch ({', '.join(c['body'] for c in r['contacts'])})"),
                  "held by the muscles" if r["held"] else "the muscles cannot hold it there (Q_C3 = 0, no Q_E1)"]
         lines += [f"  {name:6s} {'-' if value is None else f'{value:.4g}'}" for name, value in r["metrics"].items()]
         lines.append(f"  (Q_E1 in (N/m^2)^2; S_max = specific tension {r['specific_tension_N_per_m2'] / 1e4:.0f} N/cm^2; "
-                     f"Q_D1 reference: {r['q_d1_reference']})")
+                     f"Q_D1 reference: {r['q_d1_reference']}; passive stop torques: {r['stop_torque'].split(':')[0]}; "
+                     f"contacts within {r['touch_tolerance_m'] * 1000:.1f} mm)")
         return "\n".join(lines)
 
     emit(result, args.json, table)
@@ -55,12 +69,24 @@ def add_commands(commands) -> None:
     import argparse
 
     from bimanual.defaults import SPECIFIC_TENSION
+    from bimanual.human.postures import GRASP_TYPES, ORIENTATIONS, POSITIONS
 
     human = commands.add_parser("human", help="the human hand (MyoSuite's MyoHand): León et al.'s measures")
     sub = human.add_subparsers(dest="human_command", required=True)
     grasp = sub.add_parser("grasp", help="close the MyoHand on an object and evaluate the grasp",
                            description=HUMAN_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_object_options(grasp)
+    grasp.add_argument("--type", choices=("wrap", *GRASP_TYPES), default="wrap",
+                       help="wrap: the whole hand closes on the object laid across the palm (default); "
+                            "cylindrical, claw: León et al.'s grasps with the distal phalanges (see bimanual.human.postures)")
+    grasp.add_argument("--orientation", choices=ORIENTATIONS, default="vertical",
+                       help="the paper's grasps: the weight along the object's axis (vertical) or across it, away "
+                            "from the palm (horizontal)")
+    grasp.add_argument("--position", choices=POSITIONS, default="centre",
+                       help="the paper's grasps: held at the centre or near an extreme")
+    grasp.add_argument("--posture", default=None, metavar="F.json",
+                       help="with --type wrap: your own posture, {joint: rad} of MyoHand's joints (the others 0), "
+                            "instead of the closure")
     grasp.add_argument("--offset", type=number(), default=0.0, help="m along the object's axis from its centre (default 0)")
     grasp.add_argument("--axis", choices=("x", "y", "z"), default=None,
                        help="the object axis laid across the palm (default: its longest)")

@@ -11,9 +11,12 @@ the tensions F of the hand's muscles, 0 <= F <= F_max. Equations:
   object at its centre of mass c, e.g. its weight);
 - the hand: R(q) F + s = sum_i J_i^T f_i + Jw_i^T tau_i n_i over the joints the muscles hold
   (MusculoskeletalHand.free_joints: thumb and fingers; the forearm and wrist are held by the
-  arm), s the passive torque of a joint resting on a limit of its range (its ligaments: any
-  size, towards the inside of the range; zero for a joint inside its range). The segments'
-  own weight is left out (grams against the object's hundreds).
+  arm), s the passive torque of a joint resting on a limit of its range (its ligaments and
+  capsule), towards the inside of the range and at most ``stop_torque`` N m; zero for a
+  joint inside its range. No cited figure for that torque is known here, so it is 0 by
+  default: a joint at its limit gets nothing from it (STOP_TORQUE_SOURCE says so, and the
+  measures' output carries it). The segments' own weight is left out (grams against the
+  object's hundreds).
 
 Q_C3 (León et al. eq. 9) takes the forces of least total normal force (a linear program, HiGHS);
 Q_E1 (eq. 13) the tensions of least sum (F_j / PCSA_j)^2 (a convex quadratic program, Clarabel),
@@ -34,16 +37,21 @@ SKIN_FRICTION = 0.5            # skin on common objects; León et al. takes its 
 TORSIONAL_LENGTH = 0.005       # m: gamma of |tau_n| <= gamma f_n for a fingertip pad (about its contact radius)
 OBJECT_ROWS = 6                # the equations' first rows: the object's balance; then the hand's joints
 LIMIT_TOLERANCE = 1e-3         # rad: a joint this near a limit of its range rests on it
+STOP_TORQUE = 0.0              # N m: the largest passive torque at a joint's end of range (default: none)
+STOP_TORQUE_SOURCE = ("none: no cited figure for the ligaments' torque at the end of a joint's range is known "
+                      "here, so a joint at its limit takes no torque from it (give one with stop_torque, N m)")
 
 
 @dataclass
 class HumanContact:
     """A contact of a hand body on the object: its position (m) and inward unit normal (into
-    the object), both in the hand model's world frame."""
+    the object), both in the hand model's world frame, and its gap (m: the signed distance of
+    the two surfaces, < 0 penetrating)."""
 
     body: str
     position: np.ndarray
     normal: np.ndarray
+    gap: float = 0.0
 
 
 @dataclass
@@ -69,13 +77,16 @@ class GraspEquations:
     tensions (muscles))."""
 
     def __init__(self, hand, q: np.ndarray, contacts: list[HumanContact], center_of_mass, external_wrench,
-                 friction: float = SKIN_FRICTION, torsional_length: float = TORSIONAL_LENGTH, edges: int = CONE_EDGES):
+                 friction: float = SKIN_FRICTION, torsional_length: float = TORSIONAL_LENGTH, edges: int = CONE_EDGES,
+                 stop_torque: float = STOP_TORQUE):
         from bimanual.grasp.cones import linearized_cone_edges
 
         if not contacts:
             raise InvalidInputError("a grasp needs at least one contact")
         if not (np.isfinite(friction) and friction >= 0 and np.isfinite(torsional_length) and torsional_length >= 0):
             raise InvalidInputError("friction and the torsional friction length must be finite and >= 0")
+        if not (np.isfinite(stop_torque) and stop_torque >= 0):
+            raise InvalidInputError("the passive torque at a joint's end of range must be a finite number >= 0 (N m)")
         positions = np.array([c.position for c in contacts], dtype=float)
         normals = np.array([c.normal for c in contacts], dtype=float)
         lengths = np.linalg.norm(normals, axis=1)
@@ -94,10 +105,11 @@ class GraspEquations:
         free = hand.free_joints
         moment_arms = hand.moment_arms(q)[free]                                              # (joints, muscles)
         # a joint at a limit of its range is held there by its ligaments: a passive torque
-        # towards the inside of the range, as large as needed
+        # towards the inside of the range, up to stop_torque (none by default)
         limits = hand.joint_limits[free]
         angles = np.asarray(q, dtype=float)[free]
-        self.stop_rows = [(j, 1.0) for j in np.flatnonzero(angles <= limits[:, 0] + LIMIT_TOLERANCE)] + \
+        self.stop_rows = [] if stop_torque == 0 else \
+            [(j, 1.0) for j in np.flatnonzero(angles <= limits[:, 0] + LIMIT_TOLERANCE)] + \
             [(j, -1.0) for j in np.flatnonzero(angles >= limits[:, 1] - LIMIT_TOLERANCE)]
         # the columns: edge weights, then torsion (plus, minus) per contact, stops, tensions
         self.torsion_start = k * m
@@ -125,7 +137,8 @@ class GraspEquations:
         for i in range(k):
             self.torsion_rows[i, i * m:(i + 1) * m] = -torsional_length * self.cos_edge[i]
             self.torsion_rows[i, self.torsion_start + 2 * i:self.torsion_start + 2 * i + 2] = 1.0
-        self.upper = np.concatenate([np.full(self.muscle_start, np.inf), hand.f_max])
+        self.upper = np.concatenate([np.full(self.stop_start, np.inf), np.full(len(self.stop_rows), stop_torque),
+                                     hand.f_max])
         self.normal_cost = np.concatenate([self.cos_edge.reshape(-1), np.zeros(size - k * m)])
 
     def forces(self, x: np.ndarray) -> GraspForces:

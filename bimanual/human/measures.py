@@ -4,8 +4,9 @@ normalised as the seed does, from a closed MyoHand grasp (bimanual.human.closure
 - Groups A, B, C1, C2 and D2 take the contacts as hard fingers with unit forces (the seed's
   convention for them), torques about the object's centre of mass scaled by its radius; D2's
   hand Jacobian is over the thumb's and fingers' joints (the wrist held, as for the forces).
-- Q_B2 divides the grasp polygon's area by that of the MyoHand opened flat at its
-  abduction limits (fingertips and thumb tip).
+- Q_B2 divides the grasp polygon's area by Area_max: the largest polygon of the digits' tips
+  (their pads' farthest points) with the hand open flat and each abduction joint (the
+  fingers' MCP and the thumb's CMC) at one of its limits, over every combination of them.
 - Q_C3 and Q_E1 take the soft-finger contacts and the muscles (bimanual.human.equilibrium),
   the object's weight as the load (by default along -z of the hand model's world, the
   forearm as MyoHand stands); Q_E1N with S_max the specific tension.
@@ -25,34 +26,58 @@ from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.metrics import (STANDARD_GRAVITY, contact_set_metrics, grasp_polygon, polygon_area, q_b2, q_d1,
                                     q_d2)
 from bimanual.human.closure import DIGITS, HumanGrasp
-from bimanual.human.equilibrium import (SKIN_FRICTION, GraspEquations, HumanContact, fatigue_index, least_fatigue,
-                                        least_normal_forces, normalised_fatigue)
+from bimanual.human.equilibrium import (SKIN_FRICTION, STOP_TORQUE_SOURCE, GraspEquations, HumanContact,
+                                        fatigue_index, least_fatigue, least_normal_forces, normalised_fatigue)
 from bimanual.human.muscles import FINGERTIPS
 
-TOUCH = 1e-3          # m: a contact of the closed hand counts up to this far from the object
+TOUCH = 1e-4          # m: a body of the closed hand touches the object when it penetrates or is this near
 
 
 def human_contacts(hand, grasp: HumanGrasp) -> list[HumanContact]:
-    """The touching contacts of a grasp, one per hand body (the deepest), world frame."""
+    """The touching contacts of a grasp, one per hand body (the deepest), world frame: what is
+    farther than TOUCH from the object carries nothing."""
     deepest: dict[str, tuple] = {}
     for body, position, normal, distance in grasp.contacts:
         if distance <= TOUCH and (body not in deepest or distance < deepest[body][2]):
             deepest[body] = (position, normal, distance)
-    return [HumanContact(body, position, normal) for body, (position, normal, _) in deepest.items()]
+    return [HumanContact(body, position, normal, float(gap)) for body, (position, normal, gap) in deepest.items()]
+
+
+def equilibrium_record(hand, q: np.ndarray, contacts: list[HumanContact], forces, object_T_world: np.ndarray,
+                       solution: str) -> dict:
+    """What an equilibrium is made of, so that anyone can check it: each contact's force on
+    the object (N, object frame), its normal part and torsional moment (N m), and gap (m);
+    each muscle's tension (N) and activation (tension / F_max); each of the free joints'
+    torque from the muscles (N m, R(q) F) and passive stop torque (N m)."""
+    free = hand.free_joints
+    torques = (hand.moment_arms(q) @ forces.tensions)[free]
+    return {"solution": solution,
+            "contacts": [{"body": c.body, "force_N": (object_T_world[:3, :3] @ f).tolist(),
+                          "normal_force_N": float(fn), "torsion_Nm": float(t), "gap_m": c.gap}
+                         for c, f, fn, t in zip(contacts, forces.forces, forces.normal_forces, forces.torsion)],
+            "muscles": [{"name": name, "tension_N": float(f), "activation": float(f / f_max)}
+                        for name, f, f_max in zip(hand.muscle_names, forces.tensions, hand.f_max)],
+            "joints": [{"name": hand.joint_names[j], "muscle_torque_Nm": float(t), "passive_Nm": float(s)}
+                       for j, t, s in zip(free, torques, forces.stop_torques)]}
+
+
+ABDUCTION_JOINTS = ("cmc_abduction_r", "mcp2_abduction_r", "mcp3_abduction_r", "mcp4_abduction_r", "mcp5_abduction_r")
 
 
 @lru_cache(maxsize=4)
-def flat_hand_area(hand) -> float:
-    """m^2: the polygon of the fingertips and thumb tip, the hand flat at its abduction limits
-    (once per hand)."""
-    limits = hand.joint_limits
-    joints = {}
-    for k, digit in enumerate(("2", "3", "4", "5")):
-        name = f"mcp{digit}_abduction_r"
-        joints[name] = float(limits[hand.joint_names.index(name)][0 if k < 2 else 1])
-    joints["cmc_abduction_r"] = float(limits[hand.joint_names.index("cmc_abduction_r")][1])
-    q = hand.posture(joints)
-    return polygon_area(grasp_polygon(np.array([hand.body_pose(q, b)[:3, 3] for b in FINGERTIPS.values()])))
+def spread_hand_area(hand) -> float:
+    """Area_max (m^2): the largest grasp polygon of the five tips (thumb, index, middle, ring
+    and little projected, as Q_B2 takes them) of the hand open flat, over every combination of
+    its abduction joints at their limits (once per hand)."""
+    import itertools
+
+    limits = hand.joint_limits[hand.joint_indices(ABDUCTION_JOINTS)]
+    largest = 0.0
+    for sides in itertools.product((0, 1), repeat=len(ABDUCTION_JOINTS)):
+        q = hand.posture({name: float(limits[k, side]) for k, (name, side) in enumerate(zip(ABDUCTION_JOINTS, sides))})
+        tips = np.array([hand.tip_point(q, digit) for digit in FINGERTIPS])
+        largest = max(largest, polygon_area(grasp_polygon(tips)))
+    return largest
 
 
 def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray | None = None,
@@ -72,7 +97,7 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
     points = _finger_points(hand, contacts, positions)
     metrics = contact_set_metrics(contact_set, CONE_EDGES, distance_max=target.radius, finger_points=points,
                                   fingers=len(points))
-    metrics["Q_B2"] = q_b2(points, flat_hand_area(hand)) if len(points) >= 3 else 0.0
+    metrics["Q_B2"] = q_b2(points, spread_hand_area(hand)) if len(points) >= 3 else 0.0
     limits = hand.joint_limits
     middle = limits.mean(axis=1) if reference is None else np.asarray(reference, dtype=float)
     metrics["Q_D1"] = q_d1(grasp.q, middle, limits[:, 0], limits[:, 1])
@@ -92,10 +117,14 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
     else:
         metrics["Q_E1"] = fatigue_index(fatigue[0].tensions, hand.pcsa)
         metrics["Q_E1N"] = normalised_fatigue(metrics["Q_E1"], len(hand.pcsa), hand.specific_tension)
-    return {"metrics": metrics, "contacts": [{"body": c.body, "position": p.tolist(), "normal": n.tolist()}
-                                             for c, p, n in zip(contacts, positions, normals)],
-            "held": least is not None, "muscle_tensions": None if fatigue is None else dict(
-                zip(hand.muscle_names, np.round(fatigue[0].tensions, 6).tolist())),
+    return {"metrics": metrics, "contacts": [{"body": c.body, "position": p.tolist(), "normal": n.tolist(),
+                                              "gap_m": c.gap} for c, p, n in zip(contacts, positions, normals)],
+            "held": least is not None,
+            "equilibria": [equilibrium_record(hand, grasp.q, contacts, forces, object_T_world, solution)
+                           for forces, solution in ((least, "least total normal force (Q_C3, eq. 9)"),
+                                                    (None if fatigue is None else fatigue[0],
+                                                     "least fatigue (Q_E1, eq. 13)")) if forces is not None],
+            "touch_tolerance_m": TOUCH, "stop_torque": STOP_TORQUE_SOURCE,
             "q_d1_reference": "mid-range of each joint (MyoHand gives no relaxed posture)" if reference is None
             else "given", "specific_tension_N_per_m2": hand.specific_tension}
 

@@ -220,6 +220,34 @@ class MusculoskeletalHand:
         self.set_posture(q)
         return np.asarray(self.data.xipos[self._body(body)], dtype=float).copy()
 
+    def tip_point(self, q: np.ndarray, digit: str, samples: int = 400) -> np.ndarray:
+        """The tip of a digit (3,) at q (world frame, m): the point of its distal phalanx's
+        contact geoms (the pads) farthest from the phalanx's joint (the body's origin), on
+        the geoms' surfaces (sampled: ``samples`` directions per geom)."""
+        import mujoco
+
+        self.set_posture(q)
+        body = self._body(FINGERTIPS[digit])
+        origin = np.asarray(self.data.xpos[body])
+        directions = np.random.default_rng(0).normal(size=(samples, 3))
+        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        best, farthest = origin, -1.0
+        for geom in np.flatnonzero((self.model.geom_bodyid == body) & (self.model.geom_contype > 0)):
+            centre, axes = np.asarray(self.data.geom_xpos[geom]), np.asarray(self.data.geom_xmat[geom]).reshape(3, 3)
+            size = np.asarray(self.model.geom_size[geom])
+            kind = self.model.geom_type[geom]
+            if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+                local = directions * size
+            elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:          # radius size[0], half-length size[1] along z
+                local = directions * size[0] + np.sign(directions[:, 2:3]) * np.array([0.0, 0.0, size[1]])
+            else:
+                local = directions * np.max(size)
+            points = centre + local @ axes.T
+            distances = np.linalg.norm(points - origin, axis=1)
+            if distances.max() > farthest:
+                best, farthest = points[np.argmax(distances)], float(distances.max())
+        return np.asarray(best, dtype=float).copy()
+
     def point_jacobian(self, q: np.ndarray, body: str, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(3, joints) each: the linear velocity of a point fixed to ``body`` (world
         coordinates at q, m) and the body's angular velocity, per joint velocity."""

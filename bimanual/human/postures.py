@@ -1,0 +1,205 @@
+"""León et al.'s grasps of a cylinder with the distal phalanges: cylindrical and claw (its
+third type, lateral, is not synthesised yet), the cylinder vertical or horizontal, held at
+its centre or near an extreme.
+
+The paper took its postures from a subject's motion capture; here each is synthesised on the
+MyoHand, in the palm's frame (bimanual.human.closure.palm_frame: ``along`` the fingers,
+``across`` the palm from the index to the little finger, ``normal`` out of the palm):
+
+- the cylinder's axis lies ``across`` the palm, the thumb's tip opposing the fingertips: the
+  fingers curl over it (cylindrical: MCP, PIP and DIP flex 1 : 1 : 0.7) or hook onto it
+  (claw: 0.3 : 1 : 1, the MCP nearly straight);
+- every digit of the type closes its joints together, each the way the digit's long flexor
+  (FPL, FDP2-5) pulls it, in the type's ratios, from the type's open posture to its first
+  touch (bisected to 0.2 mm, as bimanual.human.closure closes); the digits the type leaves
+  out stay open;
+- the cylinder's centre is searched on a grid in front of the palm (``along`` and
+  ``normal``, 5 mm steps, nearest the palm first), and the thumb's opening on a grid of its
+  CMC flexion and abduction, for the first placement where the open fingers are clear, every
+  closing digit first touches with its distal phalanx, only distal phalanges touch at the
+  end, and the touching contacts hold the
+  object in force closure (unit forces, the skin's friction). Whether the muscles hold it
+  against its weight is the measures' answer (``held``), not a condition of the search;
+- ``extreme`` moves the cylinder along its axis so that the hand holds it EXTREME_MARGIN from
+  an end; ``vertical`` puts the weight along the cylinder's axis, ``horizontal`` across it,
+  away from the palm (the hand above the object).
+
+The grasp of a posture file (``posture_grasp``) takes the given joint angles as they are.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bimanual.errors import InvalidInputError
+from bimanual.human.closure import DIGITS, THUMB_GRID, HumanGrasp, _close_until_touch, palm_frame
+from bimanual.human.muscles import FINGERTIPS
+from bimanual.spatial import rotation_between
+
+GRASP_TYPES = ("cylindrical", "claw")         # the paper's lateral grasp is not synthesised yet
+ORIENTATIONS = ("vertical", "horizontal")
+POSITIONS = ("centre", "extreme")
+LONG_FLEXORS = {"thumb": "FPL_r", "index": "FDP2_r", "middle": "FDP3_r", "ring": "FDP4_r", "little": "FDP5_r"}
+EXTREME_MARGIN = 0.03          # m: an extreme grasp holds the cylinder this far from its end
+GRID_STEP = 0.005              # m: the placement search's step
+
+
+@dataclass(frozen=True)
+class GraspType:
+    """A grasp type: the object axis in the palm's frame, the digits that close on the
+    object and, per digit, each joint's share of its travel per unit of closing (its
+    ratios, DIGITS' order), and the open posture ({joint: rad}) they close from."""
+
+    axis: str
+    digits: tuple[str, ...]
+    ratios: dict
+    open_posture: dict
+
+
+FINGERS = ("index", "middle", "ring", "little")
+TYPES = {
+    "cylindrical": GraspType("across", ("thumb", *FINGERS),
+                             {"thumb": (0.3, 0.0, 1.0, 0.6), **{f: (1.0, 1.0, 0.7) for f in FINGERS}},
+                             {"cmc_abduction_r": 0.6, "cmc_flexion_r": -0.2}),
+    "claw": GraspType("across", ("thumb", *FINGERS),
+                      {"thumb": (0.3, 0.0, 1.0, 0.6), **{f: (0.3, 1.0, 1.0) for f in FINGERS}},
+                      {"cmc_abduction_r": 0.6, "cmc_flexion_r": -0.2}),
+}
+
+
+def load_direction(world_T_object: np.ndarray, axis: np.ndarray, orientation: str, hand) -> np.ndarray:
+    """The weight's unit direction (world frame): along the object's ``axis`` (object frame)
+    when ``vertical``, else away from the palm across the axis (``horizontal``)."""
+    if orientation not in ORIENTATIONS:
+        raise InvalidInputError(f"the orientation is one of {', '.join(ORIENTATIONS)}", ("orientation",))
+    world_axis = world_T_object[:3, :3] @ axis
+    if orientation == "vertical":
+        return -world_axis
+    _, _, _, normal = palm_frame(hand)
+    away = normal - (normal @ world_axis) * world_axis
+    return away / np.linalg.norm(away)
+
+
+def paper_grasp(hand, target, grasp_type: str, position: str) -> HumanGrasp:
+    """The grasp of ``target`` (an ObjectModel, its longest box axis the cylinder's; the hand
+    built with its mesh) of a type and position, synthesised as the module says (the
+    orientation changes only the load: load_direction); InvalidInputError when no placement
+    of the grid gives it."""
+    if grasp_type not in TYPES:
+        raise InvalidInputError(f"the grasp type is one of {', '.join(GRASP_TYPES)}", ("grasp_type",))
+    if position not in POSITIONS:
+        raise InvalidInputError(f"the position is one of {', '.join(POSITIONS)}", ("position",))
+    kind = TYPES[grasp_type]
+    extents = np.asarray(target.mesh.extents, dtype=float)
+    axis = np.eye(3)[int(np.argmax(extents))]
+    shift = 0.0 if position == "centre" else extents[int(np.argmax(extents))] / 2 - EXTREME_MARGIN
+    centre, along, across, normal = palm_frame(hand)
+    world_axis = {"along": along, "across": across, "normal": normal}[kind.axis]
+    rotation = rotation_between(axis, world_axis)
+    open_q = hand.posture(kind.open_posture)
+    fingers = [d for d in kind.digits if d != "thumb"]
+    directions = {digit: _flexing_directions(hand, open_q, digit) for digit in kind.digits}
+    thumb_bodies = hand.bodies_moved_by(hand.joint_indices(DIGITS["thumb"]))
+    for v in np.arange(0.0, 0.14, GRID_STEP):
+        for u in np.arange(-0.02, 0.1, GRID_STEP):
+            pose = np.eye(4)
+            pose[:3, :3] = rotation
+            pose[:3, 3] = centre + u * along + v * normal - shift * world_axis - rotation @ target.center_of_mass
+            hand.place_object(pose)
+            if any(d < 0 and body not in thumb_bodies for body, _, _, d in hand.object_contacts(open_q)):
+                continue
+            q = open_q.copy()
+            if all(_close_digit(hand, q, digit, directions[digit], np.asarray(kind.ratios[digit]))
+                   == FINGERTIPS[digit] for digit in fingers):
+                grasp = _with_thumb(hand, target, q, pose, kind, directions["thumb"])
+                if grasp is not None:
+                    return grasp
+    raise InvalidInputError(f"no placement of {target.name} in front of the palm gives a {grasp_type} grasp "
+                            f"({position}) with the distal phalanges in force closure")
+
+
+def _with_thumb(hand, target, q: np.ndarray, pose: np.ndarray, kind: GraspType,
+                directions: np.ndarray) -> HumanGrasp | None:
+    """The fingers closed at q: the first thumb opening (CMC abduction and flexion on a grid)
+    from which the thumb first touches with its distal phalanx and the contacts hold the
+    object in force closure; None when none does."""
+    flexion, abduction = hand.joint_indices(("cmc_flexion_r", "cmc_abduction_r"))
+    limits = hand.joint_limits
+    thumb_bodies = hand.bodies_moved_by(hand.joint_indices(DIGITS["thumb"]))
+    for a in np.linspace(*limits[abduction], THUMB_GRID):
+        for f in np.linspace(*limits[flexion], THUMB_GRID):
+            trial = q.copy()
+            trial[[flexion, abduction]] = f, a
+            if any(d < 0 and body in thumb_bodies for body, _, _, d in hand.object_contacts(trial)):
+                continue
+            if _close_digit(hand, trial, "thumb", directions, np.asarray(kind.ratios["thumb"])) != FINGERTIPS["thumb"]:
+                continue
+            grasp = HumanGrasp(trial, pose, hand.object_contacts(trial), {})
+            if _only_distal(hand, grasp) and _force_closure(hand, grasp, target):
+                return grasp
+    return None
+
+
+def posture_grasp(hand, world_T_object: np.ndarray, path: str | Path) -> HumanGrasp:
+    """The grasp of the joint angles of a posture file ({joint: rad}, MyoHand's names; the
+    others 0), with the object at world_T_object; the angles are checked against the joints'
+    ranges (InvalidInputError naming the ones outside)."""
+    try:
+        joints = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as error:
+        raise InvalidInputError(f"{path}: cannot read the posture ({error})") from None
+    if not isinstance(joints, dict) or not all(isinstance(v, int | float) and np.isfinite(v) for v in joints.values()):
+        raise InvalidInputError(f"{path}: give the posture as {{joint: rad}}")
+    q = hand.posture(joints)
+    limits = hand.joint_limits
+    outside = [name for name, value, (low, high) in zip(hand.joint_names, q, limits) if not low <= value <= high]
+    if outside:
+        raise InvalidInputError(f"{path}: joints outside MyoHand's ranges: {', '.join(outside)}")
+    hand.place_object(world_T_object)
+    return HumanGrasp(q, np.asarray(world_T_object, dtype=float), hand.object_contacts(q), {})
+
+
+def _only_distal(hand, grasp: HumanGrasp) -> bool:
+    """Whether every touching body is a distal phalanx."""
+    from bimanual.human.measures import human_contacts
+
+    return {c.body for c in human_contacts(hand, grasp)} <= set(FINGERTIPS.values())
+
+
+def _force_closure(hand, grasp: HumanGrasp, target) -> bool:
+    """Whether the touching contacts (hard fingers, the skin's friction) hold the object in
+    force closure: epsilon of GWS_S with unit forces > 0."""
+    from bimanual.grasp.contacts import ContactSet
+    from bimanual.grasp.metrics import unit_epsilon_s
+    from bimanual.human.equilibrium import SKIN_FRICTION
+    from bimanual.human.measures import human_contacts
+
+    contacts = human_contacts(hand, grasp)
+    object_T_world = np.linalg.inv(grasp.world_T_object)
+    positions = np.array([c.position for c in contacts]) @ object_T_world[:3, :3].T + object_T_world[:3, 3]
+    normals = np.array([c.normal for c in contacts]) @ object_T_world[:3, :3].T
+    contact_set = ContactSet.create(positions, normals, SKIN_FRICTION, center_of_mass=target.center_of_mass,
+                                    torque_scale=target.radius)
+    return len(contacts) >= 2 and unit_epsilon_s(contact_set) > 0
+
+
+def _flexing_directions(hand, q: np.ndarray, digit: str) -> np.ndarray:
+    """Per joint of the digit (DIGITS' order), +1 or -1: the way its long flexor pulls it (the
+    sign of the flexor's moment arm there), 0 where the flexor does not cross it."""
+    arms = hand.moment_arms(q)[hand.joint_indices(DIGITS[digit]), hand.muscle_names.index(LONG_FLEXORS[digit])]
+    return np.where(np.abs(arms) > 1e-6, np.sign(arms), 0.0)
+
+
+def _close_digit(hand, q: np.ndarray, digit: str, directions: np.ndarray, ratios: np.ndarray) -> str | None:
+    """Close a digit's joints of q (in place) together, each ``ratios`` of its travel to the
+    limit its ``directions`` point at, to the first touch of a body the digit moves; returns
+    that body, or None when the digit closes fully."""
+    indices = hand.joint_indices(DIGITS[digit])
+    limits = hand.joint_limits[indices]
+    start = q[indices]
+    ends = np.where(directions > 0, limits[:, 1], np.where(directions < 0, limits[:, 0], start))
+    return _close_until_touch(hand, q, indices, (ends - start) * ratios)
