@@ -110,7 +110,7 @@ def main() -> None:
             pair = [g for g in grasps if g.hand == hand_name and g.object == name]
             chosen = rng.choice(len(pair), size=min(args.references, len(pair)), replace=False)
             hypotheses = HypothesisSet(target.mesh, hand.spec, ApproachParameters(), args.seed)
-            references = [synthesize(hand, target, body, hypotheses[pair[k]["hypothesis"]], area) for k in chosen]
+            references = [synthesize(hand, target, body, hypotheses[pair[k].hypothesis], area) for k in chosen]
             result = sensitivity_study(hand, target, body, [r for r in references if r and r.force_closure],
                                        args.variations, seed=args.seed, area_max=area)
             generated, kept = generated + result.generated, kept + result.kept

@@ -43,6 +43,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bimanual.db import StoredGrasp  # noqa: E402
 from bimanual.geometry.collision import Body, box_geometry, collide  # noqa: E402
 from bimanual.geometry.objects import resolve_object  # noqa: E402
 from bimanual.kinematics.hands import hand_model  # noqa: E402
@@ -173,6 +174,8 @@ def simox_grasps(hand, target, measure: SimoxMeasure, count: int, rng: np.random
             found.append({"object_T_hand": object_T_hand.copy(), "joints": closure.joints,
                           "contacts": [{"position": p, "normal": n} for p, n in zip(points, normals)],
                           "Q": measure.quality(points, normals)})
+            found[-1]["stored"] = StoredGrasp(object_T_hand=found[-1]["object_T_hand"], joints=closure.joints,
+                                              contacts=found[-1]["contacts"])
             bar.update(1)
     print(f"  {len(found)} force-closure grasps in {attempts} attempts ({100 * len(found) / attempts:.1f} %)")
     return found
@@ -199,7 +202,7 @@ def study(object_name: str, args) -> list[dict]:
     rows = []
     with Progress(len(right), f"TQ and TQ* on {object_name}") as bar:
         for grasp in right:
-            box = hand_box(right_hand, grasp)
+            box = hand_box(right_hand, grasp["stored"])
             free = ~box.contains(measure.points)
             q_p = min_offset(measure.ows_wrenches[free].reshape(-1, 6)) / measure.ows_offset if free.any() else 0.0
             box_body = Body(box_geometry(box.extents), box.object_T_box)

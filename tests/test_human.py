@@ -419,3 +419,16 @@ def test_a_realizable_force_is_pycapacitys_force_polytope_within_the_friction_co
         ours = realizable_normal_force(equations, pad)
         assert ours > 1.0
         assert theirs - 1e-6 <= ours <= theirs + 1e-2, (friction, ours, theirs)  # an inner hull within 1e-3 N
+
+
+@pytest.mark.parametrize("arguments", [["--type", "claw", "--offset", "0.1"],
+                                       ["--type", "cylindrical", "--posture", "p.json"],
+                                       ["--orientation", "horizontal"], ["--position", "extreme"]])
+def test_options_of_the_other_kind_of_grasp_are_refused_in_one_line(arguments, capsys):
+    """--offset, --axis and --posture shape the wrap; --orientation and --position the paper's
+    grasps: given to the other kind, they would be ignored, so they are refused (exit 2)."""
+    from bimanual.cli import main
+
+    assert main(["human", "grasp", "--object", "cylinder_193g", *arguments]) == 2
+    message = capsys.readouterr().err.strip()
+    assert len(message.splitlines()) == 1 and "go with" in message

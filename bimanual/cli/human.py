@@ -7,10 +7,12 @@ from bimanual.cli.common import add_object_options, emit, number, object_of
 HUMAN_HELP = """\
 Close MyoSuite's musculoskeletal right hand (MyoHand, 23 joints, 39 muscles) on an object
 and evaluate the grasp with León et al.'s twelve measures: Q_A1-3, Q_B1-3, Q_C1-3, Q_D1-2 and
-the fatigue index Q_E1 (with Q_E1N). The object lies across the palm, its longest axis (or
---axis) across the fingers, moved by --offset along it (0: centred grasp; near half the
-length: an extreme grasp); every digit closes until it touches. Q_C3 and Q_E1 take the
-object's weight as the load, held by contact forces the hand's muscles can produce.
+the fatigue index Q_E1 (with Q_E1N). With --type wrap (the default) the object lies across
+the palm, its longest axis (or --axis) across the fingers, moved by --offset along it, and
+every digit closes until it touches (or takes --posture). With --type cylindrical or claw the
+hand makes León et al.'s grasp with the distal phalanges, at --position, the weight as
+--orientation says. Q_C3 and Q_E1 take the object's weight as the load, held by contact
+forces the hand's muscles can produce; contacts are the bodies within 0.1 mm of the object.
 """
 
 
@@ -26,27 +28,32 @@ def _human_grasp(args) -> int:
 
     if not (np.isfinite(args.specific_tension) and args.specific_tension > 0):
         raise InvalidInputError("--specific-tension must be a positive number of N/cm^2")
+    if args.type == "wrap" and (args.orientation or args.position):
+        raise InvalidInputError("--orientation and --position go with the paper's grasps (--type cylindrical|claw)")
+    if args.type != "wrap" and (args.offset is not None or args.axis or args.posture):
+        raise InvalidInputError("--offset, --axis and --posture go with --type wrap (the paper's grasps are "
+                                "synthesised: give --position)")
     target = resolve_object(object_of(args))
     extents = np.asarray(target.mesh.extents)
-    axis = {"x": 0, "y": 1, "z": 2}.get(args.axis, int(np.argmax(extents)))
-    if not np.isfinite(args.offset) or abs(args.offset) > extents[axis] / 2:
-        raise InvalidInputError(f"--offset {args.offset} m leaves the object ({extents[axis]:.3f} m along its axis)")
-    if args.posture and args.type != "wrap":
-        raise InvalidInputError("--posture goes with --type wrap (the paper's grasps are synthesised)")
     hand = MusculoskeletalHand(args.specific_tension * 1e4, object_mesh=target.mesh)
     if args.type == "wrap":
-        pose = palm_pose(hand, np.eye(3)[axis], args.offset)
+        axis = {"x": 0, "y": 1, "z": 2}.get(args.axis, int(np.argmax(extents)))
+        offset = args.offset or 0.0
+        if not np.isfinite(offset) or abs(offset) > extents[axis] / 2:
+            raise InvalidInputError(f"--offset {offset} m leaves the object ({extents[axis]:.3f} m along its axis)")
+        pose = palm_pose(hand, np.eye(3)[axis], offset)
         grasp = posture_grasp(hand, pose, args.posture) if args.posture else close_hand(hand, pose)
         down = np.array([0.0, 0.0, -1.0])
+        where = {"offset_m": offset}
     else:
-        grasp = paper_grasp(hand, target, args.type, args.position)
-        down = load_direction(grasp.world_T_object, np.eye(3)[int(np.argmax(extents))], args.orientation, hand)
-    result = {"object": target.name, "mass_kg": target.mass, "type": args.type,
-              **({"offset_m": args.offset} if args.type == "wrap" else
-                 {"orientation": args.orientation, "position": args.position}),
+        orientation, position = args.orientation or "vertical", args.position or "centre"
+        grasp = paper_grasp(hand, target, args.type, position)
+        down = load_direction(grasp.world_T_object, np.eye(3)[int(np.argmax(extents))], orientation, hand)
+        where = {"orientation": orientation, "position": position}
+    result = {"object": target.name, "mass_kg": target.mass, "type": args.type, **where,
               "closed": {k: round(v, 4) for k, v in grasp.closed.items()},
               "hand_joints": dict(zip(hand.joint_names, np.round(grasp.q, 6).tolist())),
-              **human_grasp_measures(hand, grasp, target, gravity=down)}
+              **human_grasp_measures(hand, grasp, target, gravity=down, stop_torque=args.stop_torque)}
     result["metrics"] = {k: (None if v is None else float(v)) for k, v in result["metrics"].items()}
 
     def table(r: dict) -> str:
@@ -79,17 +86,21 @@ def add_commands(commands) -> None:
     grasp.add_argument("--type", choices=("wrap", *GRASP_TYPES), default="wrap",
                        help="wrap: the whole hand closes on the object laid across the palm (default); "
                             "cylindrical, claw: León et al.'s grasps with the distal phalanges (see bimanual.human.postures)")
-    grasp.add_argument("--orientation", choices=ORIENTATIONS, default="vertical",
-                       help="the paper's grasps: the weight along the object's axis (vertical) or across it, away "
-                            "from the palm (horizontal)")
-    grasp.add_argument("--position", choices=POSITIONS, default="centre",
-                       help="the paper's grasps: held at the centre or near an extreme")
+    grasp.add_argument("--orientation", choices=ORIENTATIONS, default=None,
+                       help="the paper's grasps: the weight along the object's axis, the hand thumb up (vertical, "
+                            "the default), or across it, away from the palm (horizontal)")
+    grasp.add_argument("--position", choices=POSITIONS, default=None,
+                       help="the paper's grasps: held at the centre (the default) or near an extreme")
     grasp.add_argument("--posture", default=None, metavar="F.json",
                        help="with --type wrap: your own posture, {joint: rad} of MyoHand's joints (the others 0), "
                             "instead of the closure")
-    grasp.add_argument("--offset", type=number(), default=0.0, help="m along the object's axis from its centre (default 0)")
+    grasp.add_argument("--offset", type=number(), default=None,
+                       help="with --type wrap: m along the object's axis from its centre (default 0)")
     grasp.add_argument("--axis", choices=("x", "y", "z"), default=None,
                        help="the object axis laid across the palm (default: its longest)")
+    grasp.add_argument("--stop-torque", type=number(0), default=0.0,
+                       help="N m: the largest passive torque a joint resting on a limit of its range takes from its "
+                            "ligaments (default 0: no cited figure is known)")
     grasp.add_argument("--specific-tension", type=number(0, above=True), default=SPECIFIC_TENSION / 1e4,
                        help=f"N/cm^2: PCSA = F_max / this, and S_max of Q_E1N (default {SPECIFIC_TENSION / 1e4:.0f})")
     grasp.add_argument("--json", action="store_true")

@@ -66,8 +66,11 @@ class ObjectModel:
         rim (8 azimuths), kept where the exit's outward normal also holds the ray in its cone
         (the two contacts of a parallel gripper can squeeze along it: Nguyen's antipodal
         pair). A parallel gripper whose opening is below it cannot hold the object between
-        its jaws; a sampled minimum, so a feature narrower than the sample spacing can be
-        missed (the figure then errs high). Cached per sample count."""
+        its jaws. On a smooth convex part it is a lower bound of the gap flat jaws need (a
+        chord tilted to the cone's rim is shorter than the width: 43.4 mm on a 50 mm
+        cylinder), so a refusal by it is safe; but it is a sampled minimum, and a feature
+        narrower than the sample spacing can be missed (the figure then errs high). Cached
+        per sample count."""
         from bimanual.spatial import tilted_directions
 
         cached = getattr(self, "_narrowest_width", {})

@@ -9,9 +9,11 @@ twelve measures, like a robot hand's. One process, one transaction per batch, re
 same guarantees as the robot builds.
 
 Each contact carries its realizable normal force (N): the largest normal force the muscles
-can press that contact alone with (0 <= F <= F_max, the joints on a limit of their range
-holding what they can), like a robot hand's torque-limited force (Sundaram et al. III-B). A contact
-no thumb or finger joint moves (the palm) is passive, with none.
+can press that contact alone with (0 <= F <= F_max, no passive stop torque: see
+bimanual.human.equilibrium), like a robot hand's torque-limited force (Sundaram et al.
+III-B). A contact no thumb or finger joint moves (the palm) is passive, with none. The hand's
+recorded identity names the contact and stop rules, so a database built under other rules is
+refused, not mixed.
 """
 
 from __future__ import annotations
@@ -82,6 +84,8 @@ def build_human_grasps(object_spec, db_path: str, target_count: int, seed: int =
 
     from bimanual.db import GraspDatabase
     from bimanual.geometry.objects import resolve_object
+    from bimanual.human.equilibrium import STOP_TORQUE
+    from bimanual.human.measures import TOUCH
     from bimanual.human.muscles import MODEL_NAME, SPECIFIC_TENSION, MusculoskeletalHand
     from bimanual.synthesis.build import mesh_sha256
 
@@ -89,7 +93,7 @@ def build_human_grasps(object_spec, db_path: str, target_count: int, seed: int =
         raise InvalidInputError("the target count of grasps must be at least 1", ("target_count",))
     target = resolve_object(object_spec)
     placements = hypotheses(target, seed)
-    identity = f"myo_sim {myo_sim.__version__} {MODEL_NAME}"
+    identity = f"myo_sim {myo_sim.__version__} {MODEL_NAME}; contacts within {TOUCH} m, stop torque {STOP_TORQUE} N m"
     with GraspDatabase(db_path) as database:
         database.register_object(target.name, target.mass, target.center_of_mass, target.friction, target.radius,
                                  mesh_sha256(target.mesh), target.source)

@@ -39,7 +39,13 @@ OBJECT_ROWS = 6                # the equations' first rows: the object's balance
 LIMIT_TOLERANCE = 1e-3         # rad: a joint this near a limit of its range rests on it
 STOP_TORQUE = 0.0              # N m: the largest passive torque at a joint's end of range (default: none)
 STOP_TORQUE_SOURCE = ("none: no cited figure for the ligaments' torque at the end of a joint's range is known "
-                      "here, so a joint at its limit takes no torque from it (give one with stop_torque, N m)")
+                      "here, so a joint at its limit takes no torque from it (stop_torque gives one, N m)")
+
+
+def stop_torque_label(stop_torque: float) -> str:
+    """What the output says of the passive stop torque."""
+    return STOP_TORQUE_SOURCE if stop_torque == 0 else \
+        f"given: at most {stop_torque:g} N m at each joint resting on a limit of its range"
 
 
 @dataclass
@@ -199,8 +205,9 @@ def least_fatigue(equations: GraspEquations) -> tuple[GraspForces, np.ndarray] |
 
 def realizable_normal_force(equations, contact_index: int) -> float:
     """N: the largest normal force of one contact of ``equations`` that the muscles produce
-    alone (no object balance, the hand's rows only); inf when joint limits alone could hold
-    any force, 0 when no free joint moves the contact."""
+    alone (no object balance, the hand's rows only); inf when nothing bounds it (the push
+    loads no joint the muscles hold, as a palm contact's), 0 when the muscles cannot press it
+    at all."""
     from scipy.optimize import linprog
 
     k, m = equations.k, equations.m

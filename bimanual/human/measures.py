@@ -26,8 +26,8 @@ from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.metrics import (STANDARD_GRAVITY, contact_set_metrics, grasp_polygon, polygon_area, q_b2, q_d1,
                                     q_d2)
 from bimanual.human.closure import DIGITS, HumanGrasp
-from bimanual.human.equilibrium import (SKIN_FRICTION, STOP_TORQUE_SOURCE, GraspEquations, HumanContact,
-                                        fatigue_index, least_fatigue, least_normal_forces, normalised_fatigue)
+from bimanual.human.equilibrium import (SKIN_FRICTION, STOP_TORQUE, GraspEquations, HumanContact, fatigue_index,
+                                        least_fatigue, least_normal_forces, normalised_fatigue, stop_torque_label)
 from bimanual.human.muscles import FINGERTIPS
 
 TOUCH = 1e-4          # m: a body of the closed hand touches the object when it penetrates or is this near
@@ -81,10 +81,11 @@ def spread_hand_area(hand) -> float:
 
 
 def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray | None = None,
-                         gravity: np.ndarray = (0.0, 0.0, -1.0)) -> dict:
+                         gravity: np.ndarray = (0.0, 0.0, -1.0), stop_torque: float = STOP_TORQUE) -> dict:
     """The measures of a grasp of ``target`` (ObjectModel, its weight the load, along the unit
-    ``gravity`` of the hand model's world), with the forces behind Q_C3 and Q_E1;
-    InvalidInputError when fewer than two bodies touch."""
+    ``gravity`` of the hand model's world), with the forces behind Q_C3 and Q_E1 (joints on a
+    limit of their range take at most ``stop_torque`` N m from it); InvalidInputError when
+    fewer than two bodies touch."""
     contacts = human_contacts(hand, grasp)
     if len(contacts) < 2:
         raise InvalidInputError(f"the closed hand touches the object in {len(contacts)} place(s): not a grasp")
@@ -108,7 +109,7 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
     centre = grasp.world_T_object[:3, :3] @ target.center_of_mass + grasp.world_T_object[:3, 3]
     down = np.asarray(gravity, dtype=float) / np.linalg.norm(gravity)
     load = np.concatenate([STANDARD_GRAVITY * target.mass * down, np.zeros(3)])
-    equations = GraspEquations(hand, grasp.q, contacts, centre, load)
+    equations = GraspEquations(hand, grasp.q, contacts, centre, load, stop_torque=stop_torque)
     least = least_normal_forces(equations)
     fatigue = least_fatigue(equations)
     metrics["Q_C3"] = 0.0 if least is None or least.total_normal_force <= 0 else 1.0 / least.total_normal_force
@@ -124,7 +125,7 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
                            for forces, solution in ((least, "least total normal force (Q_C3, eq. 9)"),
                                                     (None if fatigue is None else fatigue[0],
                                                      "least fatigue (Q_E1, eq. 13)")) if forces is not None],
-            "touch_tolerance_m": TOUCH, "stop_torque": STOP_TORQUE_SOURCE,
+            "touch_tolerance_m": TOUCH, "stop_torque": stop_torque_label(stop_torque),
             "q_d1_reference": "mid-range of each joint (MyoHand gives no relaxed posture)" if reference is None
             else "given", "specific_tension_N_per_m2": hand.specific_tension}
 

@@ -21,8 +21,8 @@ MyoHand, in the palm's frame (bimanual.human.closure.palm_frame: ``along`` the f
   object in force closure (unit forces, the skin's friction). Whether the muscles hold it
   against its weight is the measures' answer (``held``), not a condition of the search;
 - ``extreme`` moves the cylinder along its axis so that the hand holds it EXTREME_MARGIN from
-  an end; ``vertical`` puts the weight along the cylinder's axis, ``horizontal`` across it,
-  away from the palm (the hand above the object).
+  an end; ``vertical`` puts the weight along the cylinder's axis towards the little finger
+  (the hand thumb up), ``horizontal`` across it, away from the palm (the hand above it).
 
 The grasp of a posture file (``posture_grasp``) takes the given joint angles as they are.
 """
@@ -73,13 +73,14 @@ TYPES = {
 
 def load_direction(world_T_object: np.ndarray, axis: np.ndarray, orientation: str, hand) -> np.ndarray:
     """The weight's unit direction (world frame): along the object's ``axis`` (object frame)
-    when ``vertical``, else away from the palm across the axis (``horizontal``)."""
+    when ``vertical``, towards the little finger (the hand thumb up), else away from the palm
+    across the axis (``horizontal``)."""
     if orientation not in ORIENTATIONS:
         raise InvalidInputError(f"the orientation is one of {', '.join(ORIENTATIONS)}", ("orientation",))
     world_axis = world_T_object[:3, :3] @ axis
-    if orientation == "vertical":
-        return -world_axis
-    _, _, _, normal = palm_frame(hand)
+    _, _, across, normal = palm_frame(hand)
+    if orientation == "vertical":                 # thumb up: the weight towards the little finger
+        return world_axis * (1.0 if world_axis @ across >= 0 else -1.0)
     away = normal - (normal @ world_axis) * world_axis
     return away / np.linalg.norm(away)
 

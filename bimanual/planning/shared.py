@@ -88,11 +88,11 @@ def refuse_grippers_too_small(hands: dict, target: ObjectModel, document) -> Non
         if opening is None or opening >= min(target.size):
             continue
         width = target.narrowest_width()
+        stated = "from its URDF" if hand.spec.opening_source.startswith("urdf") else "as its hand file states"
         if width > opening:
             raise NoPlanError(f"step 'grasps': the object's narrowest width {1000 * width:.1f} mm exceeds the "
-                              f"{key} gripper's opening {1000 * opening:.1f} mm ({hand.spec.name}, from "
-                              f"{'its URDF' if hand.spec.opening_source.startswith('urdf') else 'its maker'}; "
-                              "a hand file may state your gripper's own opening)", document)
+                              f"{key} gripper's opening {1000 * opening:.1f} mm ({hand.spec.name}, {stated}; a hand "
+                              "file may state your gripper's own opening)", document)
 
 
 def refuse_hands_without_grasps(rows: dict, hands: dict, object_name: str, document) -> None:
