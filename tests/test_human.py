@@ -250,7 +250,8 @@ def test_an_equilibrium_record_balances_the_object_and_every_joint(hand):
     for contact, entry in zip(equations.contacts, record["contacts"]):
         linear, angular = hand.point_jacobian(q, contact.body, contact.position)
         asked += linear[:, hand.free_joints].T @ entry["force_N"]
-        asked += angular[:, hand.free_joints].T @ (entry["torsion_Nm"] * contact.normal / np.linalg.norm(contact.normal))
+        unit_normal = contact.normal / np.linalg.norm(contact.normal)
+        asked += angular[:, hand.free_joints].T @ (entry["torsion_Nm"] * unit_normal)
     given = np.array([j["muscle_torque_Nm"] + j["passive_Nm"] for j in record["joints"]])
     assert np.allclose(given, asked, atol=1e-6 * max(1e-3, np.abs(asked).max()))
     assert all(0.0 <= m["activation"] <= 1.0 + 1e-9 for m in record["muscles"])

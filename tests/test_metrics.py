@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from bimanual.errors import InvalidInputError
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.epsilon import epsilon_qhull
 from bimanual.grasp.metrics import (contact_set_metrics, grasp_matrix, grasp_polygon, least_normal_force, polygon_area,

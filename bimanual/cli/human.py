@@ -85,7 +85,8 @@ def add_commands(commands) -> None:
     add_object_options(grasp)
     grasp.add_argument("--type", choices=("wrap", *GRASP_TYPES), default="wrap",
                        help="wrap: the whole hand closes on the object laid across the palm (default); "
-                            "cylindrical, claw: León et al.'s grasps with the distal phalanges (see bimanual.human.postures)")
+                            "cylindrical, claw: León et al.'s grasps with the distal phalanges "
+                            "(see bimanual.human.postures)")
     grasp.add_argument("--orientation", choices=ORIENTATIONS, default=None,
                        help="the paper's grasps: the weight along the object's axis, the hand thumb up (vertical, "
                             "the default), or across it, away from the palm (horizontal)")
