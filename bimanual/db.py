@@ -272,10 +272,9 @@ class GraspDatabase:
     # -- reading -----------------------------------------------------------------------
     def grasps(self, hand: str | None = None, object_name: str | None = None) -> list[StoredGrasp]:
         """Stored grasps, optionally of one hand and object, by id."""
-        query, arguments = "SELECT id, hand, object, object_T_hand, joints, contacts, force_closure, metrics, " \
-                           "parameters, hypothesis FROM grasps", []
         columns = ("id", "hand", "object", "object_T_hand", "joints", "contacts", "force_closure", "metrics",
                    "parameters", "hypothesis")
+        query, arguments = f"SELECT {', '.join(columns)} FROM grasps", []
         conditions = []
         if hand is not None:
             conditions.append("hand = ?")

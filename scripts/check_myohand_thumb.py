@@ -25,7 +25,8 @@ from bimanual.geometry.objects import catalogue_object  # noqa: E402
 from bimanual.human.equilibrium import GraspEquations, realizable_normal_force  # noqa: E402
 from bimanual.human.measures import human_contacts  # noqa: E402
 from bimanual.human.muscles import MusculoskeletalHand  # noqa: E402
-from bimanual.human.postures import GRASP_TYPES, POSITIONS, paper_grasp  # noqa: E402
+from bimanual.human.kinds import GRASP_TYPES, POSITIONS  # noqa: E402
+from bimanual.human.postures import paper_grasp  # noqa: E402
 
 THUMB = ("cmc_flexion_r", "cmc_abduction_r", "mp_flexion_r", "ip_flexion_r")
 

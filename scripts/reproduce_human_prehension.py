@@ -27,7 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bimanual.geometry.objects import catalogue_object  # noqa: E402
 from bimanual.human.measures import human_grasp_measures  # noqa: E402
 from bimanual.human.muscles import MusculoskeletalHand  # noqa: E402
-from bimanual.human.postures import GRASP_TYPES, ORIENTATIONS, POSITIONS, load_direction, paper_grasp  # noqa: E402
+from bimanual.human.kinds import GRASP_TYPES, ORIENTATIONS, POSITIONS  # noqa: E402
+from bimanual.human.postures import load_direction, paper_grasp  # noqa: E402
 
 MEASURES = ("Q_A1", "Q_A2", "Q_A3", "Q_B1", "Q_B2", "Q_B3", "Q_C1", "Q_C2", "Q_C3", "Q_D1", "Q_D2", "Q_E1N")
 # the paper's Table 1: each measure's range over its twelve grasps (Q_C3 and Q_E1N: 193 g, 464 g)
@@ -53,13 +54,12 @@ ASPECTS = (("restriction", "Q_A3"), ("force", "Q_C1"), ("manipulability", "Q_D2"
 def grasps(name: str) -> list[dict]:
     target = catalogue_object(name)
     hand = MusculoskeletalHand(object_mesh=target.mesh)
-    axis = np.eye(3)[int(np.argmax(target.mesh.extents))]
     rows = []
     for grasp_type in GRASP_TYPES:
         for position in POSITIONS:
             grasp = paper_grasp(hand, target, grasp_type, position)
             for orientation in ORIENTATIONS:
-                down = load_direction(grasp.world_T_object, axis, orientation, hand)
+                down = load_direction(grasp, target, orientation, hand)
                 result = human_grasp_measures(hand, grasp, target, gravity=down)
                 rows.append({"label": f"{grasp_type} {orientation} {position}", "position": position,
                              **{m: result["metrics"].get(m) for m in MEASURES}, "held": result["held"]})

@@ -48,7 +48,7 @@ def _human_grasp(args) -> int:
     else:
         orientation, position = args.orientation or "vertical", args.position or "centre"
         grasp = paper_grasp(hand, target, args.type, position)
-        down = load_direction(grasp.world_T_object, np.eye(3)[int(np.argmax(extents))], orientation, hand)
+        down = load_direction(grasp, target, orientation, hand)
         where = {"orientation": orientation, "position": position}
     result = {"object": target.name, "mass_kg": target.mass, "type": args.type, **where,
               "closed": {k: round(v, 4) for k, v in grasp.closed.items()},
@@ -76,7 +76,7 @@ def add_commands(commands) -> None:
     import argparse
 
     from bimanual.defaults import SPECIFIC_TENSION
-    from bimanual.human.postures import GRASP_TYPES, ORIENTATIONS, POSITIONS
+    from bimanual.human.kinds import GRASP_TYPES, ORIENTATIONS, POSITIONS
 
     human = commands.add_parser("human", help="the human hand (MyoSuite's MyoHand): León et al.'s measures")
     sub = human.add_subparsers(dest="human_command", required=True)

@@ -109,7 +109,7 @@ def close_hand(hand, world_T_object: np.ndarray) -> HumanGrasp:
         while active:
             # the joints still closing go on from where they are to their limit, never past it
             moving = [indices[k] for k in active]
-            touched = _close_until_touch(hand, q, moving, limit[active] - q[moving])
+            touched = close_until_touch(hand, q, moving, limit[active] - q[moving])
             if touched is None:
                 break
             # the joints that carry the touching body stop; the ones beyond it close on
@@ -123,7 +123,7 @@ def close_hand(hand, world_T_object: np.ndarray) -> HumanGrasp:
     return HumanGrasp(q, np.asarray(world_T_object, dtype=float).copy(), hand.object_contacts(q), closed)
 
 
-def _close_until_touch(hand, q: np.ndarray, joints: list[int], travel: np.ndarray) -> str | None:
+def close_until_touch(hand, q: np.ndarray, joints: list[int], travel: np.ndarray) -> str | None:
     """Move ``joints`` of q (in place) together by shares of ``travel`` (rad) until a body
     they move first touches the object (bisected to TOUCH_TOLERANCE); returns that body, or
     None when they reach the end of their travel untouched."""

@@ -43,6 +43,17 @@ def human_contacts(hand, grasp: HumanGrasp) -> list[HumanContact]:
     return [HumanContact(body, position, normal, float(gap)) for body, (position, normal, gap) in deepest.items()]
 
 
+def object_frame_contacts(grasp: HumanGrasp, contacts: list[HumanContact], target) -> ContactSet:
+    """The contacts in the object frame as hard fingers with the skin's friction, torques about
+    the object's centre of mass scaled by its radius (m)."""
+    object_T_world = np.linalg.inv(grasp.world_T_object)
+    positions = np.array([c.position for c in contacts]) @ object_T_world[:3, :3].T + object_T_world[:3, 3]
+    normals = np.array([c.normal for c in contacts]) @ object_T_world[:3, :3].T
+    return ContactSet.create(positions, normals, SKIN_FRICTION, limit_kind="magnitude",
+                             center_of_mass=target.center_of_mass, torque_scale=target.radius,
+                             links=[c.body for c in contacts])
+
+
 def equilibrium_record(hand, q: np.ndarray, contacts: list[HumanContact], forces, object_T_world: np.ndarray,
                        solution: str) -> dict:
     """What an equilibrium is made of, so that anyone can check it: each contact's force on
@@ -90,11 +101,8 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
     if len(contacts) < 2:
         raise InvalidInputError(f"the closed hand touches the object in {len(contacts)} place(s): not a grasp")
     object_T_world = np.linalg.inv(grasp.world_T_object)
-    positions = np.array([c.position for c in contacts]) @ object_T_world[:3, :3].T + object_T_world[:3, 3]
-    normals = np.array([c.normal for c in contacts]) @ object_T_world[:3, :3].T
-    contact_set = ContactSet.create(positions, normals, SKIN_FRICTION, limit_kind="magnitude",
-                                    center_of_mass=target.center_of_mass, torque_scale=target.radius,
-                                    links=[c.body for c in contacts])
+    contact_set = object_frame_contacts(grasp, contacts, target)
+    positions, normals = contact_set.positions, contact_set.normals
     points = _finger_points(hand, contacts, positions)
     metrics = contact_set_metrics(contact_set, CONE_EDGES, distance_max=target.radius, finger_points=points,
                                   fingers=len(points))
@@ -113,6 +121,10 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
     least = least_normal_forces(equations)
     fatigue = least_fatigue(equations)
     metrics["Q_C3"] = 0.0 if least is None or least.total_normal_force <= 0 else 1.0 / least.total_normal_force
+    solved = [(least, "least total normal force (Q_C3, eq. 9)"),
+              (fatigue and fatigue[0], "least fatigue (Q_E1, eq. 13)")]
+    equilibria = [equilibrium_record(hand, grasp.q, contacts, forces, object_T_world, solution)
+                  for forces, solution in solved if forces is not None]
     if fatigue is None:
         metrics["Q_E1"], metrics["Q_E1N"] = None, None
     else:
@@ -121,10 +133,7 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
     return {"metrics": metrics, "contacts": [{"body": c.body, "position": p.tolist(), "normal": n.tolist(),
                                               "gap_m": c.gap} for c, p, n in zip(contacts, positions, normals)],
             "held": least is not None,
-            "equilibria": [equilibrium_record(hand, grasp.q, contacts, forces, object_T_world, solution)
-                           for forces, solution in ((least, "least total normal force (Q_C3, eq. 9)"),
-                                                    (None if fatigue is None else fatigue[0],
-                                                     "least fatigue (Q_E1, eq. 13)")) if forces is not None],
+            "equilibria": equilibria,
             "touch_tolerance_m": TOUCH, "stop_torque": stop_torque_label(stop_torque),
             "q_d1_reference": "mid-range of each joint (MyoHand gives no relaxed posture)" if reference is None
             else "given", "specific_tension_N_per_m2": hand.specific_tension}

@@ -36,13 +36,11 @@ from pathlib import Path
 import numpy as np
 
 from bimanual.errors import InvalidInputError
-from bimanual.human.closure import DIGITS, THUMB_GRID, HumanGrasp, _close_until_touch, palm_frame
+from bimanual.human.closure import DIGITS, THUMB_GRID, HumanGrasp, close_until_touch, palm_frame
+from bimanual.human.kinds import GRASP_TYPES, ORIENTATIONS, POSITIONS
 from bimanual.human.muscles import FINGERTIPS
 from bimanual.spatial import rotation_between
 
-GRASP_TYPES = ("cylindrical", "claw")         # the paper's lateral grasp is not synthesised yet
-ORIENTATIONS = ("vertical", "horizontal")
-POSITIONS = ("centre", "extreme")
 LONG_FLEXORS = {"thumb": "FPL_r", "index": "FDP2_r", "middle": "FDP3_r", "ring": "FDP4_r", "little": "FDP5_r"}
 EXTREME_MARGIN = 0.03          # m: an extreme grasp holds the cylinder this far from its end
 GRID_STEP = 0.005              # m: the placement search's step
@@ -71,13 +69,18 @@ TYPES = {
 }
 
 
-def load_direction(world_T_object: np.ndarray, axis: np.ndarray, orientation: str, hand) -> np.ndarray:
-    """The weight's unit direction (world frame): along the object's ``axis`` (object frame)
-    when ``vertical``, towards the little finger (the hand thumb up), else away from the palm
-    across the axis (``horizontal``)."""
+def cylinder_axis(target) -> np.ndarray:
+    """The cylinder's axis (3,), object frame: the longest side of its box."""
+    return np.eye(3)[int(np.argmax(target.mesh.extents))]
+
+
+def load_direction(grasp: HumanGrasp, target, orientation: str, hand) -> np.ndarray:
+    """The weight's unit direction (world frame) on ``target`` held by ``grasp``: along the
+    cylinder's axis when ``vertical``, towards the little finger (the hand thumb up), else away
+    from the palm across the axis (``horizontal``)."""
     if orientation not in ORIENTATIONS:
         raise InvalidInputError(f"the orientation is one of {', '.join(ORIENTATIONS)}", ("orientation",))
-    world_axis = world_T_object[:3, :3] @ axis
+    world_axis = grasp.world_T_object[:3, :3] @ cylinder_axis(target)
     _, _, across, normal = palm_frame(hand)
     if orientation == "vertical":                 # thumb up: the weight towards the little finger
         return world_axis * (1.0 if world_axis @ across >= 0 else -1.0)
@@ -95,9 +98,8 @@ def paper_grasp(hand, target, grasp_type: str, position: str) -> HumanGrasp:
     if position not in POSITIONS:
         raise InvalidInputError(f"the position is one of {', '.join(POSITIONS)}", ("position",))
     kind = TYPES[grasp_type]
-    extents = np.asarray(target.mesh.extents, dtype=float)
-    axis = np.eye(3)[int(np.argmax(extents))]
-    shift = 0.0 if position == "centre" else extents[int(np.argmax(extents))] / 2 - EXTREME_MARGIN
+    axis = cylinder_axis(target)
+    shift = 0.0 if position == "centre" else float(np.max(target.mesh.extents)) / 2 - EXTREME_MARGIN
     centre, along, across, normal = palm_frame(hand)
     world_axis = {"along": along, "across": across, "normal": normal}[kind.axis]
     rotation = rotation_between(axis, world_axis)
@@ -116,21 +118,20 @@ def paper_grasp(hand, target, grasp_type: str, position: str) -> HumanGrasp:
             q = open_q.copy()
             if all(_close_digit(hand, q, digit, directions[digit], np.asarray(kind.ratios[digit]))
                    == FINGERTIPS[digit] for digit in fingers):
-                grasp = _with_thumb(hand, target, q, pose, kind, directions["thumb"])
+                grasp = _with_thumb(hand, target, q, pose, kind, directions["thumb"], thumb_bodies)
                 if grasp is not None:
                     return grasp
     raise InvalidInputError(f"no placement of {target.name} in front of the palm gives a {grasp_type} grasp "
                             f"({position}) with the distal phalanges in force closure")
 
 
-def _with_thumb(hand, target, q: np.ndarray, pose: np.ndarray, kind: GraspType,
-                directions: np.ndarray) -> HumanGrasp | None:
+def _with_thumb(hand, target, q: np.ndarray, pose: np.ndarray, kind: GraspType, directions: np.ndarray,
+                thumb_bodies: set[str]) -> HumanGrasp | None:
     """The fingers closed at q: the first thumb opening (CMC abduction and flexion on a grid)
     from which the thumb first touches with its distal phalanx and the contacts hold the
     object in force closure; None when none does."""
     flexion, abduction = hand.joint_indices(("cmc_flexion_r", "cmc_abduction_r"))
     limits = hand.joint_limits
-    thumb_bodies = hand.bodies_moved_by(hand.joint_indices(DIGITS["thumb"]))
     for a in np.linspace(*limits[abduction], THUMB_GRID):
         for f in np.linspace(*limits[flexion], THUMB_GRID):
             trial = q.copy()
@@ -174,18 +175,11 @@ def _only_distal(hand, grasp: HumanGrasp) -> bool:
 def _force_closure(hand, grasp: HumanGrasp, target) -> bool:
     """Whether the touching contacts (hard fingers, the skin's friction) hold the object in
     force closure: epsilon of GWS_S with unit forces > 0."""
-    from bimanual.grasp.contacts import ContactSet
     from bimanual.grasp.metrics import unit_epsilon_s
-    from bimanual.human.equilibrium import SKIN_FRICTION
-    from bimanual.human.measures import human_contacts
+    from bimanual.human.measures import human_contacts, object_frame_contacts
 
     contacts = human_contacts(hand, grasp)
-    object_T_world = np.linalg.inv(grasp.world_T_object)
-    positions = np.array([c.position for c in contacts]) @ object_T_world[:3, :3].T + object_T_world[:3, 3]
-    normals = np.array([c.normal for c in contacts]) @ object_T_world[:3, :3].T
-    contact_set = ContactSet.create(positions, normals, SKIN_FRICTION, center_of_mass=target.center_of_mass,
-                                    torque_scale=target.radius)
-    return len(contacts) >= 2 and unit_epsilon_s(contact_set) > 0
+    return len(contacts) >= 2 and unit_epsilon_s(object_frame_contacts(grasp, contacts, target)) > 0
 
 
 def _flexing_directions(hand, q: np.ndarray, digit: str) -> np.ndarray:
@@ -203,4 +197,4 @@ def _close_digit(hand, q: np.ndarray, digit: str, directions: np.ndarray, ratios
     limits = hand.joint_limits[indices]
     start = q[indices]
     ends = np.where(directions > 0, limits[:, 1], np.where(directions < 0, limits[:, 0], start))
-    return _close_until_touch(hand, q, indices, (ends - start) * ratios)
+    return close_until_touch(hand, q, indices, (ends - start) * ratios)

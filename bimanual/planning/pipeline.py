@@ -26,6 +26,7 @@ from bimanual.planning.shared import (
     arm_plan,
     document_object_spec,
     grasps_of_both_hands,
+    placed_at,
     resolved_inputs,
 )
 
@@ -156,13 +157,10 @@ def grasps_of_the_hands(scene: Scene, request: PlanRequest, document: PlanDocume
     """Step 1: each hand's first ``request.grasps`` stored grasps, built where the database has
     too few (none built when a gripper opens too little for the object); the hands placed at
     them and world_T_tcp of each."""
-    from bimanual.planning.pairs import PlacedHands
-
     hands = scene.hands_only()
     scene.rows = grasps_of_both_hands(hands, scene.target, request.db, request.grasps, request.seed, progress, document)
     for arm in scene.arms:
-        object_T_hands = np.array([g.object_T_hand for g in scene.rows[arm]]).reshape(-1, 4, 4)
-        scene.placed[arm] = PlacedHands.of(hands[arm], object_T_hands, [g.joints for g in scene.rows[arm]])
+        object_T_hands, scene.placed[arm] = placed_at(hands[arm], scene.rows[arm])
         scene.world_T_tcp[arm] = scene.world_T_object @ object_T_hands @ scene.hands[arm].hand_T_tcp
 
 

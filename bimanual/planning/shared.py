@@ -67,6 +67,15 @@ def hand_grasps(hands: dict, target: ObjectModel, db: str, count: int, seed: int
     return {key: by_hand[hand.spec.name] for key, hand in hands.items()}
 
 
+def placed_at(hand, grasps: list[StoredGrasp]):
+    """The grasps' object_T_hand (N, 4, 4) and the hand (a HandModel) placed at each with its
+    joints (PlacedHands, object frame)."""
+    from bimanual.planning.pairs import PlacedHands
+
+    object_T_hands = np.array([g.object_T_hand for g in grasps], dtype=float).reshape(-1, 4, 4)
+    return object_T_hands, PlacedHands.of(hand, object_T_hands, [g.joints for g in grasps])
+
+
 def grasps_of_both_hands(hands: dict, target: ObjectModel, db: str, count: int, seed: int, progress,
                          document) -> dict:
     """Both planners' step 'grasps': {key: the first ``count`` stored grasps of hands[key] (a

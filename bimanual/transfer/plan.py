@@ -70,7 +70,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
     leaves nothing raises NoPlanError with the document so far."""
     from bimanual.grasp.ray_batch import PackedSpaces, single_q_alphas
     from bimanual.planning.hands import arm_hand
-    from bimanual.planning.pairs import PlacedHands, colliding_pairs
+    from bimanual.planning.pairs import colliding_pairs
     from bimanual.planning.ranking import unified_quality
     from bimanual.planning.scene import Table, hands_touch
     from bimanual.planning.shared import (
@@ -78,6 +78,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
         arm_plan,
         document_object_spec,
         grasps_of_both_hands,
+        placed_at,
     )
     from bimanual.planning.task import hand_space, task_direction
     from bimanual.planning.verify import IKVerdict, verify_pair
@@ -117,9 +118,9 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
     # alone (Q-alpha along the weight, as the planner's), ranked by the transfer measure
     steps.begin()
     maps = {role: request.maps.get(arm) or default_map(setup, arm) for role, arm in arms.items()}
-    object_T_hands = {role: np.array([g.object_T_hand for g in rows[role]]).reshape(-1, 4, 4) for role in rows}
-    placed = {role: PlacedHands.of(hands[role].hand, object_T_hands[role], [g.joints for g in rows[role]])
-              for role in rows}
+    object_T_hands, placed = {}, {}
+    for role in rows:
+        object_T_hands[role], placed[role] = placed_at(hands[role].hand, rows[role])
     giver_tcp = world_T_object @ object_T_hands["giver"] @ hands["giver"].hand_T_tcp
     touching = hands_touch(hands["giver"].hand, world_T_object @ placed["giver"].poses, obstacles)
     direction, magnitude = task_direction(world_T_object, weight_wrench(target.mass), target.radius)
