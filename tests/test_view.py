@@ -5,6 +5,7 @@ import json
 import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -55,8 +56,11 @@ def _check_picture(image: np.ndarray) -> None:
 def test_a_plan_is_rendered_in_headless_chromium_with_its_nodes(tmp_path):
     from bimanual.view.server import Viewer, show_plan
 
+    import tempfile
+
     setup = robot_setup("two_pandas")
     document = _plan_document(setup)
+    browser_folders = set(Path(tempfile.gettempdir()).glob("org.chromium.Chromium.*"))
     viewer = Viewer(port=free_port())
     try:
         show_plan(viewer, document, None)
@@ -64,6 +68,7 @@ def test_a_plan_is_rendered_in_headless_chromium_with_its_nodes(tmp_path):
         names = set(viewer.nodes)
     finally:
         viewer.stop()
+    assert set(Path(tempfile.gettempdir()).glob("org.chromium.Chromium.*")) <= browser_folders   # none left behind
     _check_picture(image)
     assert (tmp_path / "plan.png").stat().st_size > 1000
     for prefix in ("/plan/robot/", "/plan/hands/left/", "/plan/hands/right/", "/plan/contacts/left/",

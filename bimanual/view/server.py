@@ -85,7 +85,8 @@ class Viewer:
             process = subprocess.Popen(
                 [browser, "--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
                  "--enable-unsafe-swiftshader", f"--user-data-dir={profile}", f"--window-size={width},{height}",
-                 self.url], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+                 self.url], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                env={**os.environ, "TMPDIR": profile})          # its singleton socket folder goes with the profile
             try:
                 client = self._new_client(before, timeout)
                 client.camera.position = self.server.initial_camera.position
