@@ -41,9 +41,11 @@ def exit_with_parent(parent_pid: int) -> None:
 
 
 @contextmanager
-def batch_results(setup, arguments: tuple, run, batches: list, workers: int, what: str, cluster=None):
+def batch_results(setup, arguments: tuple, run, batches: list, workers: int, what: str, cluster=None,
+                  apart: bool = False):
     """The results of ``run(batch)`` for each batch, in order: in this process after
-    ``setup(*arguments)`` when ``workers`` is 1, else from a pool of spawned processes that
+    ``setup(*arguments)`` when ``workers`` is 1 (and not ``apart``: this process has other work
+    on its threads), else from a pool of spawned processes that
     each run ``setup(*arguments, parent pid)`` once (and so end with this process, see
     :func:`exit_with_parent`); with a ``cluster`` (bimanual.cluster.RayCluster) from its Ray
     tasks, each worker running ``setup(*arguments)`` once. A worker that dies is a
@@ -62,7 +64,7 @@ def batch_results(setup, arguments: tuple, run, batches: list, workers: int, wha
             results.close()
         return
     pool = None
-    if workers == 1:
+    if workers == 1 and not apart:
         setup(*arguments)
         results = map(run, batches)
     else:

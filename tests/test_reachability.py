@@ -410,7 +410,7 @@ def test_the_sphere_cover_misses_no_collision_fcl_sees(name):
     truth = np.zeros(len(q), dtype=bool)
     for n in range(len(q)):
         exact.place(q[n])
-        truth[n] = any(exact.pair_collides(pair) for pair in setup.collision_pairs)
+        truth[n] = any(exact.pair_collides(pair) for pair in setup.map_collision_pairs("left"))
     assert truth.any() and not (truth & ~ours).any()          # no collision missed
     assert np.mean(ours & ~truth) < 0.25                      # conservative, not absurdly so
     assert len(kept) > 0.9 * len(cover.pairs)
@@ -771,6 +771,44 @@ def test_a_damaged_cached_default_map_is_built_again(monkeypatch, capsys):
     assert len(list(path.parent.glob(f"{path.name}.*.columns.npz"))) == 1
     loaded = ReachabilityMap.load(path)
     np.testing.assert_array_equal(BinColumns.of(loaded).to_reached(), loaded.reached)
+
+
+@pytest.mark.slow
+def test_twin_arms_share_one_default_map_moved_to_each_base(monkeypatch, tmp_path):
+    """The two Pandas are twins: the right arm's default map is the left's moved by the bases'
+    offset, built once. Against a map of the right arm built on its own (same seed, samples and
+    bins): the same grid and the same cells. Baxter's mirror-image arms are no twins."""
+    from bimanual.kinematics.robots import robot_setup
+    from bimanual.reachability import defaults
+    from bimanual.reachability.columns import BinColumns
+    from bimanual.reachability.twins import twin_of
+
+    small = {**defaults.default_spec(), "voxel": 0.2, "directions": 10, "rolls": 4, "samples": 20_000}
+    monkeypatch.setattr(defaults, "default_spec", lambda: small)
+    from bimanual.reachability import build as build_module
+
+    builds, real_build = [], build_module.build_map
+    monkeypatch.setattr(build_module, "build_map", lambda *a, **k: builds.append(a[1]) or real_build(*a, **k))
+    setup = robot_setup("two_pandas")
+    # a map filters its own robot's pairs; the other Panda's (checked by the IK step) are not its
+    own = [pair for pair in setup.collision_pairs if pair[0] == pair[2] == "left_panda"]
+    assert setup.map_collision_pairs("left") == own and len(own) < len(setup.collision_pairs) - 200
+    assert twin_of(setup, "right") == "left" and twin_of(setup, "left") is None
+    assert twin_of(robot_setup("baxter"), "right") is None
+    right = defaults.default_map("two_pandas", "right")
+    assert builds == ["left"]                                   # the right arm's map was not built
+    left = defaults.default_map("two_pandas", "left")
+    offset = setup.instances["right_panda"].world_T_base[:3, 3] - setup.instances["left_panda"].world_T_base[:3, 3]
+    np.testing.assert_allclose(right.grid.lower - left.grid.lower, offset, atol=1e-12)
+    on_its_own = real_build("two_pandas", "right", tmp_path / "right.h5", voxel=0.2, directions=10, rolls=4,
+                            samples=20_000)
+    np.testing.assert_allclose(on_its_own.grid.lower, right.grid.lower, atol=1e-9)
+    assert on_its_own.grid.shape == right.grid.shape and on_its_own.reached_cells() > 1000
+    np.testing.assert_array_equal(on_its_own.reached, right.reached)
+    path = defaults.default_map_path(setup, "right")
+    loaded = ReachabilityMap.load(path)
+    assert loaded.identity.robot == "two_pandas" and loaded.identity.arm == "right"
+    np.testing.assert_array_equal(BinColumns.of(loaded).to_reached(), loaded.reached)   # its columns, beside it
 
 
 @pytest.mark.slow

@@ -145,6 +145,14 @@ class RobotSetup:
                     q[robot][model.joints[model.getJointId(joint)].idx_q] = float(value)
         return q
 
+    def map_collision_pairs(self, arm_name: str) -> list[tuple[str, int, str, int]]:
+        """The setup's self-collision pairs that an arm's reachability map filters: those
+        within the arm's own robot. Another robot of the setup moves (it holds the object too),
+        so its bodies at their reference posture are no obstacle to the map; arm against arm
+        is checked by the planners' IK step."""
+        robot = self.arm(arm_name).robot
+        return [pair for pair in self.collision_pairs if pair[0] == pair[2] == robot]
+
     @cached_property
     def arm_against_arm_pairs(self) -> list[tuple[str, int, str, int]]:
         """Every pair of collision bodies, one moved by each of two arms (their links and

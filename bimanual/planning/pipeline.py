@@ -77,8 +77,8 @@ class Scene:
     """What every step of one plan reads: the setup, the object and world_T_object (4x4), the
     arms ("left", "right") with their mounted hands, the grasps of each hand (stored grasps,
     database order) and their hands placed at them (object frame), world_T_tcp of each grasp
-    ((N, 4, 4) per arm), the arms' maps, the table and the obstacles (python-fcl bodies,
-    world frame)."""
+    ((N, 4, 4) per arm), the arms' maps, each grasp's packed wrench space and Q-alpha alone
+    (N), the table and the obstacles (python-fcl bodies, world frame)."""
 
     setup: RobotSetup
     target: ObjectModel
@@ -88,6 +88,8 @@ class Scene:
     placed: dict = field(default_factory=dict)
     world_T_tcp: dict = field(default_factory=dict)
     maps: dict = field(default_factory=dict)
+    packed: dict = field(default_factory=dict)
+    alone: dict = field(default_factory=dict)
     table: object = None
     obstacles: list = field(default_factory=list)
     arms: tuple = ("left", "right")
@@ -100,11 +102,15 @@ class Scene:
 def plan(request: PlanRequest, progress=None) -> PlanDocument:
     """The plan document (bimanual.planning.documents.PlanDocument), step by step; a step that
     leaves no pair raises NoPlanError with the document so far."""
+    from bimanual.reachability.defaults import DefaultMapsAhead
+
     scene, direction, document = checked_request(request)
     steps = Steps(document)
-    grasps_of_the_hands(scene, request, document, progress)                   # 1
-    free = pairs_whose_hands_do_not_collide(scene, request.db, steps)        # 2
-    reach, reachable = pairs_both_arms_reach(scene, request.maps, free, steps)  # 3
+    with DefaultMapsAhead(scene.setup, [arm for arm in scene.arms if arm not in request.maps]) as maps_ahead:
+        grasps_of_the_hands(scene, request, document, progress, maps_ahead)                 # 1
+        free = pairs_whose_hands_do_not_collide(scene, request.db, steps)                  # 2
+        each_hand_alone(scene, direction)               # step 5's part that needs no map, while they build
+        reach, reachable = pairs_both_arms_reach(scene, request.maps, free, steps, maps_ahead)  # 3
     kept = pairs_clear_of_the_table(scene, request.obstacles, reachable, steps)  # 4
     pairs, qualities = task_qualities(scene, kept, direction, steps)          # 5
     strong = quality_filter(qualities, document.required, steps)              # 6
@@ -153,12 +159,13 @@ def checked_request(request: PlanRequest) -> tuple[Scene, np.ndarray, PlanDocume
     return Scene(setup, target, world_T_object, hands), direction, document
 
 
-def grasps_of_the_hands(scene: Scene, request: PlanRequest, document: PlanDocument, progress) -> None:
+def grasps_of_the_hands(scene: Scene, request: PlanRequest, document: PlanDocument, progress, maps_ahead) -> None:
     """Step 1: each hand's first ``request.grasps`` stored grasps, built where the database has
-    too few (none built when a gripper opens too little for the object); the hands placed at
-    them and world_T_tcp of each."""
+    too few (none built when a gripper opens too little for the object) while ``maps_ahead``
+    (DefaultMapsAhead) loads the default maps; the hands placed at them and world_T_tcp of each."""
     hands = scene.hands_only()
-    scene.rows = grasps_of_both_hands(hands, scene.target, request.db, request.grasps, request.seed, progress, document)
+    scene.rows = grasps_of_both_hands(hands, scene.target, request.db, request.grasps, request.seed, progress, document,
+                                      maps_ahead)
     for arm in scene.arms:
         object_T_hands, scene.placed[arm] = placed_at(hands[arm], scene.rows[arm])
         scene.world_T_tcp[arm] = scene.world_T_object @ object_T_hands @ scene.hands[arm].hand_T_tcp
@@ -183,13 +190,12 @@ def pairs_whose_hands_do_not_collide(scene: Scene, db: str, steps: Steps) -> np.
     return free
 
 
-def pairs_both_arms_reach(scene: Scene, maps: dict, free: np.ndarray, steps: Steps) -> tuple[dict, np.ndarray]:
-    """Step 3: each arm's map answer at its grasps' TCPs ({arm: MapAnswer}; the default maps
-    where ``maps`` gives none) and the (L, R) pairs both arms reach."""
-    from bimanual.reachability.defaults import default_map
-
+def pairs_both_arms_reach(scene: Scene, maps: dict, free: np.ndarray, steps: Steps,
+                          maps_ahead) -> tuple[dict, np.ndarray]:
+    """Step 3: each arm's map answer at its grasps' TCPs ({arm: MapAnswer}; the default maps of
+    ``maps_ahead`` where ``maps`` gives none) and the (L, R) pairs both arms reach."""
     steps.begin()
-    scene.maps = {arm: maps.get(arm) or default_map(scene.setup, arm) for arm in scene.arms}
+    scene.maps = {arm: maps.get(arm) or maps_ahead.get(arm) for arm in scene.arms}
     reach = {arm: scene.maps[arm].query(scene.world_T_tcp[arm]) for arm in scene.arms}
     reachable = free & reach["left"].reachable[:, None] & reach["right"].reachable[None, :]
     steps.end("reachability", free.sum(), reachable.sum())
@@ -210,26 +216,37 @@ def pairs_clear_of_the_table(scene: Scene, obstacles: list, reachable: np.ndarra
     return kept
 
 
+def each_hand_alone(scene: Scene, direction: np.ndarray) -> None:
+    """The part of step 5 that needs no map: each grasp's wrench space (packed for ray
+    shooting, ``scene.packed``) and its Q-alpha alone along the task wrench (``scene.alone``,
+    (N,) per arm, N). The plan runs it while the default maps load or build, and with it the
+    pair kernel's first call (its compilation, on a fresh install)."""
+    from bimanual.grasp.ray_batch import PackedSpaces, pair_q_alphas, single_q_alphas
+    from bimanual.planning.task import hand_space
+
+    target, rows = scene.target, scene.rows
+    for arm in scene.arms:
+        if rows[arm] is rows["left"] and "left" in scene.packed:       # one hand on both arms: packed once
+            scene.packed[arm], scene.alone[arm] = scene.packed["left"], scene.alone["left"]
+            continue
+        scene.packed[arm] = PackedSpaces.of([hand_space(actuated_contacts(grasp, target.friction,
+                                                                          target.center_of_mass, target.radius))
+                                             for grasp in rows[arm]])
+        scene.alone[arm] = single_q_alphas(scene.packed[arm], np.arange(len(rows[arm])), direction)
+    pair_q_alphas(scene.packed["left"], scene.packed["right"], np.zeros((1, 2), dtype=np.int64), direction)
+
+
 def task_qualities(scene: Scene, kept: np.ndarray, direction: np.ndarray, steps: Steps) -> tuple[np.ndarray, list]:
     """Step 5: the kept pairs (P, 2) of grasp indices and their Q-alpha along the task wrench
-    (PairQuality: both hands with block actuation, and each alone; N)."""
-    from bimanual.grasp.ray_batch import PackedSpaces, pair_q_alphas, single_q_alphas
-    from bimanual.planning.task import PairQuality, hand_space
+    (PairQuality: both hands with block actuation, and each alone (each_hand_alone); N)."""
+    from bimanual.grasp.ray_batch import pair_q_alphas
+    from bimanual.planning.task import PairQuality
 
     steps.begin()
-    target, rows = scene.target, scene.rows
     pairs = np.argwhere(kept)
-    packed, alone = {}, {}
-    for arm, column in (("left", 0), ("right", 1)):
-        if rows[arm] is rows["left"] and "left" in packed:       # one hand on both arms: packed once
-            packed[arm] = packed["left"]
-        else:
-            packed[arm] = PackedSpaces.of([hand_space(actuated_contacts(grasp, target.friction, target.center_of_mass,
-                                                                        target.radius)) for grasp in rows[arm]])
-        used = np.unique(pairs[:, column])
-        alone[arm] = dict(zip(used, single_q_alphas(packed[arm], used, direction)))
-    both = pair_q_alphas(packed["left"], packed["right"], pairs, direction)
-    qualities = [PairQuality(float(q), alone["left"][i], alone["right"][j]) for q, (i, j) in zip(both, pairs)]
+    both = pair_q_alphas(scene.packed["left"], scene.packed["right"], pairs, direction)
+    left, right = scene.alone["left"], scene.alone["right"]
+    qualities = [PairQuality(float(q), float(left[i]), float(right[j])) for q, (i, j) in zip(both, pairs)]
     steps.end("task quality", len(pairs), len(pairs))
     return pairs, qualities
 

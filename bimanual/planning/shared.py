@@ -52,16 +52,19 @@ def actuated_contacts(grasp: StoredGrasp, friction: float, center_of_mass, torqu
                              edge_limits=None if any(e is None for e in edges) else np.array(edges, dtype=float))
 
 
-def hand_grasps(hands: dict, target: ObjectModel, db: str, count: int, seed: int = 0, progress=None) -> dict:
+def hand_grasps(hands: dict, target: ObjectModel, db: str, count: int, seed: int = 0, progress=None,
+                one_worker: bool = False) -> dict:
     """{key: the first ``count`` stored grasps of hands[key] (a HandModel) on the object}, each
-    hand's built into the database first where it has too few (once per hand)."""
+    hand's built into the database first where it has too few (once per hand; on every core,
+    or with ``one_worker`` in one worker process beside this one's other work)."""
     from bimanual.db import GraspDatabase
     from bimanual.synthesis.build import build_grasps
 
     by_hand = {}
     for hand in hands.values():
         if hand.spec.name not in by_hand:
-            build_grasps(hand.spec.data, target, db, count, seed=seed, progress=progress)
+            build_grasps(hand.spec.data, target, db, count, seed=seed, progress=progress,
+                         workers=1 if one_worker else None, apart=one_worker)
             with GraspDatabase(db, create=False) as database:
                 by_hand[hand.spec.name] = database.grasps(hand.spec.name, target.name)[:count]
     return {key: by_hand[hand.spec.name] for key, hand in hands.items()}
@@ -77,12 +80,17 @@ def placed_at(hand, grasps: list[StoredGrasp]):
 
 
 def grasps_of_both_hands(hands: dict, target: ObjectModel, db: str, count: int, seed: int, progress,
-                         document) -> dict:
+                         document, maps_ahead=None) -> dict:
     """Both planners' step 'grasps': {key: the first ``count`` stored grasps of hands[key] (a
     HandModel)}, built where the database has too few; NoPlanError (exit 3) before anything is
-    built when a gripper opens too little for the object, and after, when a hand has none."""
+    built when a gripper opens too little for the object, and after, when a hand has none.
+    ``maps_ahead`` (a DefaultMapsAhead) is started once the request has passed the refusal, so
+    that the default maps are built while the grasps are."""
     refuse_grippers_too_small(hands, target, document)
-    rows = hand_grasps(hands, target, db, count, seed, progress)
+    if maps_ahead is not None:
+        maps_ahead.start()
+    beside_a_map_build = maps_ahead is not None and maps_ahead.building    # it takes every core
+    rows = hand_grasps(hands, target, db, count, seed, progress, beside_a_map_build)
     refuse_hands_without_grasps(rows, hands, target.name, document)
     return rows
 

@@ -70,6 +70,11 @@ def workspace_grid(chain: ArmChain, voxel: float, seed: int = 0, probes: int = 2
     return VoxelGrid.covering(positions.min(axis=0) - voxel, positions.max(axis=0) + voxel, voxel)
 
 
+class BuildStopped(Exception):
+    """A build asked to stop (its ``stop`` event set) before its end; its file holds the last
+    checkpoint, from which the same build resumes."""
+
+
 class MapPlanError(MapFileError):
     """An existing map file was built with another plan (resolution, filtering, batches)."""
 
@@ -80,7 +85,7 @@ def build_map(robot, arm: str, output: str | Path, voxel: float = MAP_VOXEL, dir
               self_collision: bool = True, explore: float = 0.9,
               step: float = 0.3, frontier_size: int = 200_000, plain_batches: int = MAP_PLAIN_BATCHES,
               skip_after: int = MAP_SKIP_AFTER, progress=None, on_batch=None, restart_other_plan: bool = False,
-              cluster=None) -> ReachabilityMap:
+              cluster=None, stop=None) -> ReachabilityMap:
     """Build (or resume) the map of one arm of ``robot`` (a RobotSetup, or a bundled setup's
     name) into ``output`` (HDF5); returns the map.
 
@@ -94,7 +99,8 @@ def build_map(robot, arm: str, output: str | Path, voxel: float = MAP_VOXEL, dir
     existing ``output`` of another plan raises MapPlanError, or, with ``restart_other_plan``
     (for caches), is built again from nothing. With a ``cluster`` (bimanual.cluster.RayCluster)
     each batch's cells are found by its workers (see bimanual.reachability.distributed); the map
-    is the same bit for bit."""
+    is the same bit for bit. ``stop`` (a threading.Event), once set, ends the build before its next
+    batch (BuildStopped)."""
     import numba
 
     from bimanual.kinematics.robots import RobotSetup, robot_setup
@@ -175,6 +181,8 @@ def build_map(robot, arm: str, output: str | Path, voxel: float = MAP_VOXEL, dir
         batch = done
         saved = time.monotonic()
         while True:
+            if stop is not None and stop.is_set():
+                raise BuildStopped(f"the build of {output} was stopped")
             sampler, size = batch_plan(batch)
             q = configurations(chain, seed, batch, size, frontier, explore, step)
             if on_batch is not None:

@@ -17,6 +17,7 @@ Fused results are dense: (nx, ny, W) uint64 per bin, the same columns with every
 
 from __future__ import annotations
 
+import os
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,9 +75,16 @@ class BinColumns:
 
     @classmethod
     def of(cls, reachability) -> "BinColumns":
-        """The columns of a map (ReachabilityMap). A map read from a file (``source``) keeps
-        its columns beside it, ``<file>.<size>-<mtime>.columns.npz``, so that later uses read
-        them instead of transposing the bits again."""
+        """The columns of a map (ReachabilityMap), made once per map object (kept as its
+        ``columns``). A map read from a file (``source``) keeps its columns beside it,
+        ``<file>.<size>-<mtime>.columns.npz``, so that later uses read them instead of
+        transposing the bits again."""
+        if reachability.columns is None:
+            reachability.columns = cls._of(reachability)
+        return reachability.columns
+
+    @classmethod
+    def _of(cls, reachability) -> "BinColumns":
         nx, ny, nz = (int(v) for v in reachability.grid.shape)
         bins = reachability.bins.count
         source = reachability.source
@@ -93,6 +101,19 @@ class BinColumns:
         if cache is not None:
             _write_cache(cache, Path(source), columns)
         return columns
+
+    def store_beside(self, source: Path, written: Path | None = None) -> None:
+        """Keep these columns beside the map file ``source`` whose bits they are (where
+        BinColumns.of reads them); ``written``: the map file they were already stored beside
+        (linked, not written again, where the file system allows)."""
+        cache = _cache_path(source)
+        if written is not None and _cache_path(written).exists():
+            try:
+                os.link(_cache_path(written), cache)
+                return
+            except OSError:
+                pass
+        _write_cache(cache, source, self)
 
     @classmethod
     def transposed(cls, reached: np.ndarray, shape: tuple[int, int, int], bins: int) -> "BinColumns":

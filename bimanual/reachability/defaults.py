@@ -32,11 +32,11 @@ def default_map_path(setup, arm: str) -> Path:
     return cache_folder() / f"{setup.cache_key}_{arm}_{spec['voxel']}m_{spec['directions']}x{spec['rolls']}.h5"
 
 
-def default_map(setup, arm: str) -> ReachabilityMap:
+def default_map(setup, arm: str, stop=None) -> ReachabilityMap:
     """The default map of an arm of ``setup`` (a RobotSetup, or a bundled setup's name),
     building (or finishing) it in the cache when needed. Two commands that need the same
     missing map do not both build it: the second waits for the first's (a lock beside the map)
-    and then reads it."""
+    and then reads it. ``stop`` (a threading.Event) ends a build early: see build_map."""
     import fcntl
 
     from bimanual.kinematics.robots import RobotSetup, robot_setup
@@ -57,7 +57,7 @@ def default_map(setup, arm: str) -> ReachabilityMap:
                   file=sys.stderr)
             fcntl.flock(lock, fcntl.LOCK_EX)
         ready = _cached_default(setup, arm, path)             # built while we waited
-        return ready if ready is not None else _build_default(setup, arm, path, default_spec())
+        return ready if ready is not None else _build_default(setup, arm, path, default_spec(), stop)
 
 
 def _cached_default(setup, arm: str, path) -> ReachabilityMap | None:
@@ -79,7 +79,12 @@ def _cached_default(setup, arm: str, path) -> ReachabilityMap | None:
     return cached if cached.samples >= spec["samples"] or converged(cached.coverage) else None
 
 
-def _build_default(setup, arm: str, path, spec: dict) -> ReachabilityMap:
+def _build_default(setup, arm: str, path, spec: dict, stop=None) -> ReachabilityMap:
+    from bimanual.reachability.twins import twin_of
+
+    twin = twin_of(setup, arm)
+    if twin is not None:
+        return _moved_default(setup, arm, path, twin, stop)
     from bimanual.defaults import MAP_BATCH_SIZE
     from bimanual.progress import Progress
     from bimanual.reachability.build import build_map
@@ -87,10 +92,90 @@ def _build_default(setup, arm: str, path, spec: dict) -> ReachabilityMap:
     with Progress(-(-spec["samples"] // MAP_BATCH_SIZE), f"building the default map of {setup.name} {arm} (once)") \
             as bar:
         built = build_map(setup, arm, path, voxel=spec["voxel"], directions=spec["directions"], rolls=spec["rolls"],
-                          samples=spec["samples"], progress=bar, restart_other_plan=True)   # it is only a cache
+                          samples=spec["samples"], progress=bar, restart_other_plan=True, stop=stop)   # only a cache
     # the compact columns of fusion written now, beside the map, not by the next plan
     from bimanual.reachability.columns import BinColumns
 
     built.source = Path(path)                     # the build's last act was to save these bits there
     BinColumns.of(built)
     return built
+
+
+def _moved_default(setup, arm: str, path, twin: str, stop=None) -> ReachabilityMap:
+    """The default map of an arm that is a twin of an earlier one (bimanual.reachability.twins):
+    the twin's default map (built when missing), moved to this arm's base, and its compact
+    columns of fusion, which a move does not change, written beside it."""
+    import sys
+
+    from bimanual.reachability.columns import BinColumns
+    from bimanual.reachability.twins import moved_map
+
+    source = default_map(setup, twin, stop)
+    moved = moved_map(source, setup, arm)
+    offset = moved.grid.lower - source.grid.lower
+    print(f"bimanual: the default map of {setup.name} {arm} is its twin {twin}'s, moved by "
+          f"({offset[0]:.3f}, {offset[1]:.3f}, {offset[2]:.3f}) m", file=sys.stderr)
+    moved.save_as_copy(source.source, path)
+    moved.source = Path(path)
+    moved.columns = BinColumns.of(source)
+    moved.columns.store_beside(moved.source, source.source)
+    return moved
+
+
+class DefaultMapsAhead:
+    """The default maps of some arms of a setup (a RobotSetup), loaded or built on a thread of
+    this process while the caller does other work (a planner's grasps, whose workers are other
+    processes): the builds' kernels release the GIL, so the first plan on a fresh machine pays
+    the longer of the two, not their sum. ``get(arm)`` waits for them; leaving the with-block
+    stops a build that is no longer wanted before its next batch (its last checkpoint stays in
+    the cache, and the next command resumes it)."""
+
+    def __init__(self, setup, arms):
+        import threading
+
+        self.setup, self.arms = setup, list(arms)
+        self._maps: dict = {}
+        self._error: BaseException | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._load, name="default-maps", daemon=True)
+
+    def start(self) -> None:
+        """Begin loading (or building) the maps; once."""
+        if self.arms and self._thread.ident is None:
+            self._thread.start()
+
+    @property
+    def building(self) -> bool:
+        """Whether a map is being built (not only read) on the thread now: it then takes
+        every core, and the caller's own work had best take one."""
+        return self._thread.is_alive() and any(
+            not default_map_path(self.setup, arm).exists() for arm in self.arms if arm not in self._maps)
+
+    def _load(self) -> None:
+        from bimanual.reachability.build import BuildStopped
+
+        try:
+            for arm in self.arms:
+                self._maps[arm] = default_map(self.setup, arm, self._stop)
+        except BuildStopped:
+            pass
+        except BaseException as error:          # noqa: BLE001  -- raised where the map is wanted
+            self._error = error
+
+    def get(self, arm: str) -> ReachabilityMap:
+        """The default map of ``arm``: the thread's, once it is done (its error raised here)."""
+        if self._thread.ident is not None:
+            self._thread.join()
+        if arm in self._maps:
+            return self._maps[arm]
+        if self._error is not None:
+            raise self._error
+        return default_map(self.setup, arm)
+
+    def __enter__(self) -> "DefaultMapsAhead":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        if self._thread.ident is not None:
+            self._thread.join()

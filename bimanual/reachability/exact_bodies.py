@@ -40,9 +40,10 @@ class ExactBodies:
                 self.bodies[(name, number)].move(instance.world_T_base @ placement.homogeneous)
 
     def collides(self, q_arm: np.ndarray) -> bool:
-        """Whether the arm at q_arm (rad) hits the robot: any of the setup's pairs, by FCL."""
+        """Whether the arm at q_arm (rad) hits its own robot: any of the pairs its map filters
+        (RobotSetup.map_collision_pairs), by FCL."""
         self.place(q_arm)
-        return any(self.pair_collides(pair) for pair in self.setup.collision_pairs)
+        return any(self.pair_collides(pair) for pair in self.setup.map_collision_pairs(self.arm_name))
 
     def colliding_pairs(self, q_arms: dict[str, np.ndarray], hand_joints: dict[str, dict[str, float]] | None = None,
                         arm_against_arm: bool = False) -> list[tuple[str, int, str, int]]:

@@ -73,6 +73,7 @@ class ReachabilityMap:
     skip_after: int = 0                   # keys skipped after this many self-colliding samples (0: never)
     collided: np.ndarray | None = None    # (voxels * directions,) uint8 such samples per key (a build's state)
     source: Path | None = field(default=None, repr=False)   # the file whose bits these are (None once changed)
+    columns: object = field(default=None, repr=False, compare=False)   # its BinColumns, once made (fusion)
 
     @classmethod
     def empty(cls, identity: MapIdentity, grid: VoxelGrid, bins: OrientationBins) -> "ReachabilityMap":
@@ -93,9 +94,10 @@ class ReachabilityMap:
         return self._index
 
     def forget_index(self) -> None:
-        """Drop the cached reachability index (the bits were changed, and no longer are the
-        file's they were read from)."""
+        """Drop the cached reachability index and compact columns (the bits were changed, and
+        no longer are the file's they were read from)."""
         self._index = None
+        self.columns = None
         self.source = None
 
     def read_bits(self) -> np.ndarray:
@@ -138,30 +140,48 @@ class ReachabilityMap:
 
         path = Path(path)
         with atomic_output(path) as partial, h5py.File(partial, "w") as f:
-            f.attrs["format"] = FORMAT
-            f.attrs["format_version"] = FORMAT_VERSION
-            identity = self.identity
-            for name in ("robot", "arm", "urdf", "urdf_sha256", "tcp_frame"):
-                f.attrs[name] = getattr(identity, name)
-            f.attrs["joints"] = np.array(identity.joints, dtype=h5py.string_dtype())
-            f.attrs["fixed_joint_names"] = np.array(list(identity.fixed_joints), dtype=h5py.string_dtype())
-            f.attrs["fixed_joint_values"] = np.array(list(identity.fixed_joints.values()), dtype=float)
-            f.attrs["world_T_base"] = identity.world_T_base
-            f.attrs["grid_lower"] = self.grid.lower
-            f.attrs["voxel"] = self.grid.voxel
-            f.attrs["grid_shape"] = np.array(self.grid.shape)
-            f.attrs["directions"] = self.bins.directions
-            f.attrs["rolls"] = self.bins.rolls
-            f.attrs["samples"] = self.samples
-            f.attrs["self_collision"] = bool(self.self_collision)
+            self._write_attributes(f)
             f.create_dataset("reached", data=self.reached, compression="gzip", compression_opts=4,
                              chunks=(min(4096, len(self.reached)), self.reached.shape[1]))
             f["coverage"] = np.array(self.coverage, dtype=np.int64).reshape(-1, 2)
             if self.frontier is not None:
                 f["frontier"] = np.asarray(self.frontier, dtype=np.float64)
-            f.attrs["skip_after"] = int(self.skip_after)
             if self.collided is not None:
                 f.create_dataset("collided", data=self.collided, compression="gzip", compression_opts=4)
+
+    def save_as_copy(self, original: str | Path, path: str | Path) -> None:
+        """Write this map, whose bits and build state are those of the map file ``original``
+        (a twin arm's, see bimanual.reachability.twins), as a copy of that file with this map's
+        attributes (its identity and grid corner): the bits are not compressed again."""
+        import shutil
+
+        import h5py
+
+        with atomic_output(Path(path)) as partial:
+            shutil.copyfile(original, partial)
+            with h5py.File(partial, "r+") as f:
+                self._write_attributes(f)
+
+    def _write_attributes(self, f) -> None:
+        import h5py
+
+        f.attrs["format"] = FORMAT
+        f.attrs["format_version"] = FORMAT_VERSION
+        identity = self.identity
+        for name in ("robot", "arm", "urdf", "urdf_sha256", "tcp_frame"):
+            f.attrs[name] = getattr(identity, name)
+        f.attrs["joints"] = np.array(identity.joints, dtype=h5py.string_dtype())
+        f.attrs["fixed_joint_names"] = np.array(list(identity.fixed_joints), dtype=h5py.string_dtype())
+        f.attrs["fixed_joint_values"] = np.array(list(identity.fixed_joints.values()), dtype=float)
+        f.attrs["world_T_base"] = identity.world_T_base
+        f.attrs["grid_lower"] = self.grid.lower
+        f.attrs["voxel"] = self.grid.voxel
+        f.attrs["grid_shape"] = np.array(self.grid.shape)
+        f.attrs["directions"] = self.bins.directions
+        f.attrs["rolls"] = self.bins.rolls
+        f.attrs["samples"] = self.samples
+        f.attrs["self_collision"] = bool(self.self_collision)
+        f.attrs["skip_after"] = int(self.skip_after)
 
     @classmethod
     def load(cls, path: str | Path, expected: MapIdentity | None = None, lazy: bool = False) -> "ReachabilityMap":
@@ -269,6 +289,7 @@ def _reached(self) -> np.ndarray:
 
 def _set_reached(self, bits) -> None:
     self.__dict__["_reached"] = bits
+    self.__dict__["columns"] = None           # made of the bits before
 
 
 # The bits, read from the map's file on first use when it was loaded lazily: a property set

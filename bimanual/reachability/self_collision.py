@@ -1,12 +1,13 @@
 """Self-collision of sampled arm configurations, fast enough for map building.
 
-Every collision body of the setup (pinocchio's collision model, the meshes and primitives of
-the URDF) is covered by spheres: points sampled on its surface are grouped by cells of
+Every collision body of the arm's robot (pinocchio's collision model, the meshes and primitives
+of the URDF; another robot of the setup moves, so it is no obstacle to the map: see
+RobotSetup.map_collision_pairs) is covered by spheres: points sampled on its surface are grouped by cells of
 ``cell`` metres, and each group becomes a sphere around its points grown by ``margin``. The
 cover is conservative (it holds the body's surface up to the sampling), so it may report a
 collision FCL would not (a false positive, a sample dropped) but rarely misses one. Bodies
 moved by the arm follow its joint frames; all others stay at the reference posture. A
-configuration collides when any of the setup's self-collision pairs (SRDF, or the setup's own
+configuration collides when any of the robot's self-collision pairs (SRDF, or the setup's own
 rules) that involves a moving body has two overlapping spheres: a bounding-sphere test per
 pair first, then the spheres, in one compiled loop (:mod:`bimanual.reachability.sphere_tests`).
 """
@@ -99,7 +100,7 @@ def sphere_cover(setup, arm_name: str, cell: float = 0.05, margin: float = 0.01,
 
 
 def _cover(setup, arm_name: str, cell: float, margin: float, fine: frozenset):
-    """The SphereCover of every pair of the setup's with a moving body (``fine`` bodies by
+    """The SphereCover of every pair of the arm's robot with a moving body (``fine`` bodies by
     index covered finer), and those pairs as the setup names them."""
     import pinocchio as pin
 
@@ -107,27 +108,27 @@ def _cover(setup, arm_name: str, cell: float, margin: float, fine: frozenset):
 
     arm = setup.arm(arm_name)
     bodies, index_of = [], {}
-    for name, instance in setup.instances.items():
-        model, data = instance.model, instance.model.createData()
-        pin.forwardKinematics(model, data, instance.reference)
-        arm_ids = [model.getJointId(j) for j in arm.joints] if name == arm.robot else []
-        for number, item in enumerate(instance.collision_model.geometryObjects):
-            joint, ancestor = item.parentJoint, -1
-            while joint > 0 and ancestor < 0:
-                if joint in arm_ids:
-                    ancestor = arm_ids.index(joint)
-                joint = model.parents[joint]
-            parent_pose = data.oMi[item.parentJoint].homogeneous @ item.placement.homogeneous
-            if ancestor >= 0:
-                transform = np.linalg.inv(data.oMi[arm_ids[ancestor]].homogeneous) @ parent_pose
-            else:
-                transform = instance.world_T_base @ parent_pose
-            mesh = pinocchio_geometry_mesh(item.geometry, item.meshPath, item.meshScale)
-            centres, radii = _spheres_of(mesh, cell / 5, margin / 2) if len(bodies) in fine \
-                else _spheres_of(mesh, cell, margin)
-            index_of[(name, number)] = len(bodies)
-            bodies.append((ancestor, transform, centres, radii))
-    named = [pair for pair in setup.collision_pairs
+    name, instance = arm.robot, setup.instances[arm.robot]
+    model, data = instance.model, instance.model.createData()
+    pin.forwardKinematics(model, data, instance.reference)
+    arm_ids = [model.getJointId(j) for j in arm.joints]
+    for number, item in enumerate(instance.collision_model.geometryObjects):
+        joint, ancestor = item.parentJoint, -1
+        while joint > 0 and ancestor < 0:
+            if joint in arm_ids:
+                ancestor = arm_ids.index(joint)
+            joint = model.parents[joint]
+        parent_pose = data.oMi[item.parentJoint].homogeneous @ item.placement.homogeneous
+        if ancestor >= 0:
+            transform = np.linalg.inv(data.oMi[arm_ids[ancestor]].homogeneous) @ parent_pose
+        else:
+            transform = instance.world_T_base @ parent_pose
+        mesh = pinocchio_geometry_mesh(item.geometry, item.meshPath, item.meshScale)
+        centres, radii = _spheres_of(mesh, cell / 5, margin / 2) if len(bodies) in fine \
+            else _spheres_of(mesh, cell, margin)
+        index_of[(name, number)] = len(bodies)
+        bodies.append((ancestor, transform, centres, radii))
+    named = [pair for pair in setup.map_collision_pairs(arm_name)
              if bodies[index_of[pair[:2]]][0] >= 0 or bodies[index_of[pair[2:]]][0] >= 0]
     pairs = np.array([(index_of[pair[:2]], index_of[pair[2:]]) for pair in named], dtype=np.int64).reshape(-1, 2)
     offsets = np.cumsum([0] + [len(b[2]) for b in bodies])

@@ -76,14 +76,15 @@ def _parameters_dict(parameters: ApproachParameters) -> dict:
 
 def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int = 0,
                  parameters: ApproachParameters | None = None, workers: int | None = None, batch: int = GRASP_BATCH,
-                 progress=None, cluster=None) -> dict:
+                 progress=None, cluster=None, apart: bool = False) -> dict:
     """Fill the database with ``target_count`` force-closure grasps of a hand on an object.
 
     ``hand`` is a bundled hand's name, a hand file's path, or a hand spec as JSON data (see
     bimanual.kinematics.hands.hand_data); ``object_spec`` a catalogue name or a user-mesh dict
     (see :func:`resolve_object`).
     With a ``cluster`` (bimanual.cluster.RayCluster) the batches run as its tasks (the object
-    and hand reach them once, through its object store) and this process alone writes.
+    and hand reach them once, through its object store) and this process alone writes. ``workers``:
+    processes (default every core; 1: this process, unless ``apart``).
     Returns the build's totals {"hypotheses", "grasps", "force_closure", "seconds"}: hypotheses
     processed, closed grasps with at least two contacts, force-closure grasps stored, and the
     batch seconds spent, over every run of this build; and of this run "batches" computed and
@@ -119,7 +120,8 @@ def build_grasps(hand, object_spec, db_path: str, target_count: int, seed: int =
         if stored < target_count and spans:
             workers = max(1, workers or os.cpu_count() or 1)
             arguments = (spec_data, target if cluster is not None else object_spec, parameter_values, seed)
-            with batch_results(_setup, arguments, _run_batch, spans, workers, "build", cluster) as results:
+            with batch_results(_setup, arguments, _run_batch, spans, workers, "build", cluster,
+                               apart) as results:
                 for first, count, outcomes, seconds in results:
                     rows, closed, used = [], 0, count
                     for index, is_grasp, row in outcomes:

@@ -82,7 +82,7 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
     )
     from bimanual.planning.task import hand_space, task_direction
     from bimanual.planning.verify import IKVerdict, verify_pair
-    from bimanual.reachability.defaults import default_map
+    from bimanual.reachability.defaults import DefaultMapsAhead
     from bimanual.reachability.fusion import FusionMaps
     from bimanual.spatial import rigid_pose
     from bimanual.synthesis.grasps import (
@@ -108,16 +108,17 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
                                 world_T_object=world_T_object.tolist())
     steps = Steps(document)
 
-    rows = grasps_of_both_hands({role: mounted.hand for role, mounted in hands.items()}, target, request.db,
-                                request.grasps, request.seed, progress, document)
-    values, _ = transfer_qualities(request.db, hands["giver"].hand.spec.data, target,
-                                   hands["receiver"].hand.spec.name, request.points, request.seed)
-    tq = {v["id"]: v for v in values}
+    with DefaultMapsAhead(setup, [arm for arm in arms.values() if arm not in request.maps]) as maps_ahead:
+        rows = grasps_of_both_hands({role: mounted.hand for role, mounted in hands.items()}, target, request.db,
+                                    request.grasps, request.seed, progress, document, maps_ahead)
+        values, _ = transfer_qualities(request.db, hands["giver"].hand.spec.data, target,
+                                       hands["receiver"].hand.spec.name, request.points, request.seed)
+        tq = {v["id"]: v for v in values}
 
-    # 1. the giver's grasps: reachable where the object is, clear of the table, strong enough
-    # alone (Q-alpha along the weight, as the planner's), ranked by the transfer measure
-    steps.begin()
-    maps = {role: request.maps.get(arm) or default_map(setup, arm) for role, arm in arms.items()}
+        # 1. the giver's grasps: reachable where the object is, clear of the table, strong enough
+        # alone (Q-alpha along the weight, as the planner's), ranked by the transfer measure
+        steps.begin()
+        maps = {role: request.maps.get(arm) or maps_ahead.get(arm) for role, arm in arms.items()}
     object_T_hands, placed = {}, {}
     for role in rows:
         object_T_hands[role], placed[role] = placed_at(hands[role].hand, rows[role])
