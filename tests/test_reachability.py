@@ -664,9 +664,10 @@ def test_the_columns_beside_a_map_file_are_read_back_and_a_damaged_file_is_rebui
 
 @pytest.mark.slow
 def test_a_batch_of_distinct_pairs_fuses_as_each_pair_alone(both_arms):
-    """More pairs than a block of the batch kernel (PAIR_BLOCK), in random relative poses:
-    each batch volume equals the one-pair fusion's (itself the per-voxel algorithm's, above),
-    and the first against the per-voxel algorithm directly."""
+    """More pairs than a block of the batch kernel (PAIR_BLOCK), in random relative poses (half
+    of them sharing one relative rotation, so fused side by side): each batch volume equals the
+    one-pair fusion's (itself the per-voxel algorithm's, above), and the first and the last
+    against the per-voxel algorithm directly."""
     from scipy.spatial.transform import Rotation
 
     from bimanual.reachability.columns import PAIR_BLOCK
@@ -679,12 +680,16 @@ def test_a_batch_of_distinct_pairs_fuses_as_each_pair_alone(both_arms):
     first, second = np.repeat(np.eye(4)[None], count, 0), np.repeat(np.eye(4)[None], count, 0)
     first[:, :3, :3] = Rotation.random(count, random_state=3).as_matrix()
     first[:, :3, 3] = [0.7, 0.0, 0.2]
-    second[:, :3, :3] = first[:, :3, :3] @ Rotation.random(count, random_state=4).as_matrix()
+    relative = Rotation.random(count, random_state=4).as_matrix()
+    relative[count // 2:] = relative[count // 2]
+    second[:, :3, :3] = first[:, :3, :3] @ relative
     second[:, :3, 3] = first[:, :3, 3] + rng.uniform(-0.2, 0.2, size=(count, 3))
     volumes = maps.unconstrained_volumes(first, second).total
     alone = [maps.unconstrained(a, b).volume for a, b in zip(first, second)]
     np.testing.assert_allclose(volumes, alone, rtol=0, atol=1e-12)
-    assert volumes[0] == pytest.approx(fuse_per_voxel(left, right, first[0], second[0], "unconstrained").sum() * 0.1**3)
+    for k in (0, count - 1):
+        assert volumes[k] == pytest.approx(fuse_per_voxel(left, right, first[k], second[k], "unconstrained").sum()
+                                           * 0.1**3)
     assert np.count_nonzero(volumes) > count // 2
 
 

@@ -29,6 +29,7 @@ from numba.extending import intrinsic
 
 from bimanual.files import atomic_output
 from bimanual.reachability.bits import bin_of, empty_bits, set_cell
+from bimanual.reachability.kernels import SHIFT_BIAS, SHIFT_BITS
 from bimanual.threads import in_ranges
 
 _CACHE_ARRAYS = ("words", "starts", "rows", "x_ranges", "z_levels")
@@ -407,13 +408,16 @@ def fuse_pairs_of_bins(first_pair, last_pair, first, second, first_bins, second_
 
 
 @njit(cache=True, nogil=True)
-def fuse_many_bins(first_of_range, last_of_range, first, second, second_bins, shifts, column_shape, above, counts):
+def fuse_many_bins(first_of_range, last_of_range, first, second, second_bins, keys, column_shape, above, counts):
     """Unconstrained fusion of the pairs in [first_of_range, last_of_range) of P (the ranges
-    run on threads, see bimanual.threads): second_bins (P, bins), shifts (P, bins, 3);
-    counts[p] = (occupied voxels of pair p, those within the z mask ``above`` (W1,) uint64),
-    counts (P, 2); column_shape (nx1, ny1, W1). Pairs go in blocks of PAIR_BLOCK, bin by bin,
-    so each bin of map 1 is read once per block, not once per pair."""
+    run on threads, see bimanual.threads): second_bins (P, bins), and keys (P, bins), each
+    shift (3,) as one number (kernels.unconstrained_plans); counts[p] = (occupied voxels of pair
+    p, those within the z mask ``above`` (W1,) uint64), counts (P, 2); column_shape (nx1, ny1,
+    W1). Pairs go in blocks of PAIR_BLOCK, bin by bin, so each bin of map 1 is read once per
+    block, not once per pair (and map 2's too, when the block's pairs share its bins)."""
     x_ranges_1 = first[3]
+    shift = np.zeros(3, dtype=np.int64)
+    mask = (1 << SHIFT_BITS) - 1
     for first_pair in range(first_of_range, last_of_range, PAIR_BLOCK):
         last_pair = min(last_of_range, first_pair + PAIR_BLOCK)
         occupied = np.zeros((last_pair - first_pair, column_shape[0], column_shape[1], column_shape[2]),
@@ -422,7 +426,9 @@ def fuse_many_bins(first_of_range, last_of_range, first, second, second_bins, sh
             if x_ranges_1[j, 0] >= x_ranges_1[j, 1]:
                 continue
             for p in range(first_pair, last_pair):
-                _fuse_bin(first, j, second, second_bins[p, j], shifts[p, j], occupied[p - first_pair])
+                for axis in range(3):
+                    shift[axis] = ((keys[p, j] >> (SHIFT_BITS * (2 - axis))) & mask) - SHIFT_BIAS
+                _fuse_bin(first, j, second, second_bins[p, j], shift, occupied[p - first_pair])
         for p in range(first_pair, last_pair):
             counts[p, 0] = _count_bits(occupied[p - first_pair])
             counts[p, 1] = _count_bits_in(occupied[p - first_pair], above)

@@ -25,8 +25,8 @@ import numpy as np
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.bits import empty_bits, set_bin
 from bimanual.reachability.columns import (
-    PAIR_BLOCK,
     BinColumns,
+    PAIR_BLOCK,
     fuse_all_bins,
     fuse_many_bins,
     fuse_one_bin,
@@ -164,16 +164,30 @@ class FusionMaps:
     def unconstrained_volumes(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray,
                               floor: float = -np.inf) -> PairVolumes:
         """R_n (m^3) of N grasp pairs at once, hand poses (N, 4, 4) each, all of it and above
-        ``floor`` (world z, m); in parallel over the pairs."""
+        ``floor`` (world z, m); the pairs' plans (hand 2's bin and shift for each bin of hand 1)
+        compiled, and the fusions, in parallel over the pairs. Pairs whose relative rotations
+        put hand 2 in the same bins (a box's grasps come in few orientations) are fused side by
+        side, so that map 2's columns of a bin are read once for them."""
+        from bimanual.reachability.kernels import unconstrained_plans
+
         world_T_hand1, world_T_hand2 = _pose_stacks(world_T_hand1, world_T_hand2)
-        plans = [self._unconstrained_plan(a, b) for a, b in zip(world_T_hand1, world_T_hand2)]
-        second_bins = np.array([p[0] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count)
-        shifts = np.array([p[1] for p in plans], dtype=np.int64).reshape(len(plans), self.bins.count, 3)
-        counts = np.zeros((len(plans), 2), dtype=np.int64)
+        relatives = np.linalg.inv(world_T_hand1) @ world_T_hand2
         first, second = self.columns
-        in_ranges(fuse_many_bins, len(counts), first.arrays, second.arrays, second_bins, shifts, first.column_shape,
-                  self._above(floor), counts, block=PAIR_BLOCK)
+        lower_difference = self.first.grid.lower - self.second.grid.lower
+        counts = np.zeros((len(relatives), 2), dtype=np.int64)
+        for start in range(0, len(relatives), PLAN_CHUNK):
+            chunk = np.arange(start, min(start + PLAN_CHUNK, len(relatives)))
+            second_bins, keys, hashes = unconstrained_plans(self.bins, self.bin_rotations, relatives[chunk],
+                                                            lower_difference, self.first.grid.voxel)
+            order = np.argsort(hashes, kind="stable")           # pairs of equal bins side by side
+            found = np.zeros((len(chunk), 2), dtype=np.int64)
+            in_ranges(fuse_many_bins, len(chunk), first.arrays, second.arrays, second_bins[order], keys[order],
+                      first.column_shape, self._above(floor), found, block=PAIR_BLOCK)
+            counts[chunk[order]] = found
         return self._volumes(counts)
+
+
+PLAN_CHUNK = 2048     # pairs planned at once (their plans: 12 bytes per pair and orientation bin)
 
 
 def _pose_stacks(world_T_hand1, world_T_hand2) -> tuple[np.ndarray, np.ndarray]:

@@ -182,3 +182,56 @@ def query(reachability, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     in_ranges(_query, len(poses), poses, binning_of(grid, bins), reachability.reached, reachability.voxel_index(),
               found, values, block=_QUERY_BLOCK)
     return found, values
+
+
+SHIFT_BITS = 21                  # a fusion plan's shift: 21 bits per axis in one int64 key
+SHIFT_BIAS = 1 << (SHIFT_BITS - 1)
+
+
+@njit(cache=True, nogil=True)
+def _unconstrained_plans(first, last, bin_rotations, relatives, lower_difference, voxel, lookup, side, reference_x,
+                         reference_y, rolls, second_bins, keys, hashes):
+    """Per pair n in [first, last) and orientation bin j of hand 1 (rotation R_j), the plan of
+    unconstrained fusion (fusion.FusionMaps): hand 2's bin, second_bins[n, j], the bin of
+    R_j r(relatives[n]); and its whole-voxel shift floor((lower_difference + R_j t(relatives[n]))
+    / voxel + 0.5) as one number, keys[n, j] (SHIFT_BITS per axis, biased). hashes[n]: an
+    FNV-1a hash of the row second_bins[n] (pairs with equal rows share map 2's bins)."""
+    half, roll_scale = side / 2.0, rolls / (2.0 * np.pi)
+    product = np.empty((3, 3))
+    for n in range(first, last):
+        r, t = relatives[n], relatives[n, :3, 3]
+        value = np.uint64(14695981039346656037)
+        for j in range(len(bin_rotations)):
+            rotation = bin_rotations[j]
+            for a in range(3):
+                for b in range(3):
+                    product[a, b] = rotation[a, 0] * r[0, b] + rotation[a, 1] * r[1, b] + rotation[a, 2] * r[2, b]
+            o = _orientation(product, lookup, side, half, reference_x, reference_y, rolls, roll_scale)
+            second_bins[n, j] = o
+            value = (value ^ np.uint64(o)) * np.uint64(1099511628211)
+            key = 0
+            for a in range(3):
+                offset = rotation[a, 0] * t[0] + rotation[a, 1] * t[1] + rotation[a, 2] * t[2]
+                key = (key << SHIFT_BITS) | (int(np.floor((lower_difference[a] + offset) / voxel + 0.5)) + SHIFT_BIAS)
+            keys[n, j] = key
+        hashes[n] = value
+
+
+def unconstrained_plans(bins, bin_rotations: np.ndarray, relatives: np.ndarray, lower_difference: np.ndarray,
+                        voxel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(second_bins (N, bins) int32, keys (N, bins) int64, hashes (N,) uint64) of N relative
+    poses hand1_T_hand2 (N, 4, 4): see _unconstrained_plans."""
+    relatives = np.ascontiguousarray(relatives, dtype=np.float64)
+    second_bins = np.empty((len(relatives), len(bin_rotations)), dtype=np.int32)
+    keys = np.empty((len(relatives), len(bin_rotations)), dtype=np.int64)
+    hashes = np.empty(len(relatives), dtype=np.uint64)
+    in_ranges(_unconstrained_plans, len(relatives), np.ascontiguousarray(bin_rotations, dtype=np.float64), relatives,
+              np.asarray(lower_difference, dtype=np.float64), float(voxel), bins.direction_table, bins.table_side,
+              bins.reference_x, bins.reference_y, bins.rolls, second_bins, keys, hashes)
+    return second_bins, keys, hashes
+
+
+def shift_of_key(key) -> tuple[int, int, int]:
+    """The whole-voxel shift (sx, sy, sz) a plan's key holds."""
+    mask = (1 << SHIFT_BITS) - 1
+    return tuple(int((key >> (SHIFT_BITS * (2 - a))) & mask) - SHIFT_BIAS for a in range(3))
