@@ -15,8 +15,8 @@ Usage: python scripts/bench_plan.py [--db bench_plan.db] [--grasps 200] [--fusio
 The quick start (the cold-start issue), ``--quick-start [--baseline REV]``: the README's
 ``bimanual plan --setup two_pandas --object cookie_box``, each run a fresh process, as a new
 user meets it: on an empty cache folder and an empty numba cache (a fresh install compiles the
-kernels), then the second run and a third (warm), then ``--fusion unconstrained`` on that
-cache (its ranking step's seconds and pairs). Targets: first <= 120 s, later <= 5 s, the
+kernels), then the second run and a third (warm), then ``--fusion unconstrained`` twice on
+that cache (the second's ranking step: seconds and pairs; the first compiles its kernels). Targets: first <= 120 s, later <= 5 s, the
 unconstrained ranking <= 5 s for 2,500 pairs. With ``--baseline REV`` the same runs of the
 code at git revision REV (a worktree of this repository, in this Python), side by side.
 """
@@ -137,8 +137,9 @@ def quick_start_runs(code: Path) -> dict:
         seconds = {}
         for run in ("first", "second", "warm"):
             seconds[run] = timed_plan(environment, QUICK_START, f"{code.name}: {run} run")[0]
-        _, document = timed_plan(environment, [*QUICK_START, "--fusion", "unconstrained", "--json"],
-                                 f"{code.name}: unconstrained")
+        for run in ("compiling its kernels", "warm"):
+            _, document = timed_plan(environment, [*QUICK_START, "--fusion", "unconstrained", "--json"],
+                                     f"{code.name}: unconstrained, {run}")
         ranking = next(step for step in document["steps"] if step["step"] == "ranking")
         shutil.rmtree(folder, ignore_errors=True)
     return {**seconds, "ranking": ranking["seconds"], "pairs": ranking["in"]}

@@ -665,9 +665,10 @@ def test_the_columns_beside_a_map_file_are_read_back_and_a_damaged_file_is_rebui
 @pytest.mark.slow
 def test_a_batch_of_distinct_pairs_fuses_as_each_pair_alone(both_arms):
     """More pairs than a block of the batch kernel (PAIR_BLOCK), in random relative poses (half
-    of them sharing one relative rotation, so fused side by side): each batch volume equals the
-    one-pair fusion's (itself the per-voxel algorithm's, above), and the first and the last
-    against the per-voxel algorithm directly."""
+    of them sharing one relative rotation, so fused side by side, and one the same pair as
+    another, so fused once for both): each batch volume equals the one-pair fusion's (itself
+    the per-voxel algorithm's, above), and the first and the last against the per-voxel
+    algorithm directly."""
     from scipy.spatial.transform import Rotation
 
     from bimanual.reachability.columns import PAIR_BLOCK
@@ -684,6 +685,7 @@ def test_a_batch_of_distinct_pairs_fuses_as_each_pair_alone(both_arms):
     relative[count // 2:] = relative[count // 2]
     second[:, :3, :3] = first[:, :3, :3] @ relative
     second[:, :3, 3] = first[:, :3, 3] + rng.uniform(-0.2, 0.2, size=(count, 3))
+    first[count - 2], second[count - 2] = first[1], second[1]
     volumes = maps.unconstrained_volumes(first, second).total
     alone = [maps.unconstrained(a, b).volume for a, b in zip(first, second)]
     np.testing.assert_allclose(volumes, alone, rtol=0, atol=1e-12)

@@ -165,9 +165,10 @@ class FusionMaps:
                               floor: float = -np.inf) -> PairVolumes:
         """R_n (m^3) of N grasp pairs at once, hand poses (N, 4, 4) each, all of it and above
         ``floor`` (world z, m); the pairs' plans (hand 2's bin and shift for each bin of hand 1)
-        compiled, and the fusions, in parallel over the pairs. Pairs whose relative rotations
-        put hand 2 in the same bins (a box's grasps come in few orientations) are fused side by
-        side, so that map 2's columns of a bin are read once for them."""
+        compiled, and the fusions, in parallel over the pairs. Pairs of the same plan share one
+        fusion (exact: their voxels are the same); pairs whose relative rotations put hand 2 in
+        the same bins (a box's grasps come in few orientations) are fused side by side, so that
+        map 2's columns of a bin are read once for them."""
         from bimanual.reachability.kernels import unconstrained_plans
 
         world_T_hand1, world_T_hand2 = _pose_stacks(world_T_hand1, world_T_hand2)
@@ -179,15 +180,29 @@ class FusionMaps:
             chunk = np.arange(start, min(start + PLAN_CHUNK, len(relatives)))
             second_bins, keys, hashes = unconstrained_plans(self.bins, self.bin_rotations, relatives[chunk],
                                                             lower_difference, self.first.grid.voxel)
-            order = np.argsort(hashes, kind="stable")           # pairs of equal bins side by side
-            found = np.zeros((len(chunk), 2), dtype=np.int64)
-            in_ranges(fuse_many_bins, len(chunk), first.arrays, second.arrays, second_bins[order], keys[order],
+            fused, of_pair = _distinct_plans(second_bins, keys, hashes[:, 1])
+            fused = fused[np.argsort(hashes[fused, 0], kind="stable")]    # pairs of equal bins side by side
+            found, of_fused = np.zeros((len(fused), 2), dtype=np.int64), np.zeros((len(chunk), 2), dtype=np.int64)
+            in_ranges(fuse_many_bins, len(fused), first.arrays, second.arrays, second_bins[fused], keys[fused],
                       first.column_shape, self._above(floor), found, block=PAIR_BLOCK)
-            counts[chunk[order]] = found
+            of_fused[fused] = found
+            counts[chunk] = of_fused[of_pair]
         return self._volumes(counts)
 
 
 PLAN_CHUNK = 2048     # pairs planned at once (their plans: 12 bytes per pair and orientation bin)
+
+
+def _distinct_plans(second_bins: np.ndarray, keys: np.ndarray, hashes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(fused (F,), of_pair (N,)): the pairs (rows of the plans second_bins, keys (N, bins))
+    to fuse, one per distinct plan, and for each pair the one whose plan is its own. Plans
+    are matched by hash and then compared whole (a pair whose plan differs from its hash's
+    first is fused on its own)."""
+    _, first_of_hash, inverse = np.unique(hashes, return_index=True, return_inverse=True)
+    of_pair = first_of_hash[inverse.ravel()]
+    same = np.all(second_bins == second_bins[of_pair], axis=1) & np.all(keys == keys[of_pair], axis=1)
+    of_pair = np.where(same, of_pair, np.arange(len(of_pair)))
+    return np.unique(of_pair), of_pair
 
 
 def _pose_stacks(world_T_hand1, world_T_hand2) -> tuple[np.ndarray, np.ndarray]:

@@ -194,13 +194,16 @@ def _unconstrained_plans(first, last, bin_rotations, relatives, lower_difference
     """Per pair n in [first, last) and orientation bin j of hand 1 (rotation R_j), the plan of
     unconstrained fusion (fusion.FusionMaps): hand 2's bin, second_bins[n, j], the bin of
     R_j r(relatives[n]); and its whole-voxel shift floor((lower_difference + R_j t(relatives[n]))
-    / voxel + 0.5) as one number, keys[n, j] (SHIFT_BITS per axis, biased). hashes[n]: an
-    FNV-1a hash of the row second_bins[n] (pairs with equal rows share map 2's bins)."""
+    / voxel + 0.5) as one number, keys[n, j] (SHIFT_BITS per axis, biased). hashes[n]: FNV-1a
+    hashes of the row second_bins[n] (pairs with equal rows share map 2's bins) and of the whole
+    plan, both rows (pairs with equal plans have the same fused voxels)."""
     half, roll_scale = side / 2.0, rolls / (2.0 * np.pi)
     product = np.empty((3, 3))
+    prime = np.uint64(1099511628211)
     for n in range(first, last):
         r, t = relatives[n], relatives[n, :3, 3]
         value = np.uint64(14695981039346656037)
+        plan = np.uint64(14695981039346656037)
         for j in range(len(bin_rotations)):
             rotation = bin_rotations[j]
             for a in range(3):
@@ -208,23 +211,24 @@ def _unconstrained_plans(first, last, bin_rotations, relatives, lower_difference
                     product[a, b] = rotation[a, 0] * r[0, b] + rotation[a, 1] * r[1, b] + rotation[a, 2] * r[2, b]
             o = _orientation(product, lookup, side, half, reference_x, reference_y, rolls, roll_scale)
             second_bins[n, j] = o
-            value = (value ^ np.uint64(o)) * np.uint64(1099511628211)
+            value = (value ^ np.uint64(o)) * prime
             key = 0
             for a in range(3):
                 offset = rotation[a, 0] * t[0] + rotation[a, 1] * t[1] + rotation[a, 2] * t[2]
                 key = (key << SHIFT_BITS) | (int(np.floor((lower_difference[a] + offset) / voxel + 0.5)) + SHIFT_BIAS)
             keys[n, j] = key
-        hashes[n] = value
+            plan = (((plan ^ np.uint64(o)) * prime) ^ np.uint64(key)) * prime
+        hashes[n, 0], hashes[n, 1] = value, plan
 
 
 def unconstrained_plans(bins, bin_rotations: np.ndarray, relatives: np.ndarray, lower_difference: np.ndarray,
                         voxel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(second_bins (N, bins) int32, keys (N, bins) int64, hashes (N,) uint64) of N relative
+    """(second_bins (N, bins) int32, keys (N, bins) int64, hashes (N, 2) uint64) of N relative
     poses hand1_T_hand2 (N, 4, 4): see _unconstrained_plans."""
     relatives = np.ascontiguousarray(relatives, dtype=np.float64)
     second_bins = np.empty((len(relatives), len(bin_rotations)), dtype=np.int32)
     keys = np.empty((len(relatives), len(bin_rotations)), dtype=np.int64)
-    hashes = np.empty(len(relatives), dtype=np.uint64)
+    hashes = np.empty((len(relatives), 2), dtype=np.uint64)
     in_ranges(_unconstrained_plans, len(relatives), np.ascontiguousarray(bin_rotations, dtype=np.float64), relatives,
               np.asarray(lower_difference, dtype=np.float64), float(voxel), bins.direction_table, bins.table_side,
               bins.reference_x, bins.reference_y, bins.rolls, second_bins, keys, hashes)
