@@ -819,6 +819,38 @@ def test_twin_arms_share_one_default_map_moved_to_each_base(monkeypatch, tmp_pat
 
 
 @pytest.mark.slow
+def test_default_maps_load_on_a_thread_and_a_build_stops_when_asked(monkeypatch, tmp_path):
+    """DefaultMapsAhead builds the missing default maps on a thread (the same map as a build in
+    the caller's thread), raises a failure where the map is wanted, and leaves no thread behind;
+    a build whose stop event is set ends before its next batch, writing nothing."""
+    import threading
+
+    from bimanual.errors import InvalidInputError
+    from bimanual.reachability import defaults
+    from bimanual.reachability.build import BuildStopped
+
+    small = {**defaults.default_spec(), "voxel": 0.2, "directions": 10, "rolls": 4, "samples": 20_000}
+    monkeypatch.setattr(defaults, "default_spec", lambda: small)
+    setup = robot_setup("baxter")
+    with defaults.DefaultMapsAhead(setup, ["left"]) as ahead:
+        ahead.start()
+        assert ahead.building or defaults.default_map_path(setup, "left").exists()
+        ahead_map = ahead.get("left")
+    assert not any(thread.name == "default-maps" for thread in threading.enumerate())
+    direct = build_map(setup, "left", tmp_path / "left.h5", voxel=0.2, directions=10, rolls=4, samples=20_000)
+    np.testing.assert_array_equal(ahead_map.reached, direct.reached)
+    with defaults.DefaultMapsAhead(setup, ["middle"]) as failing:
+        failing.start()
+        with pytest.raises(InvalidInputError, match="no default map for baxter middle"):
+            failing.get("middle")
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(BuildStopped):
+        build_map(setup, "right", tmp_path / "right.h5", voxel=0.2, directions=10, rolls=4, samples=20_000, stop=stop)
+    assert not (tmp_path / "right.h5").exists()
+
+
+@pytest.mark.slow
 def test_two_commands_needing_one_missing_default_map_build_it_once(monkeypatch):
     """Two threads (each its own lock on the file, as two processes) ask for the same missing
     default map at once: one builds it, the other waits and reads it."""

@@ -146,8 +146,8 @@ class DefaultMapsAhead:
 
     @property
     def building(self) -> bool:
-        """Whether a map is being built (not only read) on the thread now: it then takes
-        every core, and the caller's own work had best take one."""
+        """Whether the thread is building a map not yet in the cache (not only reading one):
+        it then takes every core, and the caller's own work had best take one."""
         return self._thread.is_alive() and any(
             not default_map_path(self.setup, arm).exists() for arm in self.arms if arm not in self._maps)
 
