@@ -819,6 +819,32 @@ def test_twin_arms_share_one_default_map_moved_to_each_base(monkeypatch, tmp_pat
 
 
 @pytest.mark.slow
+def test_a_map_filtered_by_other_collision_pairs_is_refused(tmp_path):
+    """A map file records the collision pairs it was filtered by. One without that record (made
+    before the own-robot rule) is refused for an arm whose setup has other robots (the two
+    Pandas: their maps also avoided the other one), taken for a one-robot setup (Baxter)."""
+    import h5py
+
+    for name, refused in (("two_pandas", True), ("baxter", False)):
+        setup = robot_setup(name)
+        path = tmp_path / f"{name}.h5"
+        build_map(setup, "left", path, voxel=0.2, directions=10, rolls=4, samples=5_000)
+        ReachabilityMap.load(path, arm_identity(setup, "left"))
+        with h5py.File(path, "r+") as f:
+            del f.attrs["collision_pairs"]
+        if refused:
+            with pytest.raises(MapFileError, match="filtered by other collision pairs"):
+                ReachabilityMap.load(path, arm_identity(setup, "left"))
+        else:
+            ReachabilityMap.load(path, arm_identity(setup, "left"))
+    from dataclasses import replace
+
+    mine = arm_identity(robot_setup("two_pandas"), "left")
+    with pytest.raises(MapFileError, match="filtered by other collision pairs"):
+        mine.check(replace(mine, collision_pairs="another hash"), "F.h5")     # a marked file of other pairs
+
+
+@pytest.mark.slow
 def test_default_maps_load_on_a_thread_and_a_build_stops_when_asked(monkeypatch, tmp_path):
     """DefaultMapsAhead builds the missing default maps on a thread (the same map as a build in
     the caller's thread), raises a failure where the map is wanted, and leaves no thread behind;

@@ -24,6 +24,7 @@ times longer than the first quarter added under 1 %).
 
 from __future__ import annotations
 
+import hashlib
 import os
 import time
 from pathlib import Path
@@ -60,8 +61,10 @@ def arm_identity(setup, arm_name: str) -> MapIdentity:
         joint = model.joints[joint_id]
         if name not in arm.joints and joint.nq == 1:
             fixed[name] = float(instance.reference[joint.idx_q])
+    pairs = setup.map_collision_pairs(arm_name)
     return MapIdentity(setup.name, arm_name, instance.urdf, file_sha256(instance.urdf), arm.tcp_frame,
-                       list(arm.joints), fixed, instance.world_T_base.copy())
+                       list(arm.joints), fixed, instance.world_T_base.copy(),
+                       hashlib.sha256(repr(pairs).encode()).hexdigest(), unmarked_alike=pairs == setup.collision_pairs)
 
 
 def workspace_grid(chain: ArmChain, voxel: float, seed: int = 0, probes: int = 200_000) -> VoxelGrid:

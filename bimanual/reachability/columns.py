@@ -46,12 +46,17 @@ def _write_cache(cache: Path, source: Path, columns: "BinColumns") -> None:
     try:
         with atomic_output(cache) as partial, open(partial, "wb") as handle:
             np.savez(handle, **{name: getattr(columns, name) for name in _CACHE_ARRAYS})
-        for old in (*cache.parent.glob(f"{source.name}.*.columns.npz"),
-                    *cache.parent.glob(f"{source.name}.*.columns.npy")):        # the dense layout's
-            if old != cache:
-                old.unlink(missing_ok=True)
+        _drop_older(cache, source)
     except OSError:
         pass
+
+
+def _drop_older(cache: Path, source: Path) -> None:
+    """Remove the columns of earlier versions of the map file ``source`` (all but ``cache``)."""
+    for old in (*cache.parent.glob(f"{source.name}.*.columns.npz"),
+                *cache.parent.glob(f"{source.name}.*.columns.npy")):        # the dense layout's
+        if old != cache:
+            old.unlink(missing_ok=True)
 
 
 @dataclass(frozen=True)
@@ -111,6 +116,7 @@ class BinColumns:
         if written is not None and _cache_path(written).exists():
             try:
                 os.link(_cache_path(written), cache)
+                _drop_older(cache, source)
                 return
             except OSError:
                 pass

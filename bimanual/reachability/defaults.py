@@ -52,10 +52,20 @@ def default_map(setup, arm: str, stop=None) -> ReachabilityMap:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             import sys
+            import time
+
+            from bimanual.reachability.build import BuildStopped
 
             print(f"bimanual: another command is building the default map of {setup.name} {arm}; waiting for it",
                   file=sys.stderr)
-            fcntl.flock(lock, fcntl.LOCK_EX)
+            while True:
+                try:
+                    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    if stop is not None and stop.is_set():
+                        raise BuildStopped(f"stopped waiting for the default map of {setup.name} {arm}") from None
+                    time.sleep(0.2)
         ready = _cached_default(setup, arm, path)             # built while we waited
         return ready if ready is not None else _build_default(setup, arm, path, default_spec(), stop)
 
@@ -138,18 +148,14 @@ class DefaultMapsAhead:
         self._error: BaseException | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._load, name="default-maps", daemon=True)
+        self.building = False
 
     def start(self) -> None:
-        """Begin loading (or building) the maps; once."""
+        """Begin loading (or building) the maps; once. ``building`` then says whether a map
+        is built (it takes every core, and the caller's own work had best take one)."""
         if self.arms and self._thread.ident is None:
+            self.building = any(_needs_building(self.setup, arm) for arm in self.arms)
             self._thread.start()
-
-    @property
-    def building(self) -> bool:
-        """Whether the thread is building a map not yet in the cache (not only reading one):
-        it then takes every core, and the caller's own work had best take one."""
-        return self._thread.is_alive() and any(
-            not default_map_path(self.setup, arm).exists() for arm in self.arms if arm not in self._maps)
 
     def _load(self) -> None:
         from bimanual.reachability.build import BuildStopped
@@ -179,3 +185,25 @@ class DefaultMapsAhead:
         self._stop.set()
         if self._thread.ident is not None:
             self._thread.join()
+
+
+def _needs_building(setup, arm: str) -> bool:
+    """Whether the default map of ``arm`` (or of its twin, which it is moved from) is not in the
+    cache complete (its file's counts read, not its bits; False for an arm with no default
+    map, whose error the map's user raises)."""
+    import h5py
+
+    from bimanual.reachability.twins import twin_of
+
+    try:
+        path = default_map_path(setup, twin_of(setup, arm) or arm)
+        if not path.exists():
+            return True
+        with h5py.File(path, "r") as f:
+            coverage = [tuple(int(v) for v in row) for row in f["coverage"][...]]
+            samples = int(f.attrs["samples"])
+    except (InvalidInputError, OSError, KeyError, ValueError):
+        return False
+    from bimanual.reachability.build import converged
+
+    return not (samples >= default_spec()["samples"] or converged(coverage))

@@ -25,8 +25,8 @@ import numpy as np
 from bimanual.errors import InvalidInputError
 from bimanual.reachability.bits import empty_bits, set_bin
 from bimanual.reachability.columns import (
-    BinColumns,
     PAIR_BLOCK,
+    BinColumns,
     fuse_all_bins,
     fuse_many_bins,
     fuse_one_bin,
@@ -141,10 +141,15 @@ class FusionMaps:
         return PairVolumes(counts[:, 1] * cell, counts[:, 0] * cell)
 
     def _unconstrained_plan(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray):
-        """Per bin j of hand 1 (rotation R_j): hand 2's bin and whole-voxel shift, (bins,), (bins, 3)."""
+        """Per bin j of hand 1 (rotation R_j): hand 2's bin and whole-voxel shift, (bins,), (bins, 3):
+        the plan of kernels.unconstrained_plans, as unconstrained_volumes makes it."""
+        from bimanual.reachability.kernels import shifts_of_keys, unconstrained_plans
+
         relative = np.linalg.inv(world_T_hand1) @ world_T_hand2
-        rotations = self.bin_rotations
-        return self.bins.bin_of(rotations @ relative[:3, :3]).astype(np.int64), self._shift(rotations @ relative[:3, 3])
+        second_bins, keys, _ = unconstrained_plans(self.bins, self.bin_rotations, relative[None],
+                                                   self.first.grid.lower - self.second.grid.lower,
+                                                   self.first.grid.voxel)
+        return second_bins[0].astype(np.int64), shifts_of_keys(keys[0])
 
     @functools.cached_property
     def bin_rotations(self) -> np.ndarray:
@@ -176,8 +181,9 @@ class FusionMaps:
         first, second = self.columns
         lower_difference = self.first.grid.lower - self.second.grid.lower
         counts = np.zeros((len(relatives), 2), dtype=np.int64)
-        for start in range(0, len(relatives), PLAN_CHUNK):
-            chunk = np.arange(start, min(start + PLAN_CHUNK, len(relatives)))
+        chunk_size = max(1, PLAN_CELLS // self.bins.count)
+        for start in range(0, len(relatives), chunk_size):
+            chunk = np.arange(start, min(start + chunk_size, len(relatives)))
             second_bins, keys, hashes = unconstrained_plans(self.bins, self.bin_rotations, relatives[chunk],
                                                             lower_difference, self.first.grid.voxel)
             fused, of_pair = _distinct_plans(second_bins, keys, hashes[:, 1])
@@ -190,7 +196,7 @@ class FusionMaps:
         return self._volumes(counts)
 
 
-PLAN_CHUNK = 2048     # pairs planned at once (their plans: 12 bytes per pair and orientation bin)
+PLAN_CELLS = 8_000_000     # (pair, orientation bin) plans made at once: 12 bytes each, and copies
 
 
 def _distinct_plans(second_bins: np.ndarray, keys: np.ndarray, hashes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

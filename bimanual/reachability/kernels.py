@@ -215,7 +215,9 @@ def _unconstrained_plans(first, last, bin_rotations, relatives, lower_difference
             key = 0
             for a in range(3):
                 offset = rotation[a, 0] * t[0] + rotation[a, 1] * t[1] + rotation[a, 2] * t[2]
-                key = (key << SHIFT_BITS) | (int(np.floor((lower_difference[a] + offset) / voxel + 0.5)) + SHIFT_BIAS)
+                shift = min(max(int(np.floor((lower_difference[a] + offset) / voxel + 0.5)), 1 - SHIFT_BIAS),
+                            SHIFT_BIAS - 1)          # beyond any grid: no overlap either way
+                key = (key << SHIFT_BITS) | (shift + SHIFT_BIAS)
             keys[n, j] = key
             plan = (((plan ^ np.uint64(o)) * prime) ^ np.uint64(key)) * prime
         hashes[n, 0], hashes[n, 1] = value, plan
@@ -235,7 +237,8 @@ def unconstrained_plans(bins, bin_rotations: np.ndarray, relatives: np.ndarray, 
     return second_bins, keys, hashes
 
 
-def shift_of_key(key) -> tuple[int, int, int]:
-    """The whole-voxel shift (sx, sy, sz) a plan's key holds."""
+def shifts_of_keys(keys: np.ndarray) -> np.ndarray:
+    """The whole-voxel shifts (N, 3) int64 that plans' keys (N,) hold."""
     mask = (1 << SHIFT_BITS) - 1
-    return tuple(int((key >> (SHIFT_BITS * (2 - a))) & mask) - SHIFT_BIAS for a in range(3))
+    places = SHIFT_BITS * np.array([2, 1, 0], dtype=np.int64)
+    return ((np.asarray(keys, dtype=np.int64)[:, None] >> places) & mask) - SHIFT_BIAS

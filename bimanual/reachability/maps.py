@@ -38,12 +38,19 @@ class MapIdentity:
     joints: list[str]
     fixed_joints: dict[str, float]
     world_T_base: np.ndarray
+    collision_pairs: str | None = None      # a hash of the collision pairs its samples were filtered by
+    unmarked_alike: bool = True             # (not stored) a file without that hash was filtered alike
 
     def check(self, other: "MapIdentity", path) -> None:
         for name in ("robot", "arm", "urdf_sha256", "tcp_frame", "joints"):
             if getattr(self, name) != getattr(other, name):
                 raise MapFileError(f"{path}: the map was built for another {name.replace('_', ' ')} "
                                    f"({getattr(other, name)!r}, not {getattr(self, name)!r}); rebuild it")
+        filtered_alike = self.unmarked_alike if other.collision_pairs is None else \
+            self.collision_pairs in (None, other.collision_pairs)
+        if not filtered_alike:
+            raise MapFileError(f"{path}: the map was filtered by other collision pairs (maps built before the "
+                               "own-robot rule also avoided the setup's other robots); rebuild it")
         if not np.allclose(self.world_T_base, other.world_T_base) or any(
                 abs(self.fixed_joints.get(k, np.nan) - v) > 1e-9 for k, v in other.fixed_joints.items()):
             raise MapFileError(f"{path}: the map was built with another base placement or fixed joints; rebuild it")
@@ -73,7 +80,7 @@ class ReachabilityMap:
     skip_after: int = 0                   # keys skipped after this many self-colliding samples (0: never)
     collided: np.ndarray | None = None    # (voxels * directions,) uint8 such samples per key (a build's state)
     source: Path | None = field(default=None, repr=False)   # the file whose bits these are (None once changed)
-    columns: object = field(default=None, repr=False, compare=False)   # its BinColumns, once made (fusion)
+    columns: object = field(default=None, init=False, repr=False, compare=False)   # its BinColumns (fusion)
 
     @classmethod
     def empty(cls, identity: MapIdentity, grid: VoxelGrid, bins: OrientationBins) -> "ReachabilityMap":
@@ -174,6 +181,8 @@ class ReachabilityMap:
         f.attrs["fixed_joint_names"] = np.array(list(identity.fixed_joints), dtype=h5py.string_dtype())
         f.attrs["fixed_joint_values"] = np.array(list(identity.fixed_joints.values()), dtype=float)
         f.attrs["world_T_base"] = identity.world_T_base
+        if identity.collision_pairs is not None:
+            f.attrs["collision_pairs"] = identity.collision_pairs
         f.attrs["grid_lower"] = self.grid.lower
         f.attrs["voxel"] = self.grid.voxel
         f.attrs["grid_shape"] = np.array(self.grid.shape)
@@ -208,7 +217,8 @@ class ReachabilityMap:
                     str(f.attrs["robot"]), str(f.attrs["arm"]), str(f.attrs["urdf"]), str(f.attrs["urdf_sha256"]),
                     str(f.attrs["tcp_frame"]), [str(j) for j in f.attrs["joints"]],
                     {str(k): float(v) for k, v in zip(f.attrs["fixed_joint_names"], f.attrs["fixed_joint_values"])},
-                    np.asarray(f.attrs["world_T_base"], dtype=float))
+                    np.asarray(f.attrs["world_T_base"], dtype=float),
+                    str(f.attrs["collision_pairs"]) if "collision_pairs" in f.attrs else None)
                 grid = VoxelGrid(np.asarray(f.attrs["grid_lower"], dtype=float), float(f.attrs["voxel"]),
                                  tuple(int(v) for v in f.attrs["grid_shape"]))
                 bins = OrientationBins(int(f.attrs["directions"]), int(f.attrs["rolls"]))
