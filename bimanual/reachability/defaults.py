@@ -148,14 +148,19 @@ class DefaultMapsAhead:
         self._error: BaseException | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._load, name="default-maps", daemon=True)
-        self.building = False
+        self._builds = False
 
     def start(self) -> None:
         """Begin loading (or building) the maps; once. ``building`` then says whether a map
         is built (it takes every core, and the caller's own work had best take one)."""
         if self.arms and self._thread.ident is None:
-            self.building = any(_needs_building(self.setup, arm) for arm in self.arms)
+            self._builds = any(_needs_building(self.setup, arm) for arm in self.arms)
             self._thread.start()
+
+    @property
+    def building(self) -> bool:
+        """Whether the thread is building a map now (one that was not in the cache complete)."""
+        return self._builds and self._thread.is_alive()
 
     def _load(self) -> None:
         from bimanual.reachability.build import BuildStopped

@@ -32,10 +32,12 @@ def _run_batch(grasps: list) -> dict:
 
 
 def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | None = None, points: int = 5000,
-                       seed: int = 0, workers: int | None = None, progress=None, cluster=None) -> tuple[list[dict], dict]:
+                       seed: int = 0, workers: int | None = None, progress=None, cluster=None,
+                       apart: bool = False) -> tuple[list[dict], dict]:
     """The four TQ of every grasp of ``hand`` (a bundled hand, a hand file or spec data) on the object
     (a catalogue name, a mesh file or an object spec, as for ``grasps build``) in the database,
-    computing the missing ones (with a ``cluster``, bimanual.cluster.RayCluster, as its tasks);
+    computing the missing ones (with a ``cluster``, bimanual.cluster.RayCluster, as its tasks; on
+    ``workers`` processes, default every core, 1: this one unless ``apart``);
     returns ([{"id", "TQ_MQ", "TQ_GQ", "TQ_SA", "TQ_NP"}], the parameters)."""
     from bimanual.db import GraspDatabase
     from bimanual.geometry.objects import resolve_object
@@ -67,7 +69,8 @@ def transfer_qualities(db_path: str, hand: str, object_spec, second_hand: str | 
             batches = [missing[k:k + BATCH] for k in range(0, len(missing), BATCH)]
             workers = max(1, min(workers or os.cpu_count() or 1, len(batches)))
             arguments = (data, resolve_object(object_spec) if cluster is not None else object_spec, points, seed)
-            with batch_results(_setup, arguments, _run_batch, batches, workers, "transfer", cluster) as results:
+            with batch_results(_setup, arguments, _run_batch, batches, workers, "transfer", cluster,
+                               apart) as results:
                 for values in results:
                     database.store_transfer_qualities(second, parameters, values)
                     done.update(values)

@@ -111,8 +111,10 @@ def plan_transfer(request: TransferRequest, progress=None) -> TransferDocument:
     with DefaultMapsAhead(setup, [arm for arm in arms.values() if arm not in request.maps]) as maps_ahead:
         rows = grasps_of_both_hands({role: mounted.hand for role, mounted in hands.items()}, target, request.db,
                                     request.grasps, request.seed, progress, document, maps_ahead)
+        beside_a_map_build = maps_ahead.building                  # it takes every core: one worker beside it
         values, _ = transfer_qualities(request.db, hands["giver"].hand.spec.data, target,
-                                       hands["receiver"].hand.spec.name, request.points, request.seed)
+                                       hands["receiver"].hand.spec.name, request.points, request.seed,
+                                       workers=1 if beside_a_map_build else None, apart=beside_a_map_build)
         tq = {v["id"]: v for v in values}
 
         # 1. the giver's grasps: reachable where the object is, clear of the table, strong enough
