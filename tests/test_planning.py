@@ -722,3 +722,45 @@ def test_a_hand_without_grasps_is_named_at_the_grasps_step():
                                     "cookie_box", document)
     assert document.steps == [] and document.plan is None
     refuse_hands_without_grasps({"left": [{"id": 1}]}, {"left": hand}, "cookie_box", document)     # grasps: no error
+
+
+@pytest.mark.slow
+def test_ctrl_c_while_the_default_map_builds_ends_the_plan_and_leaves_nothing_running(tmp_path):
+    """SIGINT while `bimanual plan` builds its grasps (a worker process) and, on its thread, a
+    default map: the one line 'interrupted', exit 130 within seconds, no worker left, and no map
+    file but a whole one in the cache."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from test_synthesis_and_db import alive, descendants
+
+    from bimanual.reachability.maps import ReachabilityMap
+
+    child = ("import sys\nimport bimanual.reachability.defaults as d\n"
+             "spec = {**d.default_spec(), 'voxel': 0.1, 'directions': 40, 'rolls': 8, 'samples': 500_000_000}\n"
+             "d.default_spec = lambda: spec\nfrom bimanual.cli import main\nsys.exit(main(sys.argv[1:]))")
+    cache = tmp_path / "cache"
+    process = subprocess.Popen([sys.executable, "-c", child, "plan", "--setup", "two_pandas", "--object", "cookie_box",
+                                "--db", str(tmp_path / "g.db")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, env={**os.environ, "XDG_CACHE_HOME": str(cache)},
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    maps = cache / "bimanual" / "maps"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (list(maps.glob("*.lock")) and descendants(process.pid)):
+        time.sleep(0.2)
+    workers = descendants(process.pid)
+    assert workers and list(maps.glob("*.lock")), "the map thread and the grasp worker never ran together"
+    time.sleep(2)
+    process.send_signal(signal.SIGINT)
+    started = time.time()
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130 and err.strip().splitlines()[-1] == "bimanual: interrupted"
+    assert time.time() - started < 15
+    deadline = time.time() + 5
+    while time.time() < deadline and any(alive(pid) for pid in workers):
+        time.sleep(0.1)
+    assert not [pid for pid in workers if alive(pid)], "a grasp worker outlived the interrupted plan"
+    for path in maps.glob("*.h5"):
+        ReachabilityMap.load(path)                     # a checkpoint, whole

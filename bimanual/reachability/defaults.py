@@ -186,10 +186,13 @@ class DefaultMapsAhead:
     def __enter__(self) -> "DefaultMapsAhead":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, *exc) -> None:
+        """Stop a build no longer wanted. Leaving on an error (Ctrl-C among them) does not wait
+        for the thread to reach its next batch: it is a daemon, and the cache's files are
+        written whole or not at all."""
         self._stop.set()
         if self._thread.ident is not None:
-            self._thread.join()
+            self._thread.join(None if exc_type is None else 1.0)
 
 
 def _needs_building(setup, arm: str) -> bool:
