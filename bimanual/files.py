@@ -90,7 +90,8 @@ def read_json_file(path: str | Path, what: str = "JSON"):
     try:
         return json.loads(text)
     except json.JSONDecodeError as error:
-        raise InvalidInputError(f"{path}: not valid {what} ({error.msg} at line {error.lineno})") from None
+        problem = error.msg.removesuffix(" at")           # json says "Invalid control character at"
+        raise InvalidInputError(f"{path}: not valid {what} ({problem} at line {error.lineno})") from None
     except RecursionError:
         raise InvalidInputError(f"{path}: nested too deeply to be a {what} file") from None
 

@@ -24,11 +24,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bimanual.geometry.objects import catalogue_object  # noqa: E402
 from bimanual.human.equilibrium import GraspEquations, realizable_normal_force  # noqa: E402
 from bimanual.human.measures import human_contacts  # noqa: E402
-from bimanual.human.muscles import MusculoskeletalHand  # noqa: E402
+from bimanual.human.closure import DIGITS  # noqa: E402
+from bimanual.human.muscles import FINGERTIPS, MusculoskeletalHand  # noqa: E402
 from bimanual.human.kinds import GRASP_TYPES, POSITIONS  # noqa: E402
 from bimanual.human.postures import paper_grasp  # noqa: E402
 
-THUMB = ("cmc_flexion_r", "cmc_abduction_r", "mp_flexion_r", "ip_flexion_r")
+THUMB = DIGITS["thumb"]
 
 
 def pad_push(hand, q: np.ndarray) -> float:
@@ -36,10 +37,11 @@ def pad_push(hand, q: np.ndarray) -> float:
     ip = hand.joint_names.index("ip_flexion_r")
     flexed = q.copy()
     flexed[ip] -= 0.05                                   # FPL flexes the IP towards its lower limit
-    direction = hand.tip_point(flexed, "thumb") - hand.tip_point(q, "thumb")
+    tip = hand.tip_point(q, "thumb")
+    direction = hand.tip_point(flexed, "thumb") - tip
     direction /= np.linalg.norm(direction)
     free = hand.free_joints
-    jacobian = hand.point_jacobian(q, "distal_thumb_r", hand.tip_point(q, "thumb"))[0][:, free]
+    jacobian = hand.point_jacobian(q, FINGERTIPS["thumb"], tip)[0][:, free]
     arms = hand.moment_arms(q)[free]
     rows = np.hstack([(jacobian.T @ direction)[:, None], -arms])
     result = linprog(np.r_[-1.0, np.zeros(arms.shape[1])], A_eq=rows, b_eq=np.zeros(len(rows)),

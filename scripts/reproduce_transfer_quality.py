@@ -174,8 +174,6 @@ def simox_grasps(hand, target, measure: SimoxMeasure, count: int, rng: np.random
             found.append({"object_T_hand": object_T_hand.copy(), "joints": closure.joints,
                           "contacts": [{"position": p, "normal": n} for p, n in zip(points, normals)],
                           "Q": measure.quality(points, normals)})
-            found[-1]["stored"] = StoredGrasp(object_T_hand=found[-1]["object_T_hand"], joints=closure.joints,
-                                              contacts=found[-1]["contacts"])
             bar.update(1)
     print(f"  {len(found)} force-closure grasps in {attempts} attempts ({100 * len(found) / attempts:.1f} %)")
     return found
@@ -202,7 +200,8 @@ def study(object_name: str, args) -> list[dict]:
     rows = []
     with Progress(len(right), f"TQ and TQ* on {object_name}") as bar:
         for grasp in right:
-            box = hand_box(right_hand, grasp["stored"])
+            box = hand_box(right_hand, StoredGrasp(object_T_hand=grasp["object_T_hand"], joints=grasp["joints"],
+                                                   contacts=grasp["contacts"]))
             free = ~box.contains(measure.points)
             q_p = min_offset(measure.ows_wrenches[free].reshape(-1, 6)) / measure.ows_offset if free.any() else 0.0
             box_body = Body(box_geometry(box.extents), box.object_T_box)

@@ -34,9 +34,9 @@ def _human_grasp(args) -> int:
         raise InvalidInputError("--offset, --axis and --posture go with --type wrap (the paper's grasps are "
                                 "synthesised: give --position)")
     target = resolve_object(object_of(args))
-    extents = np.asarray(target.mesh.extents)
     hand = MusculoskeletalHand(args.specific_tension * 1e4, object_mesh=target.mesh)
     if args.type == "wrap":
+        extents = np.asarray(target.mesh.extents)
         axis = {"x": 0, "y": 1, "z": 2}.get(args.axis, int(np.argmax(extents)))
         offset = args.offset or 0.0
         if not np.isfinite(offset) or abs(offset) > extents[axis] / 2:

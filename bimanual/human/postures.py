@@ -29,15 +29,17 @@ The grasp of a posture file (``posture_grasp``) takes the given joint angles as 
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from bimanual.errors import InvalidInputError
+from bimanual.files import read_json_file
+from bimanual.grasp.metrics import unit_epsilon_s
 from bimanual.human.closure import DIGITS, THUMB_GRID, HumanGrasp, close_until_touch, palm_frame
 from bimanual.human.kinds import GRASP_TYPES, ORIENTATIONS, POSITIONS
+from bimanual.human.measures import human_contacts, object_frame_contacts
 from bimanual.human.muscles import FINGERTIPS
 from bimanual.spatial import rotation_between
 
@@ -141,7 +143,8 @@ def _with_thumb(hand, target, q: np.ndarray, pose: np.ndarray, kind: GraspType, 
             if _close_digit(hand, trial, "thumb", directions, np.asarray(kind.ratios["thumb"])) != FINGERTIPS["thumb"]:
                 continue
             grasp = HumanGrasp(trial, pose, hand.object_contacts(trial), {})
-            if _only_distal(hand, grasp) and _force_closure(hand, grasp, target):
+            contacts = human_contacts(hand, grasp)
+            if _only_distal(contacts) and _force_closure(grasp, contacts, target):
                 return grasp
     return None
 
@@ -150,10 +153,7 @@ def posture_grasp(hand, world_T_object: np.ndarray, path: str | Path) -> HumanGr
     """The grasp of the joint angles of a posture file ({joint: rad}, MyoHand's names; the
     others 0), with the object at world_T_object; the angles are checked against the joints'
     ranges (InvalidInputError naming the ones outside)."""
-    try:
-        joints = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as error:
-        raise InvalidInputError(f"{path}: cannot read the posture ({error})") from None
+    joints = read_json_file(path, "posture")
     if not isinstance(joints, dict) or not all(isinstance(v, int | float) and np.isfinite(v) for v in joints.values()):
         raise InvalidInputError(f"{path}: give the posture as {{joint: rad}}")
     q = hand.posture(joints)
@@ -165,20 +165,14 @@ def posture_grasp(hand, world_T_object: np.ndarray, path: str | Path) -> HumanGr
     return HumanGrasp(q, np.asarray(world_T_object, dtype=float), hand.object_contacts(q), {})
 
 
-def _only_distal(hand, grasp: HumanGrasp) -> bool:
-    """Whether every touching body is a distal phalanx."""
-    from bimanual.human.measures import human_contacts
-
-    return {c.body for c in human_contacts(hand, grasp)} <= set(FINGERTIPS.values())
+def _only_distal(contacts) -> bool:
+    """Whether every touching body (of the grasp's human_contacts) is a distal phalanx."""
+    return {c.body for c in contacts} <= set(FINGERTIPS.values())
 
 
-def _force_closure(hand, grasp: HumanGrasp, target) -> bool:
+def _force_closure(grasp: HumanGrasp, contacts, target) -> bool:
     """Whether the touching contacts (hard fingers, the skin's friction) hold the object in
     force closure: epsilon of GWS_S with unit forces > 0."""
-    from bimanual.grasp.metrics import unit_epsilon_s
-    from bimanual.human.measures import human_contacts, object_frame_contacts
-
-    contacts = human_contacts(hand, grasp)
     return len(contacts) >= 2 and unit_epsilon_s(object_frame_contacts(grasp, contacts, target)) > 0
 
 

@@ -73,7 +73,7 @@ def default_map(setup, arm: str, stop=None) -> ReachabilityMap:
 def _cached_default(setup, arm: str, path) -> ReachabilityMap | None:
     """The cached default map when it is complete; None when it is missing or unfinished (a
     damaged one is removed: it is only a cache, built again)."""
-    from bimanual.reachability.build import arm_identity, converged
+    from bimanual.reachability.build import arm_identity
 
     if not path.exists():
         return None
@@ -85,8 +85,14 @@ def _cached_default(setup, arm: str, path) -> ReachabilityMap | None:
         print(f"bimanual: the cached map is unusable ({error}); building it again", file=sys.stderr)
         path.unlink(missing_ok=True)
         return None
-    spec = default_spec()
-    return cached if cached.samples >= spec["samples"] or converged(cached.coverage) else None
+    return cached if _complete(cached.samples, cached.coverage) else None
+
+
+def _complete(samples: int, coverage: list) -> bool:
+    """Whether a default map of ``samples`` and ``coverage`` is done: its budget spent, or converged."""
+    from bimanual.reachability.build import converged
+
+    return samples >= default_spec()["samples"] or converged(coverage)
 
 
 def _build_default(setup, arm: str, path, spec: dict, stop=None) -> ReachabilityMap:
@@ -212,6 +218,4 @@ def _needs_building(setup, arm: str) -> bool:
             samples = int(f.attrs["samples"])
     except (InvalidInputError, OSError, KeyError, ValueError):
         return False
-    from bimanual.reachability.build import converged
-
-    return not (samples >= default_spec()["samples"] or converged(coverage))
+    return not _complete(samples, coverage)

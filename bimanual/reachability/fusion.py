@@ -33,6 +33,7 @@ from bimanual.reachability.columns import (
     fuse_pairs_of_bins,
     reached_of_dense,
 )
+from bimanual.reachability.kernels import shifts_of_keys, unconstrained_plans
 from bimanual.reachability.maps import ReachabilityMap
 from bimanual.threads import in_ranges
 
@@ -143,8 +144,6 @@ class FusionMaps:
     def _unconstrained_plan(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray):
         """Per bin j of hand 1 (rotation R_j): hand 2's bin and whole-voxel shift, (bins,), (bins, 3):
         the plan of kernels.unconstrained_plans, as unconstrained_volumes makes it."""
-        from bimanual.reachability.kernels import shifts_of_keys, unconstrained_plans
-
         relative = np.linalg.inv(world_T_hand1) @ world_T_hand2
         second_bins, keys, _ = unconstrained_plans(self.bins, self.bin_rotations, relative[None],
                                                    self.first.grid.lower - self.second.grid.lower,
@@ -174,8 +173,6 @@ class FusionMaps:
         fusion (exact: their voxels are the same); pairs whose relative rotations put hand 2 in
         the same bins (a box's grasps come in few orientations) are fused side by side, so that
         map 2's columns of a bin are read once for them."""
-        from bimanual.reachability.kernels import unconstrained_plans
-
         world_T_hand1, world_T_hand2 = _pose_stacks(world_T_hand1, world_T_hand2)
         relatives = np.linalg.inv(world_T_hand1) @ world_T_hand2
         first, second = self.columns

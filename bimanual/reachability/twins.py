@@ -7,16 +7,16 @@ bodies a map is filtered against: RobotSetup.map_collision_pairs) and the same b
 the world. Then B at joints q is A at q moved by t_B - t_A (world_T_base_B = world_T_base_A
 + that translation), pose for pose: B's map is A's with its grid moved by that translation,
 the same bits (a map of B built on its own differs only where a position's rounding at a voxel
-border differs; on the two Pandas, 0.8 m apart at 5 cm voxels, in no cell). A mirror-image arm (Baxter's) is no twin: its direction bins do not map onto
-themselves under a reflection.
+border differs; on the two Pandas, 0.8 m apart at 5 cm voxels, in no cell). A mirror-image arm
+(Baxter's) is no twin: its direction bins do not map onto themselves under a reflection.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from bimanual.reachability.maps import ReachabilityMap
 from bimanual.reachability.grid import VoxelGrid
+from bimanual.reachability.maps import ReachabilityMap
 
 
 def twin_of(setup, arm_name: str) -> str | None:
