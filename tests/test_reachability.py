@@ -566,6 +566,107 @@ def test_fusion_of_compact_columns_against_numpy(first_shape, second_shape):
     np.testing.assert_array_equal(columns[0].voxels(occupied), expected.reshape(-1))
 
 
+def _shifted(cells: np.ndarray, shift, shape) -> np.ndarray:
+    """Boolean voxels (shape) whose voxel (i + shift) of ``cells`` is set (outside: unset)."""
+    out = np.zeros(shape, dtype=bool)
+    target, source = [], []
+    for axis in range(3):
+        low, high = max(0, -shift[axis]), min(shape[axis], cells.shape[axis] - shift[axis])
+        if low >= high:
+            return out
+        target.append(slice(low, high))
+        source.append(slice(low + shift[axis], high + shift[axis]))
+    out[tuple(target)] = cells[tuple(source)]
+    return out
+
+
+@pytest.mark.parametrize("first_shape, second_shape", [((4, 70, 150), (6, 68, 130)), ((5, 40, 47), (4, 50, 60)),
+                                                       ((6, 9, 30), (7, 13, 33))])
+def test_batch_fusion_kernels_against_numpy(first_shape, second_shape):
+    """Both batch kernels of unconstrained fusion, on compact columns (columns and rows of any
+    number of words) and on the dense rows of one-word columns (vector operations over padded
+    rows), for several pairs' plans: each pair a class of hand-2 bins and its own shift per bin,
+    shifts of every kind (past either grid's end, by 64 levels and more along z, by a few
+    columns along y so that a run's padding is read), against boolean arrays shifted by numpy;
+    the voxel counts whole and within a z mask."""
+    from bimanual.reachability.columns import BinColumns, fuse_many_bins
+    from bimanual.reachability.dense import DenseBins, fuse_dense_pairs
+    from bimanual.reachability.kernels import SHIFT_BIAS, SHIFT_BITS
+
+    rng = np.random.default_rng(5)
+    bins, pairs = 9, 6
+    first = (rng.random((bins, *first_shape)) < 0.5) & (rng.random((bins, *first_shape[:2], 1)) < 0.4)
+    second = (rng.random((3, *second_shape)) < 0.5) & (rng.random((3, *second_shape[:2], 1)) < 0.4)
+    first[1] = False                                                       # an empty bin
+
+    def pack(cells):
+        padded = np.zeros((*cells.shape[:3], -(-cells.shape[3] // 64) * 64), dtype=bool)
+        padded[..., :cells.shape[3]] = cells
+        return np.packbits(padded, axis=3, bitorder="little").view(np.uint64)
+
+    columns = [BinColumns.from_dense(pack(first), first_shape), BinColumns.from_dense(pack(second), second_shape)]
+    classes = rng.integers(0, 2, pairs)
+    class_bins = rng.integers(0, 3, (2, bins)).astype(np.int32)
+    shifts = np.stack([rng.integers(-second_shape[a] - 1, first_shape[a] + 2, (pairs, bins)) for a in range(3)], axis=2)
+    shifts[0, :, 1] = rng.integers(-3, 4, bins)                                     # runs that read the padding
+    shifts[1, :, 2] = [0, 64, -64, 65, -129, 1, -1, 63, -63]
+    shifts[2] = shifts[3]                                                           # two pairs of one plan
+    keys = np.zeros((pairs, bins), dtype=np.int64)
+    for axis in range(3):
+        keys = (keys << SHIFT_BITS) | (shifts[:, :, axis] + SHIFT_BIAS)
+    words = columns[0].column_shape[2]
+    level = first_shape[2] // 3                                                      # a floor: levels above it
+    mask_bits = np.zeros(64 * words, dtype=np.uint8)
+    mask_bits[level:first_shape[2]] = 1
+    above = np.packbits(mask_bits, bitorder="little").view("<u8").astype(np.uint64)
+    expected = np.zeros((pairs, 2), dtype=np.int64)
+    for p in range(pairs):
+        fused = np.zeros(first_shape, dtype=bool)
+        for j in range(bins):
+            fused |= first[j] & _shifted(second[class_bins[classes[p], j]], shifts[p, j], first_shape)
+        expected[p] = fused.sum(), fused[:, :, level:].sum()
+    assert np.count_nonzero(expected[:, 0]) >= pairs // 2                         # not a trivial check
+    compact = np.zeros((pairs, 2), dtype=np.int64)
+    fuse_many_bins(0, pairs, columns[0].arrays, columns[1].arrays, classes, class_bins, keys,
+                   columns[0].column_shape, above, compact)
+    np.testing.assert_array_equal(compact, expected)
+    dense = [DenseBins.of(c) for c in columns]
+    if words > 1:
+        assert dense[0] is None                                # the compact kernel's alone
+        return
+    found = np.zeros((pairs, 2), dtype=np.int64)
+    fuse_dense_pairs(0, pairs, dense[0].arrays, dense[1].arrays, classes, class_bins, keys, above, found)
+    np.testing.assert_array_equal(found, expected)
+
+
+def test_unconstrained_plans_are_each_pairs_bins_and_shifts():
+    """The plans of many pairs (hand 2's bins computed once per distinct relative rotation,
+    kept once per distinct row; the shifts per pair) against each pair's bins of R_j r and
+    shifts of (lower difference + R_j t) / voxel by numpy, pair by pair; pairs whose relative
+    rotations are equal bit for bit share a class, and a rotation that differs only by the
+    sign of a zero entry is computed on its own."""
+    from bimanual.reachability.kernels import shifts_of_keys, unconstrained_plans
+
+    bins = OrientationBins(40, 8)
+    bin_rotations = bins.rotation_of(np.arange(bins.count))
+    count = 12
+    relatives = np.repeat(np.eye(4)[None], count, 0)
+    relatives[:, :3, :3] = Rotation.random(count, random_state=6).as_matrix()
+    relatives[:, :3, 3] = np.random.default_rng(6).uniform(-0.6, 0.6, (count, 3))
+    relatives[5:9, :3, :3] = relatives[4, :3, :3]                         # one relative rotation, five shifts
+    relatives[10, :3, :3] = [[1, 0, 0], [0, -1, 0], [0, 0, -1]]
+    relatives[11, :3, :3] = [[1, -0.0, 0], [0, -1, 0], [0, 0, -1]]        # -0.0: the same bins, a separate rotation
+    lower_difference, voxel = np.array([0.03, -0.8, 0.01]), 0.05
+    plans = unconstrained_plans(bins, bin_rotations, relatives, lower_difference, voxel)
+    for n in range(count):
+        np.testing.assert_array_equal(plans.second_bins(n), bins.bin_of(bin_rotations @ relatives[n, :3, :3]))
+        expected = np.floor((lower_difference + bin_rotations @ relatives[n, :3, 3]) / voxel + 0.5)
+        np.testing.assert_array_equal(shifts_of_keys(plans.keys[n]), expected)
+    assert len(set(plans.classes[4:9].tolist())) == 1 and plans.classes[10] == plans.classes[11]
+    assert len(plans.class_bins) == count - 5
+    assert len(set(plans.key_hashes.tolist())) == count                 # every pair's shifts are its own
+
+
 @pytest.mark.slow
 def test_packed_columns_round_trip_and_batch_fusion(both_arms):
     from bimanual.reachability.columns import BinColumns

@@ -414,13 +414,16 @@ def fuse_pairs_of_bins(first_pair, last_pair, first, second, first_bins, second_
 
 
 @njit(cache=True, nogil=True)
-def fuse_many_bins(first_of_range, last_of_range, first, second, second_bins, keys, column_shape, above, counts):
+def fuse_many_bins(first_of_range, last_of_range, first, second, classes, class_bins, keys, column_shape, above,
+                   counts):
     """Unconstrained fusion of the pairs in [first_of_range, last_of_range) of P (the ranges
-    run on threads, see bimanual.threads): second_bins (P, bins), and keys (P, bins), each
-    shift (3,) as one number (kernels.unconstrained_plans); counts[p] = (occupied voxels of pair
-    p, those within the z mask ``above`` (W1,) uint64), counts (P, 2); column_shape (nx1, ny1,
-    W1). Pairs go in blocks of PAIR_BLOCK, bin by bin, so each bin of map 1 is read once per
-    block, not once per pair (and map 2's too, when the block's pairs share its bins)."""
+    run on threads, see bimanual.threads): hand 2's bin class_bins[classes[p], j] and its
+    shift keys[p, j] for bin j of hand 1 (kernels.UnconstrainedPlans); counts[p] = (occupied
+    voxels of pair p, those within the z mask ``above`` (W1,) uint64), counts (P, 2);
+    column_shape (nx1, ny1, W1). Pairs go in blocks of PAIR_BLOCK, bin by bin, so each bin of
+    map 1 is read once per block, not once per pair (and map 2's too, when the block's pairs
+    share its bins). The columns of more than one word (nz > 64) go here; of one word,
+    :func:`bimanual.reachability.dense.fuse_dense_pairs` is faster."""
     x_ranges_1 = first[3]
     shift = np.zeros(3, dtype=np.int64)
     mask = (1 << SHIFT_BITS) - 1
@@ -434,7 +437,7 @@ def fuse_many_bins(first_of_range, last_of_range, first, second, second_bins, ke
             for p in range(first_pair, last_pair):
                 for axis in range(3):
                     shift[axis] = ((keys[p, j] >> (SHIFT_BITS * (2 - axis))) & mask) - SHIFT_BIAS
-                _fuse_bin(first, j, second, second_bins[p, j], shift, occupied[p - first_pair])
+                _fuse_bin(first, j, second, class_bins[classes[p], j], shift, occupied[p - first_pair])
         for p in range(first_pair, last_pair):
             counts[p, 0] = _count_bits(occupied[p - first_pair])
             counts[p, 1] = _count_bits_in(occupied[p - first_pair], above)

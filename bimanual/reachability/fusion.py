@@ -33,7 +33,9 @@ from bimanual.reachability.columns import (
     fuse_pairs_of_bins,
     reached_of_dense,
 )
-from bimanual.reachability.kernels import shifts_of_keys, unconstrained_plans
+from bimanual.reachability.dense import PAIR_BLOCK as DENSE_BLOCK
+from bimanual.reachability.dense import DenseBins, fuse_dense_pairs
+from bimanual.reachability.kernels import UnconstrainedPlans, same_rows, shifts_of_keys, unconstrained_plans
 from bimanual.reachability.maps import ReachabilityMap
 from bimanual.threads import in_ranges
 
@@ -144,11 +146,24 @@ class FusionMaps:
     def _unconstrained_plan(self, world_T_hand1: np.ndarray, world_T_hand2: np.ndarray):
         """Per bin j of hand 1 (rotation R_j): hand 2's bin and whole-voxel shift, (bins,), (bins, 3):
         the plan of kernels.unconstrained_plans, as unconstrained_volumes makes it."""
-        relative = np.linalg.inv(world_T_hand1) @ world_T_hand2
-        second_bins, keys, _ = unconstrained_plans(self.bins, self.bin_rotations, relative[None],
-                                                   self.first.grid.lower - self.second.grid.lower,
-                                                   self.first.grid.voxel)
-        return second_bins[0].astype(np.int64), shifts_of_keys(keys[0])
+        plans = self._plans((np.linalg.inv(world_T_hand1) @ world_T_hand2)[None])
+        return plans.second_bins(0).astype(np.int64), shifts_of_keys(plans.keys[0])
+
+    def _plans(self, relatives: np.ndarray) -> UnconstrainedPlans:
+        return unconstrained_plans(self.bins, self.bin_rotations, relatives,
+                                   self.first.grid.lower - self.second.grid.lower, self.first.grid.voxel)
+
+    @functools.cached_property
+    def dense(self) -> tuple[DenseBins, DenseBins] | None:
+        """Both maps' DenseBins (one object for two arms whose columns are the same: a twin's),
+        None where a map's columns are more than one word."""
+        first_columns, second_columns = self.columns
+        first = DenseBins.of(first_columns)
+        if first is None:
+            return None
+        same = first_columns.shape == second_columns.shape and all(
+            np.array_equal(a, b) for a, b in zip(first_columns.arrays, second_columns.arrays))
+        return first, first if same else DenseBins.of(second_columns)
 
     @functools.cached_property
     def bin_rotations(self) -> np.ndarray:
@@ -172,40 +187,47 @@ class FusionMaps:
         compiled, and the fusions, in parallel over the pairs. Pairs of the same plan share one
         fusion (exact: their voxels are the same); pairs whose relative rotations put hand 2 in
         the same bins (a box's grasps come in few orientations) are fused side by side, so that
-        map 2's columns of a bin are read once for them."""
+        map 2's columns of a bin are read once for them. Maps of one-word columns fuse on
+        their DenseBins, others on the compact columns."""
         world_T_hand1, world_T_hand2 = _pose_stacks(world_T_hand1, world_T_hand2)
         relatives = np.linalg.inv(world_T_hand1) @ world_T_hand2
-        first, second = self.columns
-        lower_difference = self.first.grid.lower - self.second.grid.lower
         counts = np.zeros((len(relatives), 2), dtype=np.int64)
         above = self._above(floor)
         chunk_size = max(1, PLAN_CELLS // self.bins.count)
         for start in range(0, len(relatives), chunk_size):
             chunk = np.arange(start, min(start + chunk_size, len(relatives)))
-            second_bins, keys, hashes = unconstrained_plans(self.bins, self.bin_rotations, relatives[chunk],
-                                                            lower_difference, self.first.grid.voxel)
-            fused, of_pair = _distinct_plans(second_bins, keys, hashes[:, 1])
-            fused = fused[np.argsort(hashes[fused, 0], kind="stable")]    # pairs of equal bins side by side
+            plans = self._plans(relatives[chunk])
+            fused, of_pair = _distinct_plans(plans)
+            fused = fused[np.argsort(plans.classes[fused], kind="stable")]    # pairs of one class side by side
             found, of_fused = np.zeros((len(fused), 2), dtype=np.int64), np.zeros((len(chunk), 2), dtype=np.int64)
-            in_ranges(fuse_many_bins, len(fused), first.arrays, second.arrays, second_bins[fused], keys[fused],
-                      first.column_shape, above, found, block=PAIR_BLOCK)
+            classes, keys = np.ascontiguousarray(plans.classes[fused]), np.ascontiguousarray(plans.keys[fused])
+            if self.dense is not None:
+                first, second = self.dense
+                in_ranges(fuse_dense_pairs, len(fused), first.arrays, second.arrays, classes, plans.class_bins, keys,
+                          above, found, block=DENSE_BLOCK)
+            else:
+                first, second = self.columns
+                in_ranges(fuse_many_bins, len(fused), first.arrays, second.arrays, classes, plans.class_bins, keys,
+                          first.column_shape, above, found, block=PAIR_BLOCK)
             of_fused[fused] = found
             counts[chunk] = of_fused[of_pair]
         return self._volumes(counts)
 
 
-PLAN_CELLS = 8_000_000     # (pair, orientation bin) plans made at once: 12 bytes each, and copies
+PLAN_CELLS = 8_000_000     # (pair, orientation bin) shifts made at once: 8 bytes each, and copies
 
 
-def _distinct_plans(second_bins: np.ndarray, keys: np.ndarray, hashes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(fused (F,), of_pair (N,)): the pairs (rows of the plans second_bins, keys (N, bins))
-    to fuse, one per distinct plan, and for each pair the one whose plan is its own. Plans
-    are matched by hash and then compared whole (a pair whose plan differs from its hash's
-    first is fused on its own)."""
-    _, first_of_hash, inverse = np.unique(hashes, return_index=True, return_inverse=True)
+def _distinct_plans(plans: UnconstrainedPlans) -> tuple[np.ndarray, np.ndarray]:
+    """(fused (F,), of_pair (N,)): the pairs to fuse, one per distinct plan, and for each pair
+    the one whose plan is its own. Plans are matched by class and the hash of their shifts,
+    and then compared whole (a pair whose shifts differ from its hash's first is fused on its
+    own)."""
+    matched = np.stack([plans.classes.astype(np.uint64), plans.key_hashes], axis=1)
+    _, first_of_hash, inverse = np.unique(matched, axis=0, return_index=True, return_inverse=True)
     of_pair = first_of_hash[inverse.ravel()]
-    same = np.all(second_bins == second_bins[of_pair], axis=1) & np.all(keys == keys[of_pair], axis=1)
-    of_pair = np.where(same, of_pair, np.arange(len(of_pair)))
+    same = np.empty(len(of_pair), dtype=bool)
+    in_ranges(same_rows, len(of_pair), plans.keys, of_pair, same)
+    of_pair = np.where(same & (plans.classes == plans.classes[of_pair]), of_pair, np.arange(len(of_pair)))
     return np.unique(of_pair), of_pair
 
 

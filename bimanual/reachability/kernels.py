@@ -9,6 +9,7 @@ use it. Compiled on first use and cached on disk.
 from __future__ import annotations
 
 from collections import namedtuple
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -194,53 +195,112 @@ SHIFT_BIAS = 1 << (SHIFT_BITS - 1)
 
 
 @njit(cache=True, nogil=True)
-def _unconstrained_plans(first, last, bin_rotations, relatives, lower_difference, voxel, lookup, side, reference_x,
-                         reference_y, rolls, second_bins, keys, hashes):
-    """Per pair n in [first, last) and orientation bin j of hand 1 (rotation R_j), the plan of
-    unconstrained fusion (fusion.FusionMaps): hand 2's bin, second_bins[n, j], the bin of
-    R_j r(relatives[n]); and its whole-voxel shift floor((lower_difference + R_j t(relatives[n]))
-    / voxel + 0.5) as one number, keys[n, j] (SHIFT_BITS per axis, biased). hashes[n]: FNV-1a
-    hashes of the row second_bins[n] (pairs with equal rows share map 2's bins) and of the whole
-    plan, both rows (pairs with equal plans have the same fused voxels)."""
+def _rotated_bins(first, last, bin_rotations, rotations, lookup, side, reference_x, reference_y, rolls, out):
+    """out[n, j] (n in [first, last)): the orientation bin of R_j rotations[n], R_j the
+    representative rotation of bin j (bin_rotations (bins, 3, 3))."""
     half, roll_scale = side / 2.0, rolls / (2.0 * np.pi)
     product = np.empty((3, 3))
-    prime = np.uint64(1099511628211)
     for n in range(first, last):
-        r, t = relatives[n], relatives[n, :3, 3]
-        value = np.uint64(14695981039346656037)
-        plan = np.uint64(14695981039346656037)
+        r = rotations[n]
         for j in range(len(bin_rotations)):
             rotation = bin_rotations[j]
             for a in range(3):
                 for b in range(3):
                     product[a, b] = rotation[a, 0] * r[0, b] + rotation[a, 1] * r[1, b] + rotation[a, 2] * r[2, b]
-            o = _orientation(product, lookup, side, half, reference_x, reference_y, rolls, roll_scale)
-            second_bins[n, j] = o
-            value = (value ^ np.uint64(o)) * prime
-            key = 0
-            for a in range(3):
-                offset = rotation[a, 0] * t[0] + rotation[a, 1] * t[1] + rotation[a, 2] * t[2]
-                shift = min(max(int(np.floor((lower_difference[a] + offset) / voxel + 0.5)), 1 - SHIFT_BIAS),
-                            SHIFT_BIAS - 1)          # beyond any grid: no overlap either way
-                key = (key << SHIFT_BITS) | (shift + SHIFT_BIAS)
-            keys[n, j] = key
-            plan = (((plan ^ np.uint64(o)) * prime) ^ np.uint64(key)) * prime
-        hashes[n, 0], hashes[n, 1] = value, plan
+            out[n, j] = _orientation(product, lookup, side, half, reference_x, reference_y, rolls, roll_scale)
+
+
+@njit(cache=True, nogil=True)
+def _shift_keys(first, last, rotation_entries, translations, lower_difference, voxel, multipliers, keys, hashes):
+    """keys[n, j] (n in [first, last)): the whole-voxel shift floor((lower_difference + R_j
+    translations[n]) / voxel + 0.5) (3,) as one number (SHIFT_BITS per axis, biased), R_j's
+    entry (a, b) at rotation_entries[3 a + b, j] ((9, bins): the loop over the bins runs in
+    vector instructions); hashes[n] a hash of the row keys[n], the sum of its keys times
+    ``multipliers`` (bins,) uint64."""
+    low, high = 1 - SHIFT_BIAS, SHIFT_BIAS - 1          # beyond any grid: no overlap either way
+    r = rotation_entries
+    for n in range(first, last):
+        t0, t1, t2 = translations[n, 0], translations[n, 1], translations[n, 2]
+        row = keys[n]
+        value = np.uint64(0)
+        for j in range(r.shape[1]):
+            sx = np.floor((lower_difference[0] + (r[0, j] * t0 + r[1, j] * t1 + r[2, j] * t2)) / voxel + 0.5)
+            sy = np.floor((lower_difference[1] + (r[3, j] * t0 + r[4, j] * t1 + r[5, j] * t2)) / voxel + 0.5)
+            sz = np.floor((lower_difference[2] + (r[6, j] * t0 + r[7, j] * t1 + r[8, j] * t2)) / voxel + 0.5)
+            kx = np.int64(min(max(sx, low), high)) + SHIFT_BIAS
+            ky = np.int64(min(max(sy, low), high)) + SHIFT_BIAS
+            kz = np.int64(min(max(sz, low), high)) + SHIFT_BIAS
+            row[j] = (((kx << SHIFT_BITS) | ky) << SHIFT_BITS) | kz
+            value += np.uint64(row[j]) * multipliers[j]
+        hashes[n] = value
+
+
+@njit(cache=True, nogil=True)
+def same_rows(first, last, rows, of_row, same):
+    """same[n] (n in [first, last)): whether rows[n] (N, K) equals rows[of_row[n]]."""
+    for n in range(first, last):
+        other = of_row[n]
+        equal = True
+        if other != n:
+            for k in range(rows.shape[1]):
+                if rows[n, k] != rows[other, k]:
+                    equal = False
+                    break
+        same[n] = equal
+
+
+@dataclass(frozen=True)
+class UnconstrainedPlans:
+    """The plans of unconstrained fusion (fusion.FusionMaps) of N grasp pairs: per pair n and
+    orientation bin j of hand 1 (rotation R_j), hand 2's bin, the bin of R_j r(1_T_2), and its
+    whole-voxel shift, of (lower_1 - lower_2 + R_j t(1_T_2)) / voxel.
+
+    The bins depend on the relative rotation alone, so they are computed once per distinct
+    relative rotation (bit for bit: the same arithmetic, the same bins) and kept once per
+    distinct row: ``class_bins`` (C, bins) int32, ``classes`` (N,) the row of each pair.
+    ``keys`` (N, bins) int64 the shifts, SHIFT_BITS per axis (shifts_of_keys), and
+    ``key_hashes`` (N,) uint64 a hash of each pair's row of keys."""
+
+    classes: np.ndarray
+    class_bins: np.ndarray
+    keys: np.ndarray
+    key_hashes: np.ndarray
+
+    def second_bins(self, n: int) -> np.ndarray:
+        """Hand 2's bin (bins,) for each bin of hand 1, of pair n."""
+        return self.class_bins[self.classes[n]]
 
 
 def unconstrained_plans(bins, bin_rotations: np.ndarray, relatives: np.ndarray, lower_difference: np.ndarray,
-                        voxel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(second_bins (N, bins) int32, keys (N, bins) int64, hashes (N, 2) uint64) of N relative
-    poses hand1_T_hand2 (N, 4, 4): see _unconstrained_plans."""
+                        voxel: float) -> UnconstrainedPlans:
+    """The plans of N relative poses hand1_T_hand2 (N, 4, 4), see UnconstrainedPlans;
+    ``lower_difference`` (3,) m the lower corner of map 1's grid less map 2's, ``voxel`` m."""
     relatives = np.ascontiguousarray(relatives, dtype=np.float64)
-    second_bins = np.empty((len(relatives), len(bin_rotations)), dtype=np.int32)
+    bin_rotations = np.ascontiguousarray(bin_rotations, dtype=np.float64)
+    rotations = np.ascontiguousarray(relatives[:, :3, :3])
+    _, first_of_rotation, rotation_of_pair = np.unique(rotations.reshape(len(relatives), 9).view(np.uint64), axis=0,
+                                                       return_index=True, return_inverse=True)
+    rotated = np.empty((len(first_of_rotation), len(bin_rotations)), dtype=np.int32)
+    in_ranges(_rotated_bins, len(rotated), bin_rotations, np.ascontiguousarray(rotations[first_of_rotation]),
+              _read_only(bins.direction_table), bins.table_side, bins.reference_x, bins.reference_y, bins.rolls,
+              rotated)
+    class_of_rotation, rows = np.empty(len(rotated), dtype=np.int64), {}
+    for k, row in enumerate(rotated):
+        class_of_rotation[k] = rows.setdefault(row.tobytes(), len(rows))
+    class_bins = rotated[np.unique(class_of_rotation, return_index=True)[1]]
     keys = np.empty((len(relatives), len(bin_rotations)), dtype=np.int64)
-    hashes = np.empty((len(relatives), 2), dtype=np.uint64)
-    in_ranges(_unconstrained_plans, len(relatives), np.ascontiguousarray(bin_rotations, dtype=np.float64), relatives,
-              np.asarray(lower_difference, dtype=np.float64), float(voxel), _read_only(bins.direction_table),
-              bins.table_side,
-              bins.reference_x, bins.reference_y, bins.rolls, second_bins, keys, hashes)
-    return second_bins, keys, hashes
+    key_hashes = np.empty(len(relatives), dtype=np.uint64)
+    in_ranges(_shift_keys, len(relatives), np.ascontiguousarray(bin_rotations.reshape(-1, 9).T),
+              np.ascontiguousarray(relatives[:, :3, 3]),
+              np.asarray(lower_difference, dtype=np.float64), float(voxel), _hash_multipliers(len(bin_rotations)),
+              keys, key_hashes)
+    return UnconstrainedPlans(class_of_rotation[rotation_of_pair.ravel()], np.ascontiguousarray(class_bins), keys,
+                              key_hashes)
+
+
+def _hash_multipliers(count: int) -> np.ndarray:
+    """Odd 64-bit multipliers (count,) of a hash of plans' keys, the same in every run."""
+    return np.random.default_rng(count).integers(0, 2**63, count, dtype=np.uint64) * np.uint64(2) + np.uint64(1)
 
 
 def shifts_of_keys(keys: np.ndarray) -> np.ndarray:
