@@ -122,7 +122,8 @@ def quick_start(baseline: str | None) -> None:
     print(f"{'code':16}{'first':>9}{'second':>9}{'warm':>9}   unconstrained ranking")
     for code, row in rows.items():
         print(f"{code:16}{row['first']:9.1f}{row['second']:9.1f}{row['warm']:9.1f}   {row['ranking']:.2f} s for "
-              f"{row['pairs']:,} pairs ({1000 * row['ranking'] / max(row['pairs'], 1):.1f} ms a pair)")
+              f"{row['pairs']:,} pairs ({1000 * row['ranking'] / max(row['pairs'], 1):.2f} ms a pair: "
+              f"{2500 * row['ranking'] / max(row['pairs'], 1):.1f} s for 2,500)")
     print("targets: first <= 120 s, second and later <= 5 s, unconstrained ranking <= 5 s for 2,500 pairs")
 
 
