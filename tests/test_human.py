@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bimanual.errors import InvalidInputError
+from bimanual.human.equilibrium import TORSIONAL_LENGTH
 
 # a thumb-index pinch posture (rad) at which the muscles can hold a small object between the pads
 PINCH = {"cmc_flexion_r": -0.524, "cmc_abduction_r": 0.251, "mp_flexion_r": 0.636, "ip_flexion_r": -0.058,
@@ -22,18 +23,20 @@ def hand():
     return MusculoskeletalHand()
 
 
-def pinch(hand, mass: float):
-    """The equations of the pinch holding ``mass`` kg between the two finger pads."""
+def pinch(hand, mass: float, joints: dict = PINCH, torsional_length: float = TORSIONAL_LENGTH):
+    """The equations of the pinch (the posture ``joints``) holding ``mass`` kg between the two
+    finger pads, their normals along the line between them."""
     import mujoco
 
     from bimanual.human.equilibrium import GraspEquations, HumanContact
 
-    q = hand.posture(PINCH)
+    q = hand.posture(joints)
     hand.set_posture(q)
     pads = [hand.data.geom_xpos[mujoco.mj_name2id(hand.model, mujoco.mjtObj.mjOBJ_GEOM, g)].copy() for _, g in PADS]
     towards_index = (pads[1] - pads[0]) / np.linalg.norm(pads[1] - pads[0])
     contacts = [HumanContact(PADS[0][0], pads[0], towards_index), HumanContact(PADS[1][0], pads[1], -towards_index)]
-    return GraspEquations(hand, q, contacts, (pads[0] + pads[1]) / 2, [0, 0, -9.81 * mass, 0, 0, 0])
+    return GraspEquations(hand, q, contacts, (pads[0] + pads[1]) / 2, [0, 0, -9.81 * mass, 0, 0, 0],
+                          torsional_length=torsional_length)
 
 
 def test_the_hand_has_its_muscles_and_joints(hand):
@@ -117,6 +120,38 @@ def test_the_fatigue_quadratic_program_agrees_with_a_second_solver(hand):
     other = fatigue_index(result.x[muscles], hand.pcsa)
     ours = fatigue_index(forces.tensions, hand.pcsa)
     assert ours == pytest.approx(other, rel=1e-3)
+
+
+def test_q_c3s_largest_press_of_a_pinch_is_twice_the_weaker_pads(hand):
+    """Q_C3's equilibrium (the largest total normal force) of a weightless object between the
+    two opposed pads, without torsional friction: the object's balance leaves an equal and
+    opposite push along the pads' line only, so the total is twice the weaker pad's largest
+    pure push, each found here by a linear program of its own (R F = J^T n f over the free
+    joints, 0 <= F <= F_max), from MuJoCo's Jacobians and moment arms."""
+    from scipy.optimize import linprog
+
+    from bimanual.human.equilibrium import largest_normal_forces, least_normal_forces
+
+    joints = {**PINCH, "ip_flexion_r": -0.873, "mp_flexion_r": 0.698}      # a thumb posture that presses
+    equations = pinch(hand, 0.0, joints, torsional_length=0.0)
+    q = hand.posture(joints)
+    free = hand.free_joints
+    arms = hand.moment_arms(q)[free]
+    pushes = []
+    for contact in equations.contacts:
+        linear, _ = hand.point_jacobian(q, contact.body, contact.position)
+        column = -(linear[:, free].T @ contact.normal)[:, None]            # R F - J^T n f = 0
+        cost = np.zeros(arms.shape[1] + 1)
+        cost[-1] = -1.0
+        result = linprog(cost, A_eq=np.hstack([arms, column]), b_eq=np.zeros(len(free)),
+                         bounds=[*zip(np.zeros(arms.shape[1]), hand.f_max), (0, None)], method="highs")
+        assert result.status == 0
+        pushes.append(-result.fun)
+    largest = largest_normal_forces(equations)
+    assert min(pushes) > 0.5                                                   # newtons, not a rounding
+    assert largest.total_normal_force == pytest.approx(2 * min(pushes), rel=1e-6)
+    held = pinch(hand, 0.05)
+    assert largest_normal_forces(held).total_normal_force >= least_normal_forces(held).total_normal_force
 
 
 def test_least_normal_forces_need_no_more_than_the_least_fatigue_forces(hand):
@@ -226,7 +261,9 @@ def test_the_twelve_measures_of_a_human_grasp(cylinder_grasp):
     assert TOUCH <= 1e-4 and all(c["gap_m"] <= TOUCH for c in result["contacts"])
     assert result["stop_torque"].startswith("none")
     if result["held"]:
-        assert metrics["Q_C3"] > 0 and 0.0 < metrics["Q_E1N"] <= 1.0 and len(result["equilibria"]) == 2
+        assert 0.0 < metrics["Q_E1N"] <= 1.0 and len(result["equilibria"]) == 3
+        largest = result["total_normal_force_N"]["largest"]
+        assert metrics["Q_C3"] == (0.0 if largest is None else pytest.approx(1.0 / largest))
     else:
         assert metrics["Q_C3"] == 0 and metrics["Q_E1"] is None and result["equilibria"] == []
 

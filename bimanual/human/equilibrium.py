@@ -18,8 +18,11 @@ the tensions F of the hand's muscles, 0 <= F <= F_max. Equations:
   measures' output carries it). The segments' own weight is left out (grams against the
   object's hundreds).
 
-Q_C3 (León et al. eq. 9) takes the forces of least total normal force (a linear program, HiGHS);
-Q_E1 (eq. 13) the tensions of least sum (F_j / PCSA_j)^2 (a convex quadratic program, Clarabel),
+Q_C3 (León et al. eq. 9, min 1 / sum f_n over the forces that hold the load) takes the forces of
+largest total normal force the muscles apply while they hold it (a linear program, HiGHS): the
+formula read as written, and the reading the paper's Table 1 bears out (its Q_C3 at 464 g is
+0.89-1.09 times that at 193 g; 1 / the least total normal force would scale as 1 / mass,
+0.42 times). The least total normal force is kept beside it. Q_E1 (eq. 13) the tensions of least sum (F_j / PCSA_j)^2 (a convex quadratic program, Clarabel),
 normalised as Q_E1N = 1 - Q_E1 / (m S_max^2) with S_max the specific tension (the stress a
 muscle bears at F_max, the same for all muscles as the seed assumes).
 """
@@ -165,11 +168,23 @@ class GraspEquations:
 
 
 def least_normal_forces(equations: GraspEquations) -> GraspForces | None:
-    """The equilibrium of least total normal force (León et al. eq. 9), or None when the muscles
-    cannot hold the object there."""
+    """The equilibrium of least total normal force, or None when the muscles cannot hold the
+    object there."""
+    return _normal_force_extreme(equations, 1.0)
+
+
+def largest_normal_forces(equations: GraspEquations) -> GraspForces | None:
+    """The equilibrium of largest total normal force (Q_C3's, León et al. eq. 9): the hardest
+    the muscles press while they hold the object; None when they cannot hold it, or when
+    nothing bounds the press (contacts no muscle loads, such as two palm bodies, pushing
+    against each other)."""
+    return _normal_force_extreme(equations, -1.0)
+
+
+def _normal_force_extreme(equations: GraspEquations, sense: float) -> GraspForces | None:
     from scipy.optimize import linprog
 
-    result = linprog(equations.normal_cost, A_ub=equations.torsion_rows, b_ub=np.zeros(equations.k),
+    result = linprog(sense * equations.normal_cost, A_ub=equations.torsion_rows, b_ub=np.zeros(equations.k),
                      A_eq=equations.equality, b_eq=equations.target,
                      bounds=list(zip(np.zeros(len(equations.upper)), equations.upper)), method="highs")
     return equations.forces(result.x) if result.status == 0 else None

@@ -7,7 +7,8 @@ normalised as the seed does, from a closed MyoHand grasp (bimanual.human.closure
 - Q_B2 divides the grasp polygon's area by Area_max: the largest polygon of the digits' tips
   (their pads' farthest points) with the hand open flat and each abduction joint (the
   fingers' MCP and the thumb's CMC) at one of its limits, over every combination of them.
-- Q_C3 and Q_E1 take the soft-finger contacts and the muscles (bimanual.human.equilibrium),
+- Q_C3 and Q_E1 take the soft-finger contacts and the muscles (bimanual.human.equilibrium;
+  Q_C3: 1 / the largest total normal force they apply while holding the load),
   the object's weight as the load (by default along -z of the hand model's world, the
   forearm as MyoHand stands); Q_E1N with S_max the specific tension.
 - Q_D1's reference posture is the relaxed hand; the MyoHand files give none, so the middle of
@@ -27,7 +28,8 @@ from bimanual.grasp.metrics import (STANDARD_GRAVITY, contact_set_metrics, grasp
                                     q_d2)
 from bimanual.human.closure import DIGITS, HumanGrasp
 from bimanual.human.equilibrium import (SKIN_FRICTION, STOP_TORQUE, GraspEquations, HumanContact, fatigue_index,
-                                        least_fatigue, least_normal_forces, normalised_fatigue, stop_torque_label)
+                                        largest_normal_forces, least_fatigue, least_normal_forces, normalised_fatigue,
+                                        stop_torque_label)
 from bimanual.human.muscles import FINGERTIPS
 
 TOUCH = 1e-4          # m: a body of the closed hand touches the object when it penetrates or is this near
@@ -119,9 +121,11 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
     load = np.concatenate([STANDARD_GRAVITY * target.mass * down, np.zeros(3)])
     equations = GraspEquations(hand, grasp.q, contacts, centre, load, stop_torque=stop_torque)
     least = least_normal_forces(equations)
+    largest = None if least is None else largest_normal_forces(equations)
     fatigue = least_fatigue(equations)
-    metrics["Q_C3"] = 0.0 if least is None or least.total_normal_force <= 0 else 1.0 / least.total_normal_force
-    solved = [(least, "least total normal force (Q_C3, eq. 9)"),
+    metrics["Q_C3"] = 0.0 if largest is None or largest.total_normal_force <= 0 else 1.0 / largest.total_normal_force
+    solved = [(least, "least total normal force"),
+              (largest, "largest total normal force (Q_C3, eq. 9)"),
               (fatigue and fatigue[0], "least fatigue (Q_E1, eq. 13)")]
     equilibria = [equilibrium_record(hand, grasp.q, contacts, forces, object_T_world, solution)
                   for forces, solution in solved if forces is not None]
@@ -133,6 +137,8 @@ def human_grasp_measures(hand, grasp: HumanGrasp, target, reference: np.ndarray 
     return {"metrics": metrics, "contacts": [{"body": c.body, "position": p.tolist(), "normal": n.tolist(),
                                               "gap_m": c.gap} for c, p, n in zip(contacts, positions, normals)],
             "held": least is not None,
+            "total_normal_force_N": None if least is None else
+            {"least": least.total_normal_force, "largest": None if largest is None else largest.total_normal_force},
             "equilibria": equilibria,
             "touch_tolerance_m": TOUCH, "stop_torque": stop_torque_label(stop_torque),
             "q_d1_reference": "mid-range of each joint (MyoHand gives no relaxed posture)" if reference is None
