@@ -123,6 +123,24 @@ def print_correlations(ours: np.ndarray, paper_rows, title: str) -> None:
         print(f"{m:7s}" + "".join(f"{c:>12s}" for c in cells))
 
 
+def agreement(ours: np.ndarray, paper_rows) -> tuple[int, int, int, int]:
+    """Of the lower triangle's cells off the diagonal, on the one-decimal values the tables print:
+    how many are within 0.3 of the paper's, of how many; and where the paper's is at least
+    0.2 in size, how many have its sign, of how many."""
+    within = cells = signed = sized = 0
+    for i in range(len(paper_rows)):
+        for j in range(i):
+            mine, theirs = round(float(ours[i, j]), 1), paper_rows[i][j]
+            if np.isnan(mine):
+                continue
+            cells += 1
+            within += round(abs(mine - theirs), 1) <= 0.3
+            if abs(theirs) >= 0.2:
+                sized += 1
+                signed += mine * theirs > 0
+    return within, cells, signed, sized
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--picture", default="human_aspects.png")
@@ -140,6 +158,9 @@ def main() -> None:
     print_ranges(heavy, "cylinder_464g")
     print()
     print_correlations(correlations(light), PAPER_TABLE_2, "Table 2: Pearson correlations, 193 g")
+    within, cells, signed, sized = agreement(correlations(light), PAPER_TABLE_2)
+    print(f"Table 2: {within} of {cells} cells within 0.3 of the paper's; where the paper's is at least 0.2 in "
+          f"size, {signed} of {sized} have its sign")
     ours = correlations(heavy)
     print("\nTable 3: Pearson correlations of Q_C3 and Q_E1N, 464 g (ours / paper)")
     for name, paper in PAPER_TABLE_3.items():
