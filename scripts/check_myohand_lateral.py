@@ -7,7 +7,8 @@ The index is curled (MCP 0.9, PIP 1.2, DIP 0.5 rad), the other fingers fully fle
 cylinder's axis runs along the fingers, beside the index on the thumb's side. Its place is a
 grid: 0-10 mm beyond touching the index's side, and 18-42 mm along the palm's normal. The
 index closes towards it by its MCP abduction. The thumb takes each posture of a 5 x 5 x 5 grid
-(CMC flexion, CMC abduction, IP flexion), and its MP closes to the first touch. A grasp counts
+(CMC flexion, CMC abduction, IP flexion), and its MP closes the way FPL flexes it, to the
+first touch. A grasp counts
 when only the two distal phalanges touch. Then the muscles' equilibrium (soft fingers, no stop
 torques) is solved under the weight, vertical and horizontal as bimanual.human.postures
 loads it.
@@ -52,6 +53,8 @@ def lateral_pinches(hand, target):
     abduction = hand.joint_names.index("mcp2_abduction_r")
     flexion, thumb_abduction, mp, ip = hand.joint_indices(DIGITS["thumb"])
     limits = hand.joint_limits
+    pull = np.sign(hand.moment_arms(curled)[mp, hand.muscle_names.index("FPL_r")])   # FPL flexes the MP this way
+    mp_open, mp_closed = (limits[mp, 1], limits[mp, 0]) if pull < 0 else (limits[mp, 0], limits[mp, 1])
     for gap, height in itertools.product(np.arange(0.0, 0.012, 0.002), np.arange(0.018, 0.045, 0.003)):
         pose = np.eye(4)
         pose[:3, :3] = rotation
@@ -66,15 +69,29 @@ def lateral_pinches(hand, target):
             continue
         for values in itertools.product(*(np.linspace(*limits[j], 5) for j in (flexion, thumb_abduction, ip))):
             trial = q.copy()
-            trial[[flexion, thumb_abduction, ip, mp]] = (*values, limits[mp, 0])
+            trial[[flexion, thumb_abduction, ip, mp]] = (*values, mp_open)
             if any(d < 0 and body in thumb_bodies for body, _, _, d in hand.object_contacts(trial)):
                 continue
-            if close_until_touch(hand, trial, [mp], np.array([limits[mp, 1] - limits[mp, 0]])) \
-                    != FINGERTIPS["thumb"]:
+            if close_until_touch(hand, trial, [mp], np.array([mp_closed - mp_open])) != FINGERTIPS["thumb"]:
                 continue
             grasp = HumanGrasp(trial, pose, hand.object_contacts(trial), {})
             if {c.body for c in human_contacts(hand, grasp)} == PINCHING:
                 yield (round(gap, 3), round(height, 3)), grasp
+
+
+def thumb_demand(hand, grasp) -> str:
+    """What a push of 1 N on the thumb's pad, along the contact normal, asks of its MP and IP
+    (N mm, the way FPL flexes them), and FPL's moment arms there (mm)."""
+    contact = next(c for c in human_contacts(hand, grasp) if c.body == FINGERTIPS["thumb"])
+    linear, _ = hand.point_jacobian(grasp.q, contact.body, contact.position)
+    pushed = -(linear.T @ (contact.normal / np.linalg.norm(contact.normal)))        # the object pushes back
+    arms = hand.moment_arms(grasp.q)[:, hand.muscle_names.index("FPL_r")]
+    mp, ip = (hand.joint_names.index(j) for j in ("mp_flexion_r", "ip_flexion_r"))
+    flexing = np.sign(arms[[mp, ip]])                      # FPL's way at each joint
+    asked = -pushed[[mp, ip]] * flexing * 1000
+    return (f"the first pinch: a 1 N push on the thumb's pad asks of the MP and IP {asked[0]:.1f} and "
+            f"{asked[1]:.1f} N mm of flexing torque (ratio {asked[0] / asked[1]:.2f}); FPL's moment arms there are "
+            f"{abs(arms[mp]) * 1000:.1f} and {abs(arms[ip]) * 1000:.1f} mm (ratio {arms[mp] / arms[ip]:.2f})")
 
 
 def main() -> None:
@@ -86,7 +103,9 @@ def main() -> None:
     mass = target.mass if args.mass is None else args.mass
     hand = MusculoskeletalHand(object_mesh=target.mesh)
     places, pinches, held = set(), 0, {orientation: 0 for orientation in ORIENTATIONS}
+    first = None
     for place, grasp in lateral_pinches(hand, target):
+        first = first or grasp
         places.add(place)
         pinches += 1
         contacts = human_contacts(hand, grasp)
@@ -95,6 +114,8 @@ def main() -> None:
             down = load_direction(grasp.world_T_object, target, orientation, hand)
             load = np.concatenate([STANDARD_GRAVITY * mass * down, np.zeros(3)])
             held[orientation] += least_normal_forces(GraspEquations(hand, grasp.q, contacts, centre, load)) is not None
+    if first is not None:
+        print(thumb_demand(hand, first))
     print(f"{args.object}, {mass * 1000:g} g: {pinches} lateral pinches (thumb and index distal phalanges only) at {len(places)} "
           f"places; held by the muscles: " + ", ".join(f"{n} {o}" for o, n in held.items()))
 
