@@ -64,6 +64,11 @@ def _human_grasp(args) -> int:
                   f"{len(r['contacts'])} bodies touch ({', '.join(c['body'] for c in r['contacts'])})"),
                  "held by the muscles" if r["held"] else "the muscles cannot hold it there (Q_C3 = 0, no Q_E1)"]
         lines += [f"  {name:6s} {'-' if value is None else f'{value:.4g}'}" for name, value in r["metrics"].items()]
+        totals = r["total_normal_force_N"]
+        if totals is not None:
+            largest = "unbounded" if totals["largest"] is None else f"{totals['largest']:.2f} N"
+            lines.append(f"  (Q_C3 = 1 / the largest total normal force the muscles apply holding it, {largest}; "
+                         f"the least is {totals['least']:.2f} N)")
         lines.append(f"  (Q_E1 in (N/m^2)^2; S_max = specific tension {r['specific_tension_N_per_m2'] / 1e4:.0f} N/cm^2; "
                      f"Q_D1 reference: {r['q_d1_reference']}; passive stop torques: {r['stop_torque'].split(':')[0]}; "
                      f"contacts within {r['touch_tolerance_m'] * 1000:.1f} mm)")
