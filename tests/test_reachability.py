@@ -526,26 +526,36 @@ def test_a_build_that_skips_colliding_keys_loses_only_the_cells_of_keys_it_count
         build_map("baxter", "left", tmp_path / "other.h5", skip_after=256, **plan)
 
 
+def packed_columns(cells: np.ndarray) -> np.ndarray:
+    """Boolean voxels (bins, nx, ny, nz) as dense columns (bins, nx, ny, ceil(nz / 64)) uint64."""
+    padded = np.zeros((*cells.shape[:3], -(-cells.shape[3] // 64) * 64), dtype=bool)
+    padded[..., :cells.shape[3]] = cells
+    return np.packbits(padded, axis=3, bitorder="little").view(np.uint64)
+
+
+def random_maps_in_columns(rng, bins: int, first_shape: tuple, second_shape: tuple):
+    """Two random maps' voxels, the first of ``bins`` orientation bins (bin 1 empty) and the
+    second of 3, as booleans (bins, nx, ny, nz) and as their compact columns."""
+    from bimanual.reachability.columns import BinColumns
+
+    first = (rng.random((bins, *first_shape)) < 0.5) & (rng.random((bins, *first_shape[:2], 1)) < 0.4)
+    second = (rng.random((3, *second_shape)) < 0.5) & (rng.random((3, *second_shape[:2], 1)) < 0.4)
+    first[1] = False                                                       # an empty bin
+    return first, second, [BinColumns.from_dense(packed_columns(first), first_shape),
+                           BinColumns.from_dense(packed_columns(second), second_shape)]
+
+
 @pytest.mark.parametrize("first_shape, second_shape", [((4, 70, 150), (6, 68, 130)), ((5, 40, 47), (4, 50, 60))])
 def test_fusion_of_compact_columns_against_numpy(first_shape, second_shape):
     """The fusion kernel on compact columns (only the filled ones kept), with columns and rows
     of several words (nz, ny > 64) and of one word, shifted by every kind of offset, against
     boolean arrays shifted by numpy, bin by bin; and the compact columns round-trip."""
-    from bimanual.reachability.columns import BinColumns, fuse_all_bins
+    from bimanual.reachability.columns import fuse_all_bins
 
     rng = np.random.default_rng(4)
     bins = 9
-    first = (rng.random((bins, *first_shape)) < 0.5) & (rng.random((bins, *first_shape[:2], 1)) < 0.4)
-    second = (rng.random((3, *second_shape)) < 0.5) & (rng.random((3, *second_shape[:2], 1)) < 0.4)
-    first[1] = False                                                       # an empty bin
-
-    def pack(cells):
-        padded = np.zeros((*cells.shape[:3], -(-cells.shape[3] // 64) * 64), dtype=bool)
-        padded[..., :cells.shape[3]] = cells
-        return np.packbits(padded, axis=3, bitorder="little").view(np.uint64)
-
-    columns = [BinColumns.from_dense(pack(first), first_shape), BinColumns.from_dense(pack(second), second_shape)]
-    np.testing.assert_array_equal(columns[0].dense(), pack(first))
+    first, second, columns = random_maps_in_columns(rng, bins, first_shape, second_shape)
+    np.testing.assert_array_equal(columns[0].dense(), packed_columns(first))
     assert len(columns[0].words) == int(first.any(axis=3).sum())         # only the filled columns
     second_bins = rng.integers(0, 3, bins)
     shifts = np.array([[0, 0, 0], [1, -1, 5], [-2, 3, -70], [1, -66, 64], [-1, 2, -20], [0, 2, 64], [3, 0, -129],
@@ -589,22 +599,13 @@ def test_batch_fusion_kernels_against_numpy(first_shape, second_shape):
     shifts of every kind (past either grid's end, by 64 levels and more along z, by a few
     columns along y so that a run's padding is read), against boolean arrays shifted by numpy;
     the voxel counts whole and within a z mask."""
-    from bimanual.reachability.columns import BinColumns, fuse_many_bins
+    from bimanual.reachability.columns import fuse_many_bins
     from bimanual.reachability.dense import DenseBins, fuse_dense_pairs
     from bimanual.reachability.kernels import SHIFT_BIAS, SHIFT_BITS
 
     rng = np.random.default_rng(5)
     bins, pairs = 9, 6
-    first = (rng.random((bins, *first_shape)) < 0.5) & (rng.random((bins, *first_shape[:2], 1)) < 0.4)
-    second = (rng.random((3, *second_shape)) < 0.5) & (rng.random((3, *second_shape[:2], 1)) < 0.4)
-    first[1] = False                                                       # an empty bin
-
-    def pack(cells):
-        padded = np.zeros((*cells.shape[:3], -(-cells.shape[3] // 64) * 64), dtype=bool)
-        padded[..., :cells.shape[3]] = cells
-        return np.packbits(padded, axis=3, bitorder="little").view(np.uint64)
-
-    columns = [BinColumns.from_dense(pack(first), first_shape), BinColumns.from_dense(pack(second), second_shape)]
+    first, second, columns = random_maps_in_columns(rng, bins, first_shape, second_shape)
     classes = rng.integers(0, 2, pairs)
     class_bins = rng.integers(0, 3, (2, bins)).astype(np.int32)
     shifts = np.stack([rng.integers(-second_shape[a] - 1, first_shape[a] + 2, (pairs, bins)) for a in range(3)], axis=2)
