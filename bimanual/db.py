@@ -33,8 +33,9 @@ from bimanual.errors import BimanualError
 
 SCHEMA_VERSION = 5
 """5: the MyoHand's Q_C3 is 1 / the largest total normal force its muscles apply while they
-hold the object (León et al. eq. 9 as written; 1 / the least one before). 4: the metrics defined on point contacts (the characterisation paper's Q_A1..Q_D2) take
-one contact per touching link, its patch's resultant, stored as ``point_contacts``; a
+hold the object (León et al. eq. 9 as written; 1 / the least one before). 4: the metrics
+defined on point contacts (the characterisation paper's Q_A1..Q_D2) take one contact per
+touching link, its patch's resultant, stored as ``point_contacts``; a
 grasp's ``contacts`` are still its links' patch samples, which force closure, Q_C3 (soft
 fingers), epsilon_F_N / epsilon_U_N and the realizable forces use; Q_B1 divides by the
 bounding box's corner distance, the rho of Q_C1 and Q_C2 (robot hands; the MyoHand's

@@ -22,9 +22,10 @@ Q_C3 (León et al. eq. 9, min 1 / sum f_n over the forces that hold the load) ta
 largest total normal force the muscles apply while they hold it (a linear program, HiGHS): the
 formula read as written, and the reading the paper's Table 1 bears out (its Q_C3 at 464 g is
 0.89-1.09 times that at 193 g; 1 / the least total normal force would scale as 1 / mass,
-0.42 times). The least total normal force is kept beside it. Q_E1 (eq. 13) the tensions of least sum (F_j / PCSA_j)^2 (a convex quadratic program, Clarabel),
-normalised as Q_E1N = 1 - Q_E1 / (m S_max^2) with S_max the specific tension (the stress a
-muscle bears at F_max, the same for all muscles as the seed assumes).
+0.42 times). The least total normal force is kept beside it. Q_E1 (eq. 13) takes the tensions
+of least sum (F_j / PCSA_j)^2 (a convex quadratic program, Clarabel), normalised as
+Q_E1N = 1 - Q_E1 / (m S_max^2) with S_max the specific tension (the stress a muscle bears at
+F_max, the same for all muscles as the seed assumes).
 """
 
 from __future__ import annotations
