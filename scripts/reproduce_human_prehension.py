@@ -5,11 +5,10 @@ ranges, their correlations next to its Tables 2 and 3, and the five aspects of i
 
 The paper's twelve grasps are three grasp types (cylindrical, claw, lateral, postures from a
 subject's motion capture) x the cylinder vertical or horizontal x grasped at its centre or an
-extreme. Here the postures are synthesised (bimanual.human.postures): cylindrical and claw,
-centre and extreme, each with the weight along the cylinder's axis (vertical) or across it
-(horizontal): 8 of the 12, each searched to be held at 464 g (a posture that holds it holds
-the 193 g one) and measured at both weights. The lateral grasp is not synthesised yet. The
-paper's hand had 25 degrees of freedom and 34 muscles; the MyoHand has 20 thumb and finger
+extreme. Here the postures are synthesised (bimanual.human.postures), all twelve, each with
+the weight along the cylinder's axis (vertical) or across it (horizontal), each searched to
+be held at 464 g (a posture that holds it holds the 193 g one) and measured at both weights.
+The paper's hand had 25 degrees of freedom and 34 muscles; the MyoHand has 20 thumb and finger
 joints (plus 3 of the wrist, held) and 39 muscle-tendon units with MuJoCo's wrapping paths.
 
 Usage: python scripts/reproduce_human_prehension.py [--picture human_aspects.png]
@@ -54,7 +53,7 @@ ASPECTS = (("restriction", "Q_A3"), ("force", "Q_C1"), ("manipulability", "Q_D2"
 
 
 def postures(hand, target, mass: float) -> list[tuple[str, str, str, object]]:
-    """(type, orientation, position, grasp) of the 8 synthesised grasps, each searched to hold
+    """(type, orientation, position, grasp) of the 12 synthesised grasps, each searched to hold
     ``mass`` kg as its orientation loads it (the heavier cylinder's: a grasp that holds it
     holds the lighter one, so both objects are measured in the same postures, as in the paper)."""
     return [(grasp_type, orientation, position, paper_grasp(hand, target, grasp_type, position, orientation, mass))

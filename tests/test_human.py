@@ -369,6 +369,47 @@ def test_the_papers_grasps_touch_with_the_distal_phalanges_alone_and_are_held():
     assert thumb["normal_force_N"] > 0
 
 
+@pytest.mark.slow
+def test_the_lateral_pinch_touches_with_two_distal_phalanges_within_the_joints_ranges():
+    """The lateral pinch of the 193 g cylinder at its centre, the weight along its axis: only
+    the thumb's and the index's distal phalanges touch, within 1 mm of the surface by trimesh's
+    distance; every joint is within the model file's ranges; the thumb's MP closed from open
+    the way FPL pulls it. Whether the muscles hold it, the linear program (HiGHS) and the
+    quadratic program (Clarabel) answer alike."""
+    import trimesh
+
+    from bimanual.geometry.objects import catalogue_object
+    from bimanual.grasp.metrics import STANDARD_GRAVITY
+    from bimanual.human.closure import DIGITS
+    from bimanual.human.equilibrium import GraspEquations, least_fatigue
+    from bimanual.human.measures import human_contacts, human_grasp_measures
+    from bimanual.human.muscles import FINGERTIPS, MusculoskeletalHand
+    from bimanual.human.postures import LATERAL_CURL, LONG_FLEXORS, load_direction, paper_grasp
+
+    target = catalogue_object("cylinder_193g")
+    hand = MusculoskeletalHand(object_mesh=target.mesh)
+    grasp = paper_grasp(hand, target, "lateral", "centre", "vertical")
+    contacts = human_contacts(hand, grasp)
+    assert {c.body for c in contacts} == {FINGERTIPS["thumb"], FINGERTIPS["index"]}
+    object_T_world = np.linalg.inv(grasp.world_T_object)
+    points = np.array([c.position for c in contacts]) @ object_T_world[:3, :3].T + object_T_world[:3, 3]
+    assert trimesh.proximity.closest_point(target.mesh, points)[1].max() < 1e-3
+    ranges = myohand_joint_ranges()
+    for name, value in zip(hand.joint_names, grasp.q):
+        low, high = ranges[name]
+        assert low - 1e-9 <= value <= high + 1e-9, name
+    mp = hand.joint_names.index(DIGITS["thumb"][2])
+    curled = hand.posture(LATERAL_CURL)
+    pull = np.sign(hand.moment_arms(curled)[mp, hand.muscle_names.index(LONG_FLEXORS["thumb"])])
+    opened = hand.joint_limits[mp, 1] if pull < 0 else hand.joint_limits[mp, 0]
+    assert pull != 0 and (grasp.q[mp] - opened) * pull > 0.05
+    down = load_direction(grasp.world_T_object, target, "vertical", hand)
+    result = human_grasp_measures(hand, grasp, target, gravity=down)
+    centre = grasp.world_T_object[:3, :3] @ target.center_of_mass + grasp.world_T_object[:3, 3]
+    load = np.concatenate([STANDARD_GRAVITY * target.mass * down, np.zeros(3)])
+    assert result["held"] == (least_fatigue(GraspEquations(hand, grasp.q, contacts, centre, load)) is not None)
+
+
 def assert_record_balances(hand, q, contacts, record, weight, object_T_world):
     """An equilibrium record's contact forces (object frame) and the weight (N, object frame)
     sum to nothing; each free joint's muscle plus passive torque is J^T f + Jw^T tau n of the

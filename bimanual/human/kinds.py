@@ -1,6 +1,6 @@
 """The kinds of León et al.'s grasps (bimanual.human.postures), as names only: what the CLI
 offers without loading the hand's model or numpy."""
 
-GRASP_TYPES = ("cylindrical", "claw")         # the paper's lateral grasp is not synthesised yet
+GRASP_TYPES = ("cylindrical", "claw", "lateral")
 ORIENTATIONS = ("vertical", "horizontal")
 POSITIONS = ("centre", "extreme")

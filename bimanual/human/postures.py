@@ -1,6 +1,5 @@
-"""León et al.'s grasps of a cylinder with the distal phalanges: cylindrical and claw (its
-third type, lateral, is not synthesised yet), the cylinder vertical or horizontal, held at
-its centre or near an extreme.
+"""León et al.'s grasps of a cylinder with the distal phalanges: cylindrical, claw and
+lateral, the cylinder vertical or horizontal, held at its centre or near an extreme.
 
 The paper took its postures from a subject's motion capture; here each is synthesised on the
 MyoHand, in the palm's frame (bimanual.human.closure.palm_frame: ``along`` the fingers,
@@ -24,6 +23,17 @@ MyoHand, in the palm's frame (bimanual.human.closure.palm_frame: ``along`` the f
   that holds). Of the thumb postures that hold, the one whose pad the muscles press hardest
   (realizable_normal_force) is taken. When PLACEMENTS_TRIED placements have given force
   closure but none holds, the best of those is returned (its measures say it is not held);
+- lateral (a lateral pinch): the thumb's pad presses the cylinder against the radial side of
+  the index's distal phalanx. The index is curled (LATERAL_CURL), the other fingers are
+  fully flexed, and the cylinder's axis runs along the fingers beside the index. Its place
+  is searched on a grid (LATERAL_GAPS beyond the index's side, LATERAL_HEIGHTS out of the
+  palm). At each place the index closes onto it by its MCP abduction, the thumb takes each
+  posture of the grid, and its MP closes the way FPL pulls it. A place counts where only the
+  two distal phalanges touch. Two contacts are never in force closure as hard fingers; they
+  hold by the soft fingers' torsional friction, so the muscles' equilibrium alone decides.
+  Of the pinches that hold, the one whose thumb the muscles press hardest is taken. When none
+  holds, the hardest-pressing pinch is taken (scripts/check_myohand_lateral.py: none holds on
+  MyoHand);
 - ``extreme`` moves the cylinder along its axis so that the hand holds it EXTREME_MARGIN from
   an end; ``vertical`` puts the weight along the cylinder's axis towards the little finger
   (the hand thumb up), ``horizontal`` across it, away from the palm (the hand above it).
@@ -55,6 +65,10 @@ EXTREME_MARGIN = 0.03          # m: an extreme grasp holds the cylinder this far
 GRID_STEP = 0.005              # m: the placement search's step
 THUMB_VALUES = 5               # thumb postures per joint searched: CMC flexion, CMC abduction, IP flexion
 PLACEMENTS_TRIED = 80          # placements in force closure tried for one the muscles hold
+LATERAL_CURL = {"mcp2_flexion_r": 0.9, "pm2_flexion_r": 1.2, "md2_flexion_r": 0.5,       # rad
+                **{f"{joint}{finger}_flexion_r": 1.57 for finger in (3, 4, 5) for joint in ("mcp", "pm", "md")}}
+LATERAL_GAPS = np.arange(0.0, 0.012, 0.002)          # m: the cylinder beyond touching the index's side
+LATERAL_HEIGHTS = np.arange(0.018, 0.045, 0.003)     # m: along the palm's normal, from the index's tip
 
 
 @dataclass(frozen=True)
@@ -107,18 +121,20 @@ def paper_grasp(hand, target, grasp_type: str, position: str, orientation: str =
     to hold ``mass`` kg (default the target's; a grasp that holds a mass holds any lighter
     one, the equilibrium being linear) with joint stops of at most ``stop_torque`` N m;
     InvalidInputError when no placement of the grid gives force closure."""
-    if grasp_type not in TYPES:
+    if grasp_type not in (*TYPES, "lateral"):
         raise InvalidInputError(f"the grasp type is one of {', '.join(GRASP_TYPES)}", ("grasp_type",))
     if position not in POSITIONS:
         raise InvalidInputError(f"the position is one of {', '.join(POSITIONS)}", ("position",))
     if orientation not in ORIENTATIONS:
         raise InvalidInputError(f"the orientation is one of {', '.join(ORIENTATIONS)}", ("orientation",))
-    kind = TYPES[grasp_type]
     mass = target.mass if mass is None else float(mass)
     if not (np.isfinite(mass) and mass > 0):
         raise InvalidInputError(f"the mass to hold must be a positive number of kg, not {mass}")
     axis = cylinder_axis(target)
     shift = 0.0 if position == "centre" else float(np.max(target.mesh.extents)) / 2 - EXTREME_MARGIN
+    if grasp_type == "lateral":
+        return _lateral_grasp(hand, target, shift, orientation, mass, stop_torque)
+    kind = TYPES[grasp_type]
     centre, along, across, normal = palm_frame(hand)
     world_axis = {"along": along, "across": across, "normal": normal}[kind.axis]
     rotation = rotation_between(axis, world_axis)
@@ -168,7 +184,7 @@ def _with_thumb(hand, target, q: np.ndarray, pose: np.ndarray, directions: np.nd
     posture gives force closure."""
     flexion, abduction, mp, ip = hand.joint_indices(DIGITS["thumb"])
     limits = hand.joint_limits
-    mp_open, mp_closed = (limits[mp, 1], limits[mp, 0]) if directions[2] < 0 else (limits[mp, 0], limits[mp, 1])
+    mp_open, mp_closed = _opened_and_closed(limits[mp], directions[2])
     centre = pose[:3, :3] @ target.center_of_mass + pose[:3, 3]
     load = np.concatenate([weight, np.zeros(3)])
     best = {True: None, False: None}
@@ -191,6 +207,77 @@ def _with_thumb(hand, target, q: np.ndarray, pose: np.ndarray, directions: np.nd
     if best[True] is not None:
         return True, best[True]
     return None if best[False] is None else (False, best[False])
+
+
+def lateral_pinches(hand, target, shift: float = 0.0):
+    """The lateral pinches of ``target`` (see the module), each (place, grasp): the cylinder
+    moved ``shift`` m along its axis, at the place-th (gap, height) of the grid (gaps outer),
+    only the thumb's and the index's distal phalanges touching."""
+    _, along, across, normal = palm_frame(hand)
+    curled = hand.posture(LATERAL_CURL)
+    index_side = hand.body_centre(curled, FINGERTIPS["index"])
+    radius = float(np.min(target.mesh.extents)) / 2
+    rotation = rotation_between(cylinder_axis(target), along)
+    thumb_bodies = hand.bodies_moved_by(hand.joint_indices(DIGITS["thumb"]))
+    abduction = hand.joint_names.index("mcp2_abduction_r")
+    flexion, thumb_abduction, mp, ip = hand.joint_indices(DIGITS["thumb"])
+    limits = hand.joint_limits
+    mp_open, mp_closed = _opened_and_closed(limits[mp], _flexing_directions(hand, curled, "thumb")[2])
+    pinching = {FINGERTIPS["thumb"], FINGERTIPS["index"]}
+    for place, (gap, height) in enumerate(itertools.product(LATERAL_GAPS, LATERAL_HEIGHTS)):
+        pose = np.eye(4)
+        pose[:3, :3] = rotation
+        pose[:3, 3] = index_side - (radius + gap) * across + height * normal - shift * along \
+            - rotation @ target.center_of_mass
+        hand.place_object(pose)
+        q = curled.copy()
+        q[abduction] = limits[abduction, 0]                     # the index away from the cylinder
+        if any(d < 0 and body not in thumb_bodies for body, _, _, d in hand.object_contacts(q)):
+            continue
+        span = np.array([limits[abduction, 1] - limits[abduction, 0]])
+        if close_until_touch(hand, q, [abduction], span) != FINGERTIPS["index"]:
+            continue
+        grid = (np.linspace(*limits[j], THUMB_VALUES) for j in (flexion, thumb_abduction, ip))
+        for values in itertools.product(*grid):
+            trial = q.copy()
+            trial[[flexion, thumb_abduction, ip, mp]] = (*values, mp_open)
+            if any(d < 0 and body in thumb_bodies for body, _, _, d in hand.object_contacts(trial)):
+                continue
+            if close_until_touch(hand, trial, [mp], np.array([mp_closed - mp_open])) != FINGERTIPS["thumb"]:
+                continue
+            grasp = HumanGrasp(trial, pose, hand.object_contacts(trial), {})
+            if {c.body for c in human_contacts(hand, grasp)} == pinching:
+                yield place, grasp
+
+
+def _lateral_grasp(hand, target, shift: float, orientation: str, mass: float, stop_torque: float) -> HumanGrasp:
+    """The lateral pinch of the module: of the first place where the muscles hold ``mass`` kg,
+    the pinch whose thumb they press hardest; else the hardest-pressing pinch of all."""
+    best = {True: None, False: None}                                  # held: (place, press N, grasp)
+    with Progress(len(LATERAL_GAPS) * len(LATERAL_HEIGHTS), "placing the lateral pinch") as bar:
+        for place, grasp in lateral_pinches(hand, target, shift):
+            bar.update_to(place)
+            if best[True] is not None and place != best[True][0]:
+                break                                                  # the first place that holds is done
+            contacts = human_contacts(hand, grasp)
+            centre = grasp.world_T_object[:3, :3] @ target.center_of_mass + grasp.world_T_object[:3, 3]
+            weight = STANDARD_GRAVITY * mass * load_direction(grasp.world_T_object, target, orientation, hand)
+            equations = GraspEquations(hand, grasp.q, contacts, centre, np.concatenate([weight, np.zeros(3)]),
+                                       stop_torque=stop_torque)
+            held = least_normal_forces(equations) is not None
+            press = realizable_normal_force(equations, [c.body for c in contacts].index(FINGERTIPS["thumb"]))
+            if best[held] is None or press > best[held][1]:
+                best[held] = (place, press, grasp)
+    chosen = best[True] or best[False]
+    if chosen is None:
+        raise InvalidInputError(f"no place of {target.name} beside the index gives a lateral pinch with the thumb's "
+                                "and the index's distal phalanges")
+    return chosen[2]
+
+
+def _opened_and_closed(limits: np.ndarray, direction: float) -> tuple[float, float]:
+    """A joint's (open, closed) limits, ``direction`` the sign its flexor moves it by."""
+    return (float(limits[1]), float(limits[0])) if direction < 0 else (float(limits[0]), float(limits[1]))
 
 
 def posture_grasp(hand, world_T_object: np.ndarray, path: str | Path) -> HumanGrasp:
