@@ -120,7 +120,7 @@ def paper_grasp(hand, target, grasp_type: str, position: str, orientation: str =
     built with its mesh) of a type, position and orientation, synthesised as the module says
     to hold ``mass`` kg (default the target's; a grasp that holds a mass holds any lighter
     one, the equilibrium being linear) with joint stops of at most ``stop_torque`` N m;
-    InvalidInputError when no placement of the grid gives force closure."""
+    InvalidInputError when no placement of the grid gives force closure (lateral: a pinch)."""
     if grasp_type not in (*TYPES, "lateral"):
         raise InvalidInputError(f"the grasp type is one of {', '.join(GRASP_TYPES)}", ("grasp_type",))
     if position not in POSITIONS:
