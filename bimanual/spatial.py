@@ -26,16 +26,22 @@ def turned(vectors: np.ndarray, unit_axes: np.ndarray, angles: np.ndarray) -> np
     return vectors[:, None, :] * cosines + cross(unit_axes, vectors)[:, None, :] * sines + along * (1 - cosines)
 
 
-def tilted_directions(directions: np.ndarray, alpha: float, azimuths: int) -> np.ndarray:
+def tilted_directions(directions: np.ndarray, alpha, azimuths: int) -> np.ndarray:
     """(R, k, 3): for each unit direction (R, 3), itself (k = 1) for alpha = 0, else its
-    ``azimuths`` tilts by alpha (rad) (k = azimuths), turned about it from a side axis."""
+    ``azimuths`` tilts by alpha (rad; one for all, or (R,) one per direction) (k = azimuths),
+    turned about it from a side axis."""
     directions = np.asarray(directions, dtype=float).reshape(-1, 3)
-    if alpha == 0:
+    if np.ndim(alpha) == 0 and alpha == 0:
         return directions[:, None, :]
     helpers = np.where((np.abs(directions[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
     sides = cross(directions, helpers)
     sides /= np.linalg.norm(sides, axis=1, keepdims=True)
-    tilted = turned(directions, sides, np.array([alpha]))[:, 0]
+    if np.ndim(alpha) == 0:
+        tilted = turned(directions, sides, np.array([alpha]))[:, 0]
+    else:                                       # Rodrigues' formula, one angle per direction
+        angles = np.asarray(alpha, dtype=float).reshape(-1, 1)
+        along = np.sum(sides * directions, axis=1, keepdims=True) * sides
+        tilted = directions * np.cos(angles) + cross(sides, directions) * np.sin(angles) + along * (1 - np.cos(angles))
     return turned(tilted, directions, 2 * np.pi * np.arange(azimuths) / azimuths)
 
 

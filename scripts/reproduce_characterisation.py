@@ -24,6 +24,7 @@ from one run of the largest set: --variations 300 --figure-9 fig9.png.
 
 Usage: python scripts/reproduce_characterisation.py [--db seed001.db] [--grasps 60] [--references 5] [--variations 20]
                                            [--friction 0.4] [--hands all|H,H] [--objects all|O,O] [--figure-9 PNG]
+                                           [--alpha-sampling grid|uniform]
 """
 
 from __future__ import annotations
@@ -85,7 +86,8 @@ def covered(interval, value) -> bool:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--db", default="seed001.db")
+    parser.add_argument("--db", default=None,
+                        help="the grasp database (default seed001.db; seed001_uniform.db with --alpha-sampling uniform)")
     parser.add_argument("--grasps", type=int, default=60, help="force-closure grasps per hand and object")
     parser.add_argument("--references", type=int, default=5, help="reference grasps per hand and object")
     parser.add_argument("--variations", type=int, default=20, help="perturbed variants per reference (paper: 50)")
@@ -97,7 +99,12 @@ def main() -> None:
     parser.add_argument("--figure-9", default=None, metavar="PNG",
                         help="also GSI_N against the number of variations (the paper's Fig. 9: 10 to --variations, "
                              "from the first n generated of each reference), drawn into PNG")
+    parser.add_argument("--alpha-sampling", choices=("grid", "uniform"), default="grid",
+                        help="the approach tilts: 0, pi/6 and pi/3 (grid, default), or each ray's drawn from "
+                             "(0, pi/3] (uniform: the paper's variable angle); give each kind its own --db")
     args = parser.parse_args()
+    args.db = args.db or ("seed001.db" if args.alpha_sampling == "grid" else "seed001_uniform.db")
+    approach = ApproachParameters(alpha_sampling=args.alpha_sampling)
     hand_names = [h for h in hand_spec_names() if not h.endswith("_left")] if args.hands == "all" \
         else args.hands.split(",")
     object_names = list(catalogue()) if args.objects == "all" else args.objects.split(",")
@@ -108,7 +115,8 @@ def main() -> None:
         for name in object_names:
             try:
                 with Progress(args.grasps, f"{hand} on {name} (mu {args.friction})") as bar:
-                    build_grasps(hand, objects[name], args.db, args.grasps, seed=args.seed, progress=bar)
+                    build_grasps(hand, objects[name], args.db, args.grasps, seed=args.seed, progress=bar,
+                                 parameters=approach)
                 built.append((hand, name))
             except InvalidInputError as error:                # the hand cannot grasp this object
                 print(f"skipped {hand} on {name}: {error}")
@@ -191,7 +199,7 @@ def main() -> None:
             if not pair:
                 continue
             chosen = choices.choice(len(pair), size=min(args.references, len(pair)), replace=False)
-            hypotheses = HypothesisSet(target.mesh, hand.spec, ApproachParameters(), args.seed)
+            hypotheses = HypothesisSet(target.mesh, hand.spec, approach, args.seed)
             references = [synthesize(hand, target, body, hypotheses[pair[k].hypothesis], area) for k in chosen]
             result = sensitivity_study(hand, target, body, [r for r in references if r and r.force_closure],
                                        args.variations, seed=args.seed, area_max=area)

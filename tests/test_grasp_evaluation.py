@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from bimanual.errors import InvalidInputError
 from bimanual.geometry.objects import catalogue_object
 from bimanual.grasp.contacts import ContactSet
 from bimanual.grasp.metrics import polygon_area, grasp_polygon, q_d2
@@ -144,6 +145,30 @@ def test_approach_rays_at_alpha_zero_follow_the_surface_normal():
     radial = -np.array(points)[side] * [1, 1, 0]
     radial /= np.linalg.norm(radial, axis=1, keepdims=True)
     assert np.all(np.einsum("ij,ij->i", np.array(axes)[side], radial) > np.cos(facet / 2 + 1e-3))
+
+
+def test_uniform_alpha_sampling_tilts_each_ray_by_its_own_angle_over_the_range():
+    """alpha_sampling="uniform" (the paper's variable angle, alpha in (0, pi/3]): each
+    hypothesis' approach axis makes with its ray's direction the alpha it records, by arccos;
+    the tilted ones spread over the whole range (every sixth of it holds some); the same seed
+    draws the same angles; the grid's tilts stay 0, pi/6 and pi/3."""
+    hand, target = hand_model("panda_gripper"), catalogue_object("cookie_box")
+    drawn = ApproachParameters(alpha_sampling="uniform")
+    hypotheses = HypothesisSet(target.mesh, hand.spec, drawn, seed=3)
+    sample = [hypotheses[i] for i in range(0, len(hypotheses), 11)]
+    axes = np.array([h.object_T_hand[:3, :3] @ hand.spec.approach_axis for h in sample])
+    rays = np.array([hypotheses.rays[h.ray].direction for h in sample])
+    angles = np.arccos(np.clip(np.einsum("ij,ij->i", axes, rays), -1, 1))
+    alphas = np.array([h.alpha for h in sample])
+    np.testing.assert_allclose(angles, alphas, atol=1e-7)
+    tilted = alphas[alphas > 0]
+    assert tilted.max() <= np.pi / 3 + 1e-12 and np.all(np.histogram(tilted, bins=6, range=(0, np.pi / 3))[0] > 0)
+    again = HypothesisSet(target.mesh, hand.spec, drawn, seed=3)
+    assert [again[i].alpha for i in range(0, len(again), 11)] == list(alphas)
+    grid = HypothesisSet(target.mesh, hand.spec, ApproachParameters(), seed=3)
+    assert {round(grid[i].alpha, 9) for i in range(0, len(grid), 11)} == {0.0, round(np.pi / 6, 9), round(np.pi / 3, 9)}
+    with pytest.raises(InvalidInputError, match="alpha sampling"):
+        ApproachParameters(alpha_sampling="gaussian")
 
 
 def test_area_max_is_the_largest_open_hand_polygon():

@@ -32,7 +32,8 @@ def _grasps_build(args) -> int:
         azimuths=args.azimuths,
         standoffs=number_list(args.standoffs, "--standoffs") if args.standoffs else defaults.standoffs,
         rolls=number_list(args.rolls, "--rolls") if args.rolls else defaults.rolls,
-        preshapes=tuple(args.preshapes.split(",")) if args.preshapes else None, order=args.order)
+        preshapes=tuple(args.preshapes.split(",")) if args.preshapes else None, order=args.order,
+        alpha_sampling=args.alpha_sampling)
     label = obj if isinstance(obj, str) else obj.get("name", obj.get("catalogue"))
     with ray_cluster(args) as cluster, Progress(args.grasps, f"{args.hand} on {label}") as bar:
         summary = ray_summary(build_grasps(args.hand, obj, args.db, args.grasps, seed=args.seed, parameters=parameters,
@@ -111,6 +112,9 @@ def add_commands(commands) -> None:
     add_object_options(build)
     build.add_argument("--delta", type=number(0.0005, 1.0), default=0.01, help="approach grid spacing, m (the characterisation paper's Table 6: 0.01)")
     build.add_argument("--alphas", default=None, help="approach tilts, rad, comma-separated (default 0,pi/6,pi/3)")
+    build.add_argument("--alpha-sampling", choices=("grid", "uniform"), default="grid",
+                       help="grid: tilt by the --alphas themselves (default); uniform: each ray's tilts drawn from "
+                            "(0, the largest alpha], the characterisation paper's variable angle")
     build.add_argument("--azimuths", type=integer(1, 360), default=4, help="directions per tilt > 0 (default 4)")
     build.add_argument("--standoffs", default=None, help="standoffs theta, m (default 0.01,0.02)")
     build.add_argument("--rolls", default=None, help="rolls about the approach, rad (default 0,pi/2,pi,3pi/2)")

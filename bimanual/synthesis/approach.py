@@ -19,13 +19,18 @@ from bimanual.spatial import rotation_about, rotation_between, tilted_directions
 
 
 ORDERS = ("shuffled", "tilts_in_turn")
+ALPHA_SAMPLINGS = ("grid", "uniform")
 
 
 @dataclass(frozen=True)
 class ApproachParameters:
     """The characterisation paper Table 6 by default: delta 0.01 m, alpha in [0, pi/3], theta 0.01 and 0.02 m,
     rolls 0, pi/2, pi, 3pi/2 (the table's 2 pi repeats 0 and is left out). ``order``: the
-    enumeration's order (see HypothesisSet), "shuffled" or "tilts_in_turn"."""
+    enumeration's order (see HypothesisSet), "shuffled" or "tilts_in_turn". ``alpha_sampling``:
+    "grid" tilts by the ``alphas`` themselves; "uniform" draws, for each ray and each tilt of
+    ``alphas`` above 0, its own alpha uniformly from (0, max(alphas)], as the paper's
+    variable-angle generation does (its section 4.1, alpha in [0, pi/3]); the draws are fixed
+    by the hypothesis set's seed."""
 
     delta: float = 0.01
     alphas: tuple[float, ...] = (0.0, np.pi / 6, np.pi / 3)
@@ -34,10 +39,14 @@ class ApproachParameters:
     rolls: tuple[float, ...] = (0.0, np.pi / 2, np.pi, 3 * np.pi / 2)
     preshapes: tuple[str, ...] | None = None   # None: every preshape of the hand
     order: str = "shuffled"
+    alpha_sampling: str = "grid"
 
     def __post_init__(self):
         if self.order not in ORDERS:
             raise InvalidInputError(f"unknown enumeration order {self.order!r}; known: {', '.join(ORDERS)}")
+        if self.alpha_sampling not in ALPHA_SAMPLINGS:
+            raise InvalidInputError(f"unknown alpha sampling {self.alpha_sampling!r}; known: "
+                                    f"{', '.join(ALPHA_SAMPLINGS)}")
         if not (self.delta > 0 and self.azimuths >= 1 and all(0 <= a <= np.pi / 2 for a in self.alphas)):
             raise InvalidInputError("the approach grid spacing delta must be > 0 m, azimuths >= 1, and the "
                                     "tilts alpha within [0, pi/2] rad")
@@ -127,9 +136,14 @@ class HypothesisSet:
             raise InvalidInputError("no approach ray hits the object: is the grid spacing larger than the object?")
         self.hand_spec = hand_spec
         ray_directions = np.array([ray.direction for ray in self.rays])
-        self.tilts = [tilted_directions(ray_directions, alpha, parameters.azimuths) for alpha in parameters.alphas]
+        # per tilt, each ray's alpha (rad): the grid's, or drawn (ApproachParameters.alpha_sampling)
+        draws, largest = np.random.default_rng([seed, 7]), max(parameters.alphas)
+        drawn = [parameters.alpha_sampling == "uniform" and alpha > 0 for alpha in parameters.alphas]
+        self.ray_alphas = [largest - draws.uniform(0.0, largest, len(self.rays)) if draw      # (0, largest]
+                           else np.full(len(self.rays), float(alpha)) for alpha, draw in zip(parameters.alphas, drawn)]
+        self.tilts = [tilted_directions(ray_directions, alphas if draw else alpha, parameters.azimuths)
+                      for alpha, alphas, draw in zip(parameters.alphas, self.ray_alphas, drawn)]
         # the hypotheses of one ray, in order; hypothesis e is entry e % len of ray e // len
-        self.alphas = tuple(parameters.alphas)
         self.per_ray = [(a, d, standoff, roll, preshape)
                         for a, directions in enumerate(self.tilts)
                         for d in range(directions.shape[1])
@@ -152,7 +166,7 @@ class HypothesisSet:
     def __getitem__(self, index: int) -> Hypothesis:
         ray_index, entry = divmod(int(self.order[index]), len(self.per_ray))
         a, d, standoff, roll, preshape = self.per_ray[entry]
-        alpha, direction = self.alphas[a], self.tilts[a][ray_index, d]
+        alpha, direction = self.ray_alphas[a][ray_index], self.tilts[a][ray_index, d]
         object_T_hand = hand_pose(self.rays[ray_index].point, direction, roll, standoff,
                                   self.hand_spec.approach_axis, self.hand_spec.palm_point)
         return Hypothesis(index, object_T_hand, preshape, ray_index, float(alpha), float(standoff), float(roll))

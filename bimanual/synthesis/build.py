@@ -66,11 +66,13 @@ def _run_batch(span: tuple[int, int]) -> tuple[int, int, list, float]:
 
 
 def _parameters_dict(parameters: ApproachParameters) -> dict:
-    """The parameters as recorded with a build (JSON values). The default order is left out,
-    as before the order could be chosen, so that the builds of earlier databases resume."""
+    """The parameters as recorded with a build (JSON values). The default order and alpha
+    sampling are left out, as before they could be chosen, so that the builds of earlier
+    databases resume."""
     values = asdict(parameters)
-    if values["order"] == ApproachParameters.order:
-        del values["order"]
+    for name in ("order", "alpha_sampling"):
+        if values[name] == getattr(ApproachParameters, name):
+            del values[name]
     return {key: (list(value) if isinstance(value, tuple) else value) for key, value in values.items()}
 
 
