@@ -21,27 +21,29 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def turned(vectors: np.ndarray, unit_axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """(R, N, 3): each of ``vectors`` (R, 3) turned about its ``unit_axes`` row (R, 3) by each
     of ``angles`` (N,) rad (Rodrigues' formula)."""
-    cosines, sines = np.cos(angles)[None, :, None], np.sin(angles)[None, :, None]
+    return _rodrigues(vectors, unit_axes, np.asarray(angles, dtype=float)[None, :, None])
+
+
+def _rodrigues(vectors: np.ndarray, unit_axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(R, N, 3): ``vectors`` (R, 3) turned about their ``unit_axes`` (R, 3) by ``angles``, an
+    array that broadcasts to (R, N, 1) (one angle per row, per column, or both)."""
+    cosines, sines = np.cos(angles), np.sin(angles)
     along = np.sum(unit_axes * vectors, axis=1)[:, None, None] * unit_axes[:, None, :]
     return vectors[:, None, :] * cosines + cross(unit_axes, vectors)[:, None, :] * sines + along * (1 - cosines)
 
 
 def tilted_directions(directions: np.ndarray, alpha, azimuths: int) -> np.ndarray:
-    """(R, k, 3): for each unit direction (R, 3), itself (k = 1) for alpha = 0, else its
+    """(R, k, 3): for each unit direction (R, 3), itself (k = 1) where alpha is 0, else its
     ``azimuths`` tilts by alpha (rad; one for all, or (R,) one per direction) (k = azimuths),
     turned about it from a side axis."""
     directions = np.asarray(directions, dtype=float).reshape(-1, 3)
-    if np.ndim(alpha) == 0 and alpha == 0:
+    alpha = np.asarray(alpha, dtype=float)
+    if not alpha.any():
         return directions[:, None, :]
     helpers = np.where((np.abs(directions[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
     sides = cross(directions, helpers)
     sides /= np.linalg.norm(sides, axis=1, keepdims=True)
-    if np.ndim(alpha) == 0:
-        tilted = turned(directions, sides, np.array([alpha]))[:, 0]
-    else:                                       # Rodrigues' formula, one angle per direction
-        angles = np.asarray(alpha, dtype=float).reshape(-1, 1)
-        along = np.sum(sides * directions, axis=1, keepdims=True) * sides
-        tilted = directions * np.cos(angles) + cross(sides, directions) * np.sin(angles) + along * (1 - np.cos(angles))
+    tilted = _rodrigues(directions, sides, alpha.reshape(-1, 1, 1))[:, 0]
     return turned(tilted, directions, 2 * np.pi * np.arange(azimuths) / azimuths)
 
 

@@ -22,12 +22,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.geometry.objects import catalogue_object  # noqa: E402
-from bimanual.grasp.metrics import STANDARD_GRAVITY  # noqa: E402
-from bimanual.human.equilibrium import GraspEquations, least_normal_forces  # noqa: E402
+from bimanual.human.equilibrium import least_normal_forces  # noqa: E402
 from bimanual.human.kinds import ORIENTATIONS  # noqa: E402
 from bimanual.human.measures import human_contacts  # noqa: E402
 from bimanual.human.muscles import FINGERTIPS, MusculoskeletalHand  # noqa: E402
-from bimanual.human.postures import lateral_pinches, load_direction  # noqa: E402
+from bimanual.human.postures import lateral_pinches, loaded_equations  # noqa: E402
 
 
 def thumb_demand(hand, grasp) -> str:
@@ -55,16 +54,13 @@ def main() -> None:
     hand = MusculoskeletalHand(object_mesh=target.mesh)
     places, pinches, held = set(), 0, {orientation: 0 for orientation in ORIENTATIONS}
     first = None
-    for place, grasp in lateral_pinches(hand, target):
+    for place, grasp, contacts in lateral_pinches(hand, target):
         first = first or grasp
         places.add(place)
         pinches += 1
-        contacts = human_contacts(hand, grasp)
-        centre = grasp.world_T_object[:3, :3] @ target.center_of_mass + grasp.world_T_object[:3, 3]
         for orientation in ORIENTATIONS:
-            down = load_direction(grasp.world_T_object, target, orientation, hand)
-            load = np.concatenate([STANDARD_GRAVITY * mass * down, np.zeros(3)])
-            held[orientation] += least_normal_forces(GraspEquations(hand, grasp.q, contacts, centre, load)) is not None
+            equations = loaded_equations(hand, grasp, contacts, target, orientation, mass)
+            held[orientation] += least_normal_forces(equations) is not None
     if first is not None:
         print(thumb_demand(hand, first))
     print(f"{args.object}, {mass * 1000:g} g: {pinches} lateral pinches (thumb and index distal phalanges only) "

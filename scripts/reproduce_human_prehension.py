@@ -156,8 +156,9 @@ def main() -> None:
     print_ranges(light, "cylinder_193g")
     print_ranges(heavy, "cylinder_464g")
     print()
-    print_correlations(correlations(light), PAPER_TABLE_2, "Table 2: Pearson correlations, 193 g")
-    within, cells, signed, sized = agreement(correlations(light), PAPER_TABLE_2)
+    table_2 = correlations(light)
+    print_correlations(table_2, PAPER_TABLE_2, "Table 2: Pearson correlations, 193 g")
+    within, cells, signed, sized = agreement(table_2, PAPER_TABLE_2)
     print(f"Table 2: {within} of {cells} cells within 0.3 of the paper's; where the paper's is at least 0.2 in "
           f"size, {signed} of {sized} have its sign")
     ours = correlations(heavy)

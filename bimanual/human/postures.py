@@ -210,9 +210,9 @@ def _with_thumb(hand, target, q: np.ndarray, pose: np.ndarray, directions: np.nd
 
 
 def lateral_pinches(hand, target, shift: float = 0.0):
-    """The lateral pinches of ``target`` (see the module), each (place, grasp): the cylinder
-    moved ``shift`` m along its axis, at the place-th (gap, height) of the grid (gaps outer),
-    only the thumb's and the index's distal phalanges touching."""
+    """The lateral pinches of ``target`` (see the module), each (place, grasp, its touching
+    contacts): the cylinder moved ``shift`` m along its axis, at the place-th (gap, height) of
+    the grid (gaps outer), only the thumb's and the index's distal phalanges touching."""
     _, along, across, normal = palm_frame(hand)
     curled = hand.posture(LATERAL_CURL)
     index_side = hand.body_centre(curled, FINGERTIPS["index"])
@@ -246,8 +246,19 @@ def lateral_pinches(hand, target, shift: float = 0.0):
             if close_until_touch(hand, trial, [mp], np.array([mp_closed - mp_open])) != FINGERTIPS["thumb"]:
                 continue
             grasp = HumanGrasp(trial, pose, hand.object_contacts(trial), {})
-            if {c.body for c in human_contacts(hand, grasp)} == pinching:
-                yield place, grasp
+            contacts = human_contacts(hand, grasp)
+            if {c.body for c in contacts} == pinching:
+                yield place, grasp, contacts
+
+
+def loaded_equations(hand, grasp: HumanGrasp, contacts, target, orientation: str, mass: float,
+                     stop_torque: float = STOP_TORQUE) -> GraspEquations:
+    """The equilibrium equations of ``grasp`` (its touching ``contacts``) holding ``mass`` kg of
+    ``target`` as ``orientation`` loads it (load_direction), at its centre of mass."""
+    centre = grasp.world_T_object[:3, :3] @ target.center_of_mass + grasp.world_T_object[:3, 3]
+    weight = STANDARD_GRAVITY * mass * load_direction(grasp.world_T_object, target, orientation, hand)
+    return GraspEquations(hand, grasp.q, contacts, centre, np.concatenate([weight, np.zeros(3)]),
+                          stop_torque=stop_torque)
 
 
 def _lateral_grasp(hand, target, shift: float, orientation: str, mass: float, stop_torque: float) -> HumanGrasp:
@@ -255,15 +266,11 @@ def _lateral_grasp(hand, target, shift: float, orientation: str, mass: float, st
     the pinch whose thumb they press hardest; else the hardest-pressing pinch of all."""
     best = {True: None, False: None}                                  # held: (place, press N, grasp)
     with Progress(len(LATERAL_GAPS) * len(LATERAL_HEIGHTS), "placing the lateral pinch") as bar:
-        for place, grasp in lateral_pinches(hand, target, shift):
+        for place, grasp, contacts in lateral_pinches(hand, target, shift):
             bar.update_to(place)
             if best[True] is not None and place != best[True][0]:
                 break                                                  # the first place that holds is done
-            contacts = human_contacts(hand, grasp)
-            centre = grasp.world_T_object[:3, :3] @ target.center_of_mass + grasp.world_T_object[:3, 3]
-            weight = STANDARD_GRAVITY * mass * load_direction(grasp.world_T_object, target, orientation, hand)
-            equations = GraspEquations(hand, grasp.q, contacts, centre, np.concatenate([weight, np.zeros(3)]),
-                                       stop_torque=stop_torque)
+            equations = loaded_equations(hand, grasp, contacts, target, orientation, mass, stop_torque)
             held = least_normal_forces(equations) is not None
             press = realizable_normal_force(equations, [c.body for c in contacts].index(FINGERTIPS["thumb"]))
             if best[held] is None or press > best[held][1]:

@@ -138,11 +138,10 @@ class HypothesisSet:
         ray_directions = np.array([ray.direction for ray in self.rays])
         # per tilt, each ray's alpha (rad): the grid's, or drawn (ApproachParameters.alpha_sampling)
         draws, largest = np.random.default_rng([seed, 7]), max(parameters.alphas)
-        drawn = [parameters.alpha_sampling == "uniform" and alpha > 0 for alpha in parameters.alphas]
-        self.ray_alphas = [largest - draws.uniform(0.0, largest, len(self.rays)) if draw      # (0, largest]
-                           else np.full(len(self.rays), float(alpha)) for alpha, draw in zip(parameters.alphas, drawn)]
-        self.tilts = [tilted_directions(ray_directions, alphas if draw else alpha, parameters.azimuths)
-                      for alpha, alphas, draw in zip(parameters.alphas, self.ray_alphas, drawn)]
+        self.ray_alphas = [largest - draws.uniform(0.0, largest, len(self.rays))            # (0, largest]
+                           if parameters.alpha_sampling == "uniform" and alpha > 0 else np.full(len(self.rays), alpha)
+                           for alpha in parameters.alphas]
+        self.tilts = [tilted_directions(ray_directions, alphas, parameters.azimuths) for alphas in self.ray_alphas]
         # the hypotheses of one ray, in order; hypothesis e is entry e % len of ray e // len
         self.per_ray = [(a, d, standoff, roll, preshape)
                         for a, directions in enumerate(self.tilts)
