@@ -182,24 +182,13 @@ def _with_thumb(hand, target, q: np.ndarray, pose: np.ndarray, directions: np.nd
     of those the muscles hold against ``weight`` (N, world frame) the one whose pad they press
     hardest, else the one of them pressing hardest: (held, (press N, grasp)); None when no
     posture gives force closure."""
-    flexion, abduction, mp, ip = hand.joint_indices(DIGITS["thumb"])
-    limits = hand.joint_limits
-    mp_open, mp_closed = _opened_and_closed(limits[mp], directions[2])
     centre = pose[:3, :3] @ target.center_of_mass + pose[:3, 3]
     load = np.concatenate([weight, np.zeros(3)])
     best = {True: None, False: None}
-    for f, a, i in itertools.product(*(np.linspace(*limits[j], THUMB_VALUES) for j in (flexion, abduction, ip))):
-        trial = q.copy()
-        trial[[flexion, abduction, ip, mp]] = f, a, i, mp_open
-        if any(d < 0 and body in thumb_bodies for body, _, _, d in hand.object_contacts(trial)):
-            continue
-        if close_until_touch(hand, trial, [mp], np.array([mp_closed - mp_open])) != FINGERTIPS["thumb"]:
-            continue
-        grasp = HumanGrasp(trial, pose, hand.object_contacts(trial), {})
-        contacts = human_contacts(hand, grasp)
+    for grasp, contacts in _thumb_closures(hand, q, pose, directions[2], thumb_bodies):
         if not (_only_distal(contacts) and _force_closure(grasp, contacts, target)):
             continue
-        equations = GraspEquations(hand, trial, contacts, centre, load, stop_torque=stop_torque)
+        equations = GraspEquations(hand, grasp.q, contacts, centre, load, stop_torque=stop_torque)
         held = least_normal_forces(equations) is not None
         press = realizable_normal_force(equations, [c.body for c in contacts].index(FINGERTIPS["thumb"]))
         if best[held] is None or press > best[held][0]:
@@ -207,6 +196,25 @@ def _with_thumb(hand, target, q: np.ndarray, pose: np.ndarray, directions: np.nd
     if best[True] is not None:
         return True, best[True]
     return None if best[False] is None else (False, best[False])
+
+
+def _thumb_closures(hand, q: np.ndarray, pose: np.ndarray, mp_direction: float, thumb_bodies: set[str]):
+    """From q, the object at ``pose``: each thumb posture of the grid (CMC flexion, CMC
+    abduction, IP; THUMB_VALUES each across its range) clear of the object whose MP, closing
+    from open the way FPL pulls it (``mp_direction``, the sign of its pull), first touches with
+    the thumb's distal phalanx: (grasp, its touching contacts)."""
+    flexion, abduction, mp, ip = hand.joint_indices(DIGITS["thumb"])
+    limits = hand.joint_limits
+    mp_open, mp_closed = _opened_and_closed(limits[mp], mp_direction)
+    for values in itertools.product(*(np.linspace(*limits[j], THUMB_VALUES) for j in (flexion, abduction, ip))):
+        trial = q.copy()
+        trial[[flexion, abduction, ip, mp]] = (*values, mp_open)
+        if any(d < 0 and body in thumb_bodies for body, _, _, d in hand.object_contacts(trial)):
+            continue
+        if close_until_touch(hand, trial, [mp], np.array([mp_closed - mp_open])) != FINGERTIPS["thumb"]:
+            continue
+        grasp = HumanGrasp(trial, pose, hand.object_contacts(trial), {})
+        yield grasp, human_contacts(hand, grasp)
 
 
 def lateral_pinches(hand, target, shift: float = 0.0):
@@ -220,9 +228,8 @@ def lateral_pinches(hand, target, shift: float = 0.0):
     rotation = rotation_between(cylinder_axis(target), along)
     thumb_bodies = hand.bodies_moved_by(hand.joint_indices(DIGITS["thumb"]))
     abduction = hand.joint_names.index("mcp2_abduction_r")
-    flexion, thumb_abduction, mp, ip = hand.joint_indices(DIGITS["thumb"])
     limits = hand.joint_limits
-    mp_open, mp_closed = _opened_and_closed(limits[mp], _flexing_directions(hand, curled, "thumb")[2])
+    mp_direction = _flexing_directions(hand, curled, "thumb")[2]
     pinching = {FINGERTIPS["thumb"], FINGERTIPS["index"]}
     for place, (gap, height) in enumerate(itertools.product(LATERAL_GAPS, LATERAL_HEIGHTS)):
         pose = np.eye(4)
@@ -237,16 +244,7 @@ def lateral_pinches(hand, target, shift: float = 0.0):
         span = np.array([limits[abduction, 1] - limits[abduction, 0]])
         if close_until_touch(hand, q, [abduction], span) != FINGERTIPS["index"]:
             continue
-        grid = (np.linspace(*limits[j], THUMB_VALUES) for j in (flexion, thumb_abduction, ip))
-        for values in itertools.product(*grid):
-            trial = q.copy()
-            trial[[flexion, thumb_abduction, ip, mp]] = (*values, mp_open)
-            if any(d < 0 and body in thumb_bodies for body, _, _, d in hand.object_contacts(trial)):
-                continue
-            if close_until_touch(hand, trial, [mp], np.array([mp_closed - mp_open])) != FINGERTIPS["thumb"]:
-                continue
-            grasp = HumanGrasp(trial, pose, hand.object_contacts(trial), {})
-            contacts = human_contacts(hand, grasp)
+        for grasp, contacts in _thumb_closures(hand, q, pose, mp_direction, thumb_bodies):
             if {c.body for c in contacts} == pinching:
                 yield place, grasp, contacts
 
