@@ -47,6 +47,11 @@ limits bound the normal force, passive (palm, unloaded) contacts carry none, Q_D
 object frame, approach rays along the surface normal, Q_B2/Q_B3 on the fingers' distal
 contacts, Q_C3 stored. A database of another version is refused, never read."""
 
+# the sensitivity studies of reference grasps: optional, a database from before them has none
+VARIANTS_TABLE = """CREATE TABLE IF NOT EXISTS variants (
+    reference INTEGER NOT NULL REFERENCES grasps(id), parameters TEXT NOT NULL, study TEXT NOT NULL,
+    PRIMARY KEY (reference, parameters))"""
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS objects (
@@ -355,6 +360,27 @@ class GraspDatabase:
             db.executemany("INSERT OR REPLACE INTO transfer VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                            [(int(grasp), second_hand, key, *(v[c] for c in self.TRANSFER_COLUMNS))
                             for grasp, v in values.items()])
+
+    def variants(self, reference_ids, parameters: dict) -> dict:
+        """{grasp id: its stored sensitivity study (bimanual.synthesis.sensitivity.study_references),
+        None where its reference did not close in force closure} for these perturbation
+        ``parameters``; the references not studied yet are left out."""
+        if not self.connection.execute("SELECT 1 FROM sqlite_master WHERE name = 'variants'").fetchone():
+            return {}                                # a database from before studies were stored
+        key, ids, found = json.dumps(parameters, sort_keys=True), [int(i) for i in reference_ids], {}
+        for start in range(0, len(ids), 500):             # SQLite's limit on bound variables
+            chunk = ids[start:start + 500]
+            rows = self.connection.execute(f"SELECT reference, study FROM variants WHERE parameters = ? AND reference "
+                                           f"IN ({','.join('?' * len(chunk))})", [key, *chunk])
+            found.update((reference, json.loads(study)) for reference, study in rows)
+        return found
+
+    def store_variants(self, reference_id: int, parameters: dict, study: dict | None) -> None:
+        """Record one reference's sensitivity study (one transaction; studied again: replaced)."""
+        with self.transaction() as db:
+            db.execute(VARIANTS_TABLE)
+            db.execute("INSERT OR REPLACE INTO variants VALUES (?, ?, ?)",
+                       (int(reference_id), json.dumps(parameters, sort_keys=True), json.dumps(study)))
 
     def object_row(self, name: str) -> dict | None:
         row = self.connection.execute("SELECT name, mass, center_of_mass, friction, torque_scale FROM objects "

@@ -12,19 +12,22 @@ grasps, or their sensitivity indices, drawn as a whole), and each table ends wit
 counts the paper's values the intervals hold: Table 7's median, p10 and p90 (30 cells),
 Table 8's 45 pairs, Table 10's 10 metrics.
 
-The grasps are built into --db (kept, so a rerun reuses them and a killed one continues). The
-paper used 7 hands, 126 objects and 882,000 grasps, with mu = 0.4 for every object (section
-3.3): so do the defaults here (--friction; the catalogue's own values stay for planning).
-The defaults (2 hands, 5 objects) take a few minutes on two cores; --hands all --objects all
-takes every bundled robot hand (one of each left/right pair) and catalogue object, skipping a
-pair where the hand cannot grasp the object.
+The grasps and the reference grasps' variants are built into --db (kept, so a rerun reuses
+them and a killed one continues where it stopped), on every core (--workers) or on a Ray
+cluster (--ray [ADDRESS]). The paper used 7 hands, 126 objects, 1,000 grasps per hand and
+object, 20 references per pair and 50 variations per reference, with mu = 0.4 for every
+object (section 3.3; --friction; the catalogue's own values stay for planning).
+The defaults (2 hands, 5 objects, 60 grasps) take a few minutes on two cores; --hands all
+--objects all takes every bundled robot hand (one of each left/right pair) and catalogue
+object, skipping a pair where the hand cannot grasp the object; --paper is the paper's sizes
+over all of them, with its variable approach angle (hours on two cores).
 
 The paper's Fig. 9 (GSI_N against the number of variations, which settles from 50 on) comes
 from one run of the largest set: --variations 300 --figure-9 fig9.png.
 
 Usage: python scripts/reproduce_characterisation.py [--db seed001.db] [--grasps 60] [--references 5] [--variations 20]
                                            [--friction 0.4] [--hands all|H,H] [--objects all|O,O] [--figure-9 PNG]
-                                           [--alpha-sampling grid|uniform]
+                                           [--alpha-sampling grid|uniform] [--paper] [--workers N] [--ray [ADDRESS]]
 """
 
 from __future__ import annotations
@@ -37,21 +40,21 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bimanual.cli.common import add_ray_option, ray_cluster  # noqa: E402
 from bimanual.db import GraspDatabase  # noqa: E402
 from bimanual.errors import InvalidInputError  # noqa: E402
-from bimanual.geometry.objects import catalogue, resolve_object  # noqa: E402
+from bimanual.geometry.objects import catalogue  # noqa: E402
 from bimanual.grasp.analysis import (  # noqa: E402
     correlation_matrices,
     global_sensitivity_index,
     normalized_gsi,
 )
 from bimanual.grasp.normalization import TABLE_7, Statistics  # noqa: E402
-from bimanual.kinematics.hands import hand_model, hand_spec_names  # noqa: E402
+from bimanual.kinematics.hands import hand_spec_names  # noqa: E402
 from bimanual.progress import Progress  # noqa: E402
-from bimanual.synthesis.approach import ApproachParameters, HypothesisSet  # noqa: E402
+from bimanual.synthesis.approach import ApproachParameters  # noqa: E402
 from bimanual.synthesis.build import build_grasps  # noqa: E402
-from bimanual.synthesis.grasps import open_hand_area, synthesize  # noqa: E402
-from bimanual.synthesis.sensitivity import sensitivity_study  # noqa: E402
+from bimanual.synthesis.sensitivity import SensitivityResult, study_references  # noqa: E402
 
 HANDS = ("panda_gripper", "allegro_right")
 OBJECTS = ("cylinder_193g", "coffee_mug", "milk_box", "feeding_bottle", "tape_reel")
@@ -68,6 +71,8 @@ PAPER_TABLE_8 = {
                  [-0.13, -0.22, -0.07, 0.03, 0.00], [0.34, 0.46, 0.26, 0.19, 0.27, -0.02],
                  [0.49, 0.56, 0.44, 0.23, 0.39, -0.02, 0.59], [-0.22, -0.31, -0.19, -0.01, 0.18, 0.11, 0.19, 0.31],
                  [-0.28, -0.24, -0.28, 0.05, 0.08, -0.06, 0.06, 0.32, 0.48]]}
+PAPER_SIZES = {"grasps": 1000, "references": 20, "variations": 50, "hands": "all", "objects": "all",
+               "alpha_sampling": "uniform"}                # section 4 and 6
 TABLE_7_CELLS = {"median": 0, "p10": 5, "p90": 6}      # the cells of Table 7 compared (its thresholds' values)
 DRAWS = 400                                            # bootstrap draws over hand-object pairs
 
@@ -102,8 +107,24 @@ def main() -> None:
     parser.add_argument("--alpha-sampling", choices=("grid", "uniform"), default="grid",
                         help="the approach tilts: 0, pi/6 and pi/3 (grid, default), or each ray's drawn from "
                              "(0, pi/3] (uniform: the paper's variable angle); give each kind its own --db")
+    parser.add_argument("--paper", action="store_true",
+                        help="the paper's sizes: " + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in PAPER_SIZES.items())
+                        + " (default --db seed001_paper.db)")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
+    add_ray_option(parser)
     args = parser.parse_args()
-    args.db = args.db or ("seed001.db" if args.alpha_sampling == "grid" else "seed001_uniform.db")
+    if args.paper:
+        vars(args).update(PAPER_SIZES)
+    args.db = args.db or ("seed001_paper.db" if args.paper else
+                          "seed001.db" if args.alpha_sampling == "grid" else "seed001_uniform.db")
+    with ray_cluster(args) as cluster:
+        built, grasps, chosen, studies = build_and_study(args, cluster)
+    report(args, built, grasps, chosen, studies)
+
+
+def build_and_study(args, cluster) -> tuple:
+    """Build the grasps of every hand and object, choose each pair's references and study
+    them: (the pairs built, their grasps, {pair: its references}, {reference id: its study})."""
     approach = ApproachParameters(alpha_sampling=args.alpha_sampling)
     hand_names = [h for h in hand_spec_names() if not h.endswith("_left")] if args.hands == "all" \
         else args.hands.split(",")
@@ -116,12 +137,28 @@ def main() -> None:
             try:
                 with Progress(args.grasps, f"{hand} on {name} (mu {args.friction})") as bar:
                     build_grasps(hand, objects[name], args.db, args.grasps, seed=args.seed, progress=bar,
-                                 parameters=approach)
+                                 parameters=approach, workers=args.workers, cluster=cluster)
                 built.append((hand, name))
             except InvalidInputError as error:                # the hand cannot grasp this object
                 print(f"skipped {hand} on {name}: {error}")
     with GraspDatabase(args.db, create=False) as database:
         grasps = [g for g in database.grasps() if (g.hand, g.object) in built]
+    choices = np.random.default_rng(args.seed)                 # the reference grasps
+    chosen = {}
+    for pair in dict.fromkeys(built):
+        candidates = [g for g in grasps if (g.hand, g.object) == pair]
+        if candidates:
+            picks = choices.choice(len(candidates), size=min(args.references, len(candidates)), replace=False)
+            chosen[pair] = [candidates[k] for k in picks]
+    references = [g for pair in chosen.values() for g in pair]
+    with Progress(len(references), f"{len(references)} references x {args.variations} variants") as bar:
+        studies = study_references(args.db, references, objects, approach, args.variations, args.seed, args.workers,
+                                   cluster, bar)
+    return built, grasps, chosen, studies
+
+
+def report(args, built: list, grasps: list, chosen: dict, studies: dict) -> None:
+    """Print Tables 7, 8 and 10 (and draw Fig. 9) beside the paper's."""
     table = {m: np.array([g.metrics.get(m, np.nan) for g in grasps]) for m in METRICS}
 
     pairs = sorted({(g.hand, g.object) for g in grasps})
@@ -187,28 +224,17 @@ def main() -> None:
     si_per_object = {m: [] for m in METRICS}
     printed_per_object = {m: [] for m in METRICS}
     results = []
-    generated = kept = 0
-    choices = np.random.default_rng(args.seed)                 # the reference grasps
-    for hand_name in dict.fromkeys(hand for hand, _ in built):
-        hand = hand_model(hand_name)
-        area = open_hand_area(hand)
-        for name in [o for h, o in built if h == hand_name]:
-            target = resolve_object(objects[name])
-            body = target.collision_body()
-            pair = [g for g in grasps if g.hand == hand_name and g.object == name]
-            if not pair:
-                continue
-            chosen = choices.choice(len(pair), size=min(args.references, len(pair)), replace=False)
-            hypotheses = HypothesisSet(target.mesh, hand.spec, approach, args.seed)
-            references = [synthesize(hand, target, body, hypotheses[pair[k].hypothesis], area) for k in chosen]
-            result = sensitivity_study(hand, target, body, [r for r in references if r and r.force_closure],
-                                       args.variations, seed=args.seed, area_max=area)
-            generated, kept = generated + result.generated, kept + result.kept
-            results.append(result)
-            for metric, value in result.si.items():
-                if metric in si_per_object:
-                    si_per_object[metric].append(value)
-                    printed_per_object[metric].append(result.si_printed[metric])
+    for pair in chosen.values():
+        held = [studies[g.id] for g in pair if studies[g.id] is not None]
+        if not held:
+            continue
+        result = SensitivityResult.of([s["reference"] for s in held], [s["variants"] for s in held])
+        results.append(result)
+        for metric, value in result.si.items():
+            if metric in si_per_object:
+                si_per_object[metric].append(value)
+                printed_per_object[metric].append(result.si_printed[metric])
+    generated, kept = sum(r.generated for r in results), sum(r.kept for r in results)
     print(f"   variants kept (force closure, no initial collision): {100 * kept / max(generated, 1):.1f} % of "
           f"{generated}   paper: 20.06 %")
     print(f"{'metric':8}{'GSI_N %':>10}{'interval':>18}{'printed':>9}{'paper':>8}   (GSI_N: root-mean-square "

@@ -99,3 +99,44 @@ def test_gsi_of_the_first_variations_is_a_run_of_that_many():
     assert 0 < short.kept < full.kept
     assert full.si_of_first(5) == pytest.approx(short.si, nan_ok=True) != full.si
     assert len(full.variants["Q_A2"][0]) == 12 and np.isnan(full.variants["Q_A2"][0]).sum() == 12 - full.kept
+
+
+@pytest.mark.slow
+def test_a_study_of_references_on_two_workers_is_the_one_in_this_process_and_resumes(tmp_path):
+    """The reproduction's sensitivity study: two spawned workers give what this process gives
+    (each reference draws its own perturbations); a rerun reads the stored study back (an
+    object spec that cannot load proves nothing is closed again), its first n variants are a
+    study of n, and a reference studied with fewer variants than asked is studied again."""
+    import json
+    import shutil
+
+    from bimanual.db import GraspDatabase
+    from bimanual.errors import BimanualError
+    from bimanual.synthesis.approach import ApproachParameters
+    from bimanual.synthesis.build import build_grasps
+    from bimanual.synthesis.sensitivity import SensitivityResult, study_references
+
+    db = tmp_path / "grasps.db"
+    build_grasps("panda_gripper", "cookie_box", str(db), 2, seed=7, workers=1, batch=4)
+    copy, fresh_db = (str(shutil.copy(db, tmp_path / name)) for name in ("copy.db", "fresh.db"))   # no study yet
+    with GraspDatabase(db, create=False) as database:
+        references = database.grasps()
+    objects, approach = {"cookie_box": "cookie_box"}, ApproachParameters()
+    pooled = study_references(str(db), references, objects, approach, 6, seed=7, workers=2)
+    here = study_references(copy, references, objects, approach, 6, seed=7, workers=1)
+    assert json.dumps(pooled, sort_keys=True) == json.dumps(here, sort_keys=True)
+    assert all(len(study["variants"]) == 6 for study in pooled.values())
+    kept = sum(v is not None for study in pooled.values() for v in study["variants"])
+    assert 0 < kept < 12
+
+    unloadable = {"cookie_box": "no_such_object"}
+    again = study_references(str(db), references, unloadable, approach, 3, seed=7, workers=1)
+    fresh = study_references(fresh_db, references, objects, approach, 3, seed=7, workers=1)
+    assert json.dumps(again, sort_keys=True) == json.dumps(fresh, sort_keys=True)
+    with pytest.raises(BimanualError):                   # 8 variants asked, 6 stored: closed again
+        study_references(str(db), references, unloadable, approach, 8, seed=7, workers=1)
+
+    study = SensitivityResult.of([s["reference"] for s in pooled.values()], [s["variants"] for s in pooled.values()])
+    assert study.generated == 12 and study.kept == kept
+    assert study.si_of_first(3) == pytest.approx(SensitivityResult.of(
+        [s["reference"] for s in fresh.values()], [s["variants"] for s in fresh.values()]).si, nan_ok=True)

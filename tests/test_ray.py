@@ -158,6 +158,29 @@ def test_transfer_qualities_on_ray_equal_the_local_ones(head, with_head_token, l
 
 
 @pytest.mark.slow
+def test_a_sensitivity_study_on_ray_equals_the_one_in_this_process(head, with_head_token, local_grasps, tmp_path):
+    """The characterisation paper's perturbed variants of three references: each reference's
+    draws are its own, so the cluster's workers give the study this process gives."""
+    import shutil
+
+    from bimanual.db import GraspDatabase
+    from bimanual.synthesis.approach import ApproachParameters
+    from bimanual.synthesis.sensitivity import study_references
+
+    databases = {kind: shutil.copy(local_grasps, tmp_path / f"{kind}.db") for kind in ("ray", "local")}
+    with GraspDatabase(local_grasps, create=False) as database:
+        references = database.grasps()[:3]
+    objects = {"cookie_box": "cookie_box"}
+    with RayCluster(head.address) as cluster:
+        on_ray = study_references(str(databases["ray"]), references, objects, ApproachParameters(), 4, seed=7,
+                                  cluster=cluster)
+        assert cluster.workers_seen
+    local = study_references(str(databases["local"]), references, objects, ApproachParameters(), 4, seed=7, workers=1)
+    assert all(len(study["variants"]) == 4 for study in local.values())
+    assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
+
+
+@pytest.mark.slow
 def test_a_map_built_on_ray_is_bit_for_bit_the_local_map(head, with_head_token, tmp_path):
     """Baxter's left arm, self-collision filtered, plain batches and orbits, keys skipped after
     two colliding samples (a small build that still skips some)."""

@@ -11,6 +11,7 @@ paper's printed (1 / n_v) sqrt(sum (x_i - x_0)^2) beside it), SI the mean over t
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -47,6 +48,21 @@ class SensitivityResult:
     references: dict[str, list[float]] = field(default_factory=dict)
     variants: dict[str, list[list[float]]] = field(default_factory=dict)   # per reference, as generated (nan: dropped)
 
+    @classmethod
+    def of(cls, reference_metrics: list[dict], variant_metrics: list[list[dict | None]]) -> "SensitivityResult":
+        """The study of references with these metrics and, per reference, its variants' metrics
+        in the order generated (None: a variant dropped)."""
+        names = sorted({name for metrics in reference_metrics for name in metrics})
+        generated = sum(len(variants) for variants in variant_metrics)
+        kept = sum(v is not None for variants in variant_metrics for v in variants)
+        result = cls({}, kept / generated if generated else 0.0, generated, kept, {},
+                     {name: [metrics.get(name, np.nan) for metrics in reference_metrics] for name in names},
+                     {name: [[np.nan if v is None else v.get(name, np.nan) for v in variants]
+                             for variants in variant_metrics] for name in names})
+        count = max((len(v) for v in variant_metrics), default=0)
+        result.si, result.si_printed = result.si_of_first(count), result.si_of_first(count, "printed")
+        return result
+
     def si_of_first(self, count: int, form: str = "rms") -> dict[str, float]:
         """Per metric SI over the first ``count`` variations generated of each reference (those
         kept among them): the paper's Fig. 9 set sizes, from one run of the largest."""
@@ -60,23 +76,106 @@ class SensitivityResult:
         return si
 
 
+def variant_metrics(hand, target, target_body, reference, variations: int, rng: np.random.Generator,
+                    area_max: float | None = None) -> list[dict | None]:
+    """The metrics of each of ``variations`` perturbed copies of the reference Grasp, closed
+    again from its preshape, in the order generated (None: dropped, out of force closure or
+    starting in collision). The poses are drawn in turn from ``rng``: the first n of a longer
+    run are a run of n."""
+    metrics = []
+    for pose in perturbed_poses(reference.object_T_hand, rng, variations):
+        variant = synthesize(hand, target, target_body, replace(reference.hypothesis, object_T_hand=pose), area_max)
+        metrics.append(dict(variant.metrics) if variant is not None and variant.force_closure else None)
+    return metrics
+
+
 def sensitivity_study(hand, target, target_body, references: list, variations: int = 50, seed: int = 0,
                       area_max: float | None = None) -> SensitivityResult:
     """Perturb each reference Grasp ``variations`` times, re-close, and compute SI per metric."""
     rng = np.random.default_rng(seed)
-    names = sorted({name for grasp in references for name in grasp.metrics})
-    as_generated = {name: [[] for _ in references] for name in names}      # nan: a variant dropped
-    generated = kept = 0
-    for k, grasp in enumerate(references):
-        for pose in perturbed_poses(grasp.object_T_hand, rng, variations):
-            generated += 1
-            variant = synthesize(hand, target, target_body, replace(grasp.hypothesis, object_T_hand=pose), area_max)
-            held = variant is not None and variant.force_closure
-            kept += held
-            for name in names:
-                as_generated[name][k].append(variant.metrics.get(name, np.nan) if held else np.nan)
-    result = SensitivityResult({}, kept / generated if generated else 0.0, generated, kept, {},
-                               {name: [grasp.metrics.get(name, np.nan) for grasp in references] for name in names},
-                               as_generated)
-    result.si, result.si_printed = result.si_of_first(variations), result.si_of_first(variations, "printed")
-    return result
+    return SensitivityResult.of([grasp.metrics for grasp in references],
+                                [variant_metrics(hand, target, target_body, grasp, variations, rng, area_max)
+                                 for grasp in references])
+
+
+# -- the study of many references, on all cores or a Ray cluster, stored as it goes ----------
+_STUDY: dict = {}
+PERTURBATION = {"translation_sigma": 0.01, "rotation_sigma": 0.1}   # m, rad: the paper's (section 6)
+
+
+def _setup_study(approach: dict, seed: int, parent_pid: int | None = None) -> None:
+    from bimanual.workers import exit_with_parent
+
+    if parent_pid is not None:
+        exit_with_parent(parent_pid)
+    _STUDY.clear()
+    _STUDY.update(approach={k: tuple(v) if isinstance(v, list) else v for k, v in approach.items()}, seed=seed)
+
+
+def _pair_context(hand_name: str, object_spec) -> dict:
+    """The hand, object, collision body, open-hand area and hypotheses of a pair, loaded once
+    per worker for the pair its last task was of."""
+    from bimanual.geometry.objects import resolve_object
+    from bimanual.kinematics.hands import hand_model
+    from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
+    from bimanual.synthesis.grasps import open_hand_area
+
+    key = (hand_name, json.dumps(object_spec, sort_keys=True))
+    if _STUDY.get("key") != key:
+        hand, target = hand_model(hand_name), resolve_object(object_spec)
+        _STUDY.update(key=key, hand=hand, target=target, body=target.collision_body(), area=open_hand_area(hand),
+                      hypotheses=HypothesisSet(target.mesh, hand.spec, ApproachParameters(**_STUDY["approach"]),
+                                               _STUDY["seed"]))
+    return _STUDY
+
+
+def _run_reference(task: tuple) -> dict | None:
+    """One reference grasp's study: its hypothesis closed again, then its variants (see
+    :func:`study_references`)."""
+    hand_name, object_spec, hypothesis, variations = task
+    pair = _pair_context(hand_name, object_spec)
+    reference = synthesize(pair["hand"], pair["target"], pair["body"], pair["hypotheses"][hypothesis], pair["area"])
+    if reference is None or not reference.force_closure:
+        return None
+    rng = np.random.default_rng([_STUDY["seed"], hypothesis])
+    return {"reference": dict(reference.metrics),
+            "variants": variant_metrics(pair["hand"], pair["target"], pair["body"], reference, variations, rng,
+                                        pair["area"])}
+
+
+def study_references(db_path: str, references: list, object_specs: dict, approach, variations: int, seed: int = 0,
+                     workers: int | None = None, cluster=None, progress=None) -> dict:
+    """The sensitivity study of stored reference grasps (bimanual.db.StoredGrasp, of builds
+    with ``approach`` and ``seed``): {grasp id: {"reference": its metrics, "variants": the
+    metrics of its ``variations`` variants, None where dropped}, or None where the reference
+    closed again is not in force closure}. Each reference's perturbations are drawn from its
+    own generator (seed, hypothesis), so the result does not depend on the order or the
+    worker. References run on ``workers`` processes (default every core) or a Ray
+    ``cluster``; each result is stored in the database as it arrives, and those stored
+    before (with as many variants or more) are read back: a killed study continues.
+    ``object_specs``: {object name: its spec (bimanual.geometry.objects.resolve_object)}."""
+    import os
+    from dataclasses import asdict
+
+    from bimanual.db import GraspDatabase
+    from bimanual.workers import batch_results
+
+    key = {"seed": seed, **PERTURBATION}
+    with GraspDatabase(db_path, create=False) as database:
+        stored = database.variants([grasp.id for grasp in references], key)
+        found = {i: v if v is None else {**v, "variants": v["variants"][:variations]}
+                 for i, v in stored.items() if v is None or len(v["variants"]) >= variations}
+        missing = sorted((g for g in references if g.id not in found), key=lambda g: (g.hand, g.object, g.id))
+        if progress is not None:
+            progress.update_to(len(references) - len(missing))
+        if missing:
+            tasks = [(g.hand, object_specs[g.object], g.hypothesis, variations) for g in missing]
+            approach_values = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(approach).items()}
+            with batch_results(_setup_study, (approach_values, seed), _run_reference, tasks,
+                               max(1, workers or os.cpu_count() or 1), "sensitivity", cluster) as results:
+                for grasp, result in zip(missing, results):
+                    database.store_variants(grasp.id, key, result)
+                    found[grasp.id] = result
+                    if progress is not None:
+                        progress.update(1)
+    return {grasp.id: found[grasp.id] for grasp in references}
