@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bimanual.cli.common import add_ray_option, ray_cluster  # noqa: E402
 from bimanual.db import GraspDatabase  # noqa: E402
 from bimanual.errors import InvalidInputError  # noqa: E402
-from bimanual.geometry.objects import catalogue  # noqa: E402
+from bimanual.geometry.objects import catalogue, resolve_object  # noqa: E402
 from bimanual.grasp.analysis import (  # noqa: E402
     correlation_matrices,
     global_sensitivity_index,
@@ -53,7 +54,7 @@ from bimanual.grasp.normalization import TABLE_7, Statistics  # noqa: E402
 from bimanual.kinematics.hands import hand_spec_names  # noqa: E402
 from bimanual.progress import Progress  # noqa: E402
 from bimanual.synthesis.approach import ApproachParameters  # noqa: E402
-from bimanual.synthesis.build import build_grasps  # noqa: E402
+from bimanual.synthesis.build import build_grasps, mesh_sha256  # noqa: E402
 from bimanual.synthesis.sensitivity import SensitivityResult, study_references  # noqa: E402
 
 HANDS = ("panda_gripper", "allegro_right")
@@ -107,6 +108,10 @@ def main() -> None:
     parser.add_argument("--alpha-sampling", choices=("grid", "uniform"), default="grid",
                         help="the approach tilts: 0, pi/6 and pi/3 (grid, default), or each ray's drawn from "
                              "(0, pi/3] (uniform: the paper's variable angle); give each kind its own --db")
+    parser.add_argument("--closure", choices=("points", "patches"), default="points",
+                        help="the force closure a grasp or variant must have to count: on the metrics' point contacts "
+                             "(points, default: the paper's, whose metrics see the contacts it tests; Q_C1 > 0) or on "
+                             "the contact patches (patches: every grasp the database stores)")
     parser.add_argument("--paper", action="store_true",
                         help="the paper's sizes: " + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in PAPER_SIZES.items())
                         + " (default --db seed001_paper.db)")
@@ -128,7 +133,7 @@ def build_and_study(args, cluster) -> tuple:
     approach = ApproachParameters(alpha_sampling=args.alpha_sampling)
     hand_names = [h for h in hand_spec_names() if not h.endswith("_left")] if args.hands == "all" \
         else args.hands.split(",")
-    object_names = list(catalogue()) if args.objects == "all" else args.objects.split(",")
+    object_names = distinct_shapes(list(catalogue()) if args.objects == "all" else args.objects.split(","))
     objects = {name: {"catalogue": name, "friction": args.friction} for name in object_names}
 
     built = []
@@ -142,12 +147,16 @@ def build_and_study(args, cluster) -> tuple:
             except InvalidInputError as error:                # the hand cannot grasp this object
                 print(f"skipped {hand} on {name}: {error}")
     with GraspDatabase(args.db, create=False) as database:
-        grasps = [g for g in database.grasps() if (g.hand, g.object) in built]
-    choices = np.random.default_rng(args.seed)                 # the reference grasps
+        stored = [g for g in database.grasps() if (g.hand, g.object) in built]
+    grasps = [g for g in stored if counts(g.metrics, args.closure)]
+    if len(grasps) < len(stored):
+        print(f"left out: {len(stored) - len(grasps)} of {len(stored)} stored grasps, in force closure on their "
+              "patches but not on their point contacts (Q_C1 = 0; --closure patches keeps them)")
     chosen = {}
     for pair in dict.fromkeys(built):
         candidates = [g for g in grasps if (g.hand, g.object) == pair]
-        if candidates:
+        if candidates:                                       # each pair's references drawn on their own
+            choices = np.random.default_rng([args.seed, zlib.crc32(" on ".join(pair).encode())])
             picks = choices.choice(len(candidates), size=min(args.references, len(candidates)), replace=False)
             chosen[pair] = [candidates[k] for k in picks]
     references = [g for pair in chosen.values() for g in pair]
@@ -155,6 +164,24 @@ def build_and_study(args, cluster) -> tuple:
         studies = study_references(args.db, references, objects, approach, args.variations, args.seed, args.workers,
                                    cluster, bar)
     return built, grasps, chosen, studies
+
+
+def distinct_shapes(object_names: list[str]) -> list[str]:
+    """The objects of distinct meshes: of those that share one (the two cylinders, which differ
+    only in mass, and no metric here sees the mass), the first."""
+    first_of = {}
+    for name in object_names:
+        first = first_of.setdefault(mesh_sha256(resolve_object(name).mesh), name)
+        if first != name:
+            print(f"left out {name}: the mesh of {first} (only its mass differs, which none of these metrics sees)")
+    return list(first_of.values())
+
+
+def counts(metrics: dict | None, closure: str) -> bool:
+    """Whether a grasp or variant (its metrics, None: not in force closure on its patches)
+    counts: in force closure on its point contacts (``closure`` "points": Q_C1 > 0, epsilon
+    of their wrench space) or on its patches."""
+    return metrics is not None and (closure == "patches" or metrics.get("Q_C1", 0.0) > 0.0)
 
 
 def report(args, built: list, grasps: list, chosen: dict, studies: dict) -> None:
@@ -228,14 +255,15 @@ def report(args, built: list, grasps: list, chosen: dict, studies: dict) -> None
         held = [studies[g.id] for g in pair if studies[g.id] is not None]
         if not held:
             continue
-        result = SensitivityResult.of([s["reference"] for s in held], [s["variants"] for s in held])
+        result = SensitivityResult.of([s["reference"] for s in held],
+                                      [[v if counts(v, args.closure) else None for v in s["variants"]] for s in held])
         results.append(result)
         for metric, value in result.si.items():
             if metric in si_per_object:
                 si_per_object[metric].append(value)
                 printed_per_object[metric].append(result.si_printed[metric])
     generated, kept = sum(r.generated for r in results), sum(r.kept for r in results)
-    print(f"   variants kept (force closure, no initial collision): {100 * kept / max(generated, 1):.1f} % of "
+    print(f"   variants kept (force closure on their {args.closure}, no initial collision): {100 * kept / max(generated, 1):.1f} % of "
           f"{generated}   paper: 20.06 %")
     print(f"{'metric':8}{'GSI_N %':>10}{'interval':>18}{'printed':>9}{'paper':>8}   (GSI_N: root-mean-square "
           "sigma_x, a 95 % bootstrap interval over the hand-object pairs; printed: the paper's formula, which shrinks "
