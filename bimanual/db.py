@@ -31,8 +31,9 @@ import numpy as np
 
 from bimanual.errors import BimanualError
 
-SCHEMA_VERSION = 5
-"""5: the MyoHand's Q_C3 is 1 / the largest total normal force its muscles apply while they
+SCHEMA_VERSION = 6
+"""6: a robot hand's Q_D1 measures each joint from the middle of its range (the
+characterisation paper's a_i; from the hand's open preshape before). 5: the MyoHand's Q_C3 is 1 / the largest total normal force its muscles apply while they
 hold the object (León et al. eq. 9 as written; 1 / the least one before). 4: the metrics
 defined on point contacts (the characterisation paper's Q_A1..Q_D2) take one contact per
 touching link, its patch's resultant, stored as ``point_contacts``; a

@@ -17,7 +17,10 @@ them and a killed one continues where it stopped), on every core (--workers) or 
 cluster (--ray [ADDRESS]). The paper used 7 hands, 126 objects, 1,000 grasps per hand and
 object, 20 references per pair and 50 variations per reference, with mu = 0.4 for every
 object (section 3.3; --friction; the catalogue's own values stay for planning).
-The defaults (2 hands, 5 objects, 60 grasps) take a few minutes on two cores; --hands all
+A grasp or variant counts as the paper's do: in force closure on the point contacts its
+metrics see (one per touching link); the database keeps every grasp in force closure on its
+contact patches, and --closure patches counts those.
+The defaults (the Allegro and the Hey5, 5 objects, 60 grasps) take a few minutes on two cores; --hands all
 --objects all takes every bundled robot hand (one of each left/right pair) and catalogue
 object, skipping a pair where the hand cannot grasp the object; --paper is the paper's sizes
 over all of them, with its variable approach angle (hours on two cores).
@@ -25,9 +28,9 @@ over all of them, with its variable approach angle (hours on two cores).
 The paper's Fig. 9 (GSI_N against the number of variations, which settles from 50 on) comes
 from one run of the largest set: --variations 300 --figure-9 fig9.png.
 
-Usage: python scripts/reproduce_characterisation.py [--db seed001.db] [--grasps 60] [--references 5] [--variations 20]
+Usage: python scripts/reproduce_characterisation.py [--db seed001_uniform.db] [--grasps 60] [--references 5] [--variations 20]
                                            [--friction 0.4] [--hands all|H,H] [--objects all|O,O] [--figure-9 PNG]
-                                           [--alpha-sampling grid|uniform] [--paper] [--workers N] [--ray [ADDRESS]]
+                                           [--alpha-sampling uniform|grid] [--paper] [--workers N] [--ray [ADDRESS]]
 """
 
 from __future__ import annotations
@@ -57,7 +60,9 @@ from bimanual.synthesis.approach import ApproachParameters  # noqa: E402
 from bimanual.synthesis.build import build_grasps, mesh_sha256  # noqa: E402
 from bimanual.synthesis.sensitivity import SensitivityResult, study_references  # noqa: E402
 
-HANDS = ("panda_gripper", "allegro_right")
+# the multi-fingered hands: a parallel gripper's grasps touch with two links, two point contacts,
+# which are never in force closure (Baxter's: 2 of 1,284 grasps under --paper)
+HANDS = ("allegro_right", "hey5_right")
 OBJECTS = ("cylinder_193g", "coffee_mug", "milk_box", "feeding_bottle", "tape_reel")
 PAPER_GSI_N = {"Q_A1": 23.19, "Q_A2": 30.12, "Q_A3": 25.39, "Q_B1": 12.76, "Q_B2": 33.23, "Q_B3": 35.91,
                "Q_C1": 31.76, "Q_C2": 27.98, "Q_D1": 15.25, "Q_D2": 25.88}
@@ -93,7 +98,8 @@ def covered(interval, value) -> bool:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--db", default=None,
-                        help="the grasp database (default seed001.db; seed001_uniform.db with --alpha-sampling uniform)")
+                        help="the grasp database (default seed001_uniform.db; seed001.db with --alpha-sampling grid, "
+                             "seed001_paper.db with --paper)")
     parser.add_argument("--grasps", type=int, default=60, help="force-closure grasps per hand and object")
     parser.add_argument("--references", type=int, default=5, help="reference grasps per hand and object")
     parser.add_argument("--variations", type=int, default=20, help="perturbed variants per reference (paper: 50)")
@@ -105,9 +111,10 @@ def main() -> None:
     parser.add_argument("--figure-9", default=None, metavar="PNG",
                         help="also GSI_N against the number of variations (the paper's Fig. 9: 10 to --variations, "
                              "from the first n generated of each reference), drawn into PNG")
-    parser.add_argument("--alpha-sampling", choices=("grid", "uniform"), default="grid",
-                        help="the approach tilts: 0, pi/6 and pi/3 (grid, default), or each ray's drawn from "
-                             "(0, pi/3] (uniform: the paper's variable angle); give each kind its own --db")
+    parser.add_argument("--alpha-sampling", choices=("grid", "uniform"), default="uniform",
+                        help="the approach tilts: each ray's drawn from (0, pi/3] (uniform, default: the paper's "
+                             "variable angle), or 0, pi/6 and pi/3 (grid: grasps build's default); give each kind its "
+                             "own --db")
     parser.add_argument("--closure", choices=("points", "patches"), default="points",
                         help="the force closure a grasp or variant must have to count: on the metrics' point contacts "
                              "(points, default: the paper's, whose metrics see the contacts it tests; Q_C1 > 0) or on "

@@ -63,6 +63,32 @@ def test_allegro_closure_on_a_cylinder_touches_without_sinking():
     assert np.abs(trimesh.proximity.signed_distance(target.mesh, positions)).max() <= 1e-6
 
 
+def test_q_d1_measures_each_joint_from_the_middle_of_its_urdf_range():
+    """The characterisation paper's Q_D1 = 1 - mean(((y - a) / (a - y_M))^2), a the middle of
+    the joint's range: recomputed from the limits the URDF file itself states (read as XML,
+    not through pinocchio) for Allegro grasps, whose joints sit all over their ranges."""
+    import xml.etree.ElementTree as ElementTree
+
+    from bimanual.synthesis.grasps import open_hand_area, synthesize
+
+    hand, target = hand_model("allegro_right"), catalogue_object("tape_reel")
+    limits = {joint.get("name"): (float(joint.find("limit").get("lower")), float(joint.find("limit").get("upper")))
+              for joint in ElementTree.parse(hand.urdf).getroot().iter("joint") if joint.find("limit") is not None}
+    body, area = target.collision_body(), open_hand_area(hand)
+    hypotheses = HypothesisSet(target.mesh, hand.spec, ApproachParameters(), seed=5)
+    checked = 0
+    for index in range(200):
+        grasp = synthesize(hand, target, body, hypotheses[index], area)
+        if grasp is None or "Q_D1" not in grasp.metrics:         # evaluated: a force-closure grasp
+            continue
+        lower, upper = (np.array([limits[name][k] for name in hand.spec.joints]) for k in (0, 1))
+        joints = np.array([grasp.joints[name] for name in hand.spec.joints])
+        middle = (lower + upper) / 2
+        assert grasp.metrics["Q_D1"] == pytest.approx(1 - np.mean(((joints - middle) / (upper - middle)) ** 2), abs=1e-12)
+        checked += 1
+    assert checked >= 10
+
+
 @pytest.mark.parametrize("hand_name, object_name", [("panda_gripper", "cookie_box"), ("allegro_right", "coffee_mug")])
 def test_a_contact_patch_holds_every_sample_inside_the_grown_body(hand_name, object_name):
     """patch_samples looks only at the samples near a body (a k-d tree query): for hand bodies

@@ -183,10 +183,10 @@ def evaluate_grasp(hand, target, hypothesis: Hypothesis, closure, area_max: floa
         metrics["Q_B2"] = q_b2(points, area_max)
     # León et al.'s Q_C3 takes soft fingers: the patches stand for a pad's torsional friction
     metrics["Q_C3"] = q_c3(contact_set, weight_wrench(target.mass), CONE_EDGES)
-    reference = hand.preshape(hand.spec.reference_posture)
+    # Q_D1 from the middle of each joint's range (the characterisation paper's a_i)
     names = list(hand.spec.joints)
-    metrics["Q_D1"] = q_d1([closure.joints[n] for n in names], [reference[n] for n in names],
-                           [hand.lower[n] for n in names], [hand.upper[n] for n in names])
+    lower, upper = np.array([hand.lower[n] for n in names]), np.array([hand.upper[n] for n in names])
+    metrics["Q_D1"] = q_d1([closure.joints[n] for n in names], (lower + upper) / 2, lower, upper)
     metrics["Q_D2"] = q_d2(point_set, jacobians.reshape(-1, hand.model.nv))
     grasp.point_contacts = points_of_links
     actuated = contact_set.subset(~passive)

@@ -21,8 +21,12 @@ from bimanual.spatial import random_small_rotation
 from bimanual.synthesis.grasps import synthesize
 
 
+PERTURBATION = {"translation_sigma": 0.01, "rotation_sigma": 0.1}   # m, rad: the paper's (section 6)
+
+
 def perturbed_poses(object_T_hand: np.ndarray, rng: np.random.Generator, count: int,
-                    translation_sigma: float = 0.01, rotation_sigma: float = 0.1) -> np.ndarray:
+                    translation_sigma: float = PERTURBATION["translation_sigma"],
+                    rotation_sigma: float = PERTURBATION["rotation_sigma"]) -> np.ndarray:
     """(count, 4, 4) poses object_T_hand @ delta, delta a Gaussian motion in the hand frame."""
     poses = np.repeat(np.asarray(object_T_hand, dtype=float)[None], count, axis=0)
     for k in range(count):
@@ -100,7 +104,6 @@ def sensitivity_study(hand, target, target_body, references: list, variations: i
 
 # -- the study of many references, on all cores or a Ray cluster, stored as it goes ----------
 _STUDY: dict = {}
-PERTURBATION = {"translation_sigma": 0.01, "rotation_sigma": 0.1}   # m, rad: the paper's (section 6)
 
 
 def _setup_study(approach: dict, seed: int, parent_pid: int | None = None) -> None:
