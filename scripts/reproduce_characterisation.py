@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import sys
 import zlib
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -130,13 +131,14 @@ def main() -> None:
     args.db = args.db or ("seed001_paper.db" if args.paper else
                           "seed001.db" if args.alpha_sampling == "grid" else "seed001_uniform.db")
     with ray_cluster(args) as cluster:
-        built, grasps, chosen, studies = build_and_study(args, cluster)
-    report(args, built, grasps, chosen, studies)
+        built, grasps, stored_per_hand, chosen, studies = build_and_study(args, cluster)
+    report(args, built, grasps, stored_per_hand, chosen, studies)
 
 
 def build_and_study(args, cluster) -> tuple:
     """Build the grasps of every hand and object, choose each pair's references and study
-    them: (the pairs built, their grasps, {pair: its references}, {reference id: its study})."""
+    them: (the pairs built, their grasps that count, {hand: its grasps stored}, {pair: its
+    references}, {reference id: its study})."""
     approach = ApproachParameters(alpha_sampling=args.alpha_sampling)
     hand_names = [h for h in hand_spec_names() if not h.endswith("_left")] if args.hands == "all" \
         else args.hands.split(",")
@@ -156,9 +158,7 @@ def build_and_study(args, cluster) -> tuple:
     with GraspDatabase(args.db, create=False) as database:
         stored = [g for g in database.grasps() if (g.hand, g.object) in built]
     grasps = [g for g in stored if counts(g.metrics, args.closure)]
-    if len(grasps) < len(stored):
-        print(f"left out: {len(stored) - len(grasps)} of {len(stored)} stored grasps, in force closure on their "
-              "patches but not on their point contacts (Q_C1 = 0; --closure patches keeps them)")
+    stored_per_hand = Counter(g.hand for g in stored)
     chosen = {}
     for pair in dict.fromkeys(built):
         candidates = [g for g in grasps if (g.hand, g.object) == pair]
@@ -170,7 +170,7 @@ def build_and_study(args, cluster) -> tuple:
     with Progress(len(references), f"{len(references)} references x {args.variations} variants") as bar:
         studies = study_references(args.db, references, objects, approach, args.variations, args.seed, args.workers,
                                    cluster, bar)
-    return built, grasps, chosen, studies
+    return built, grasps, stored_per_hand, chosen, studies
 
 
 def distinct_shapes(object_names: list[str]) -> list[str]:
@@ -191,8 +191,17 @@ def counts(metrics: dict | None, closure: str) -> bool:
     return metrics is not None and (closure == "patches" or metrics.get("Q_C1", 0.0) > 0.0)
 
 
-def report(args, built: list, grasps: list, chosen: dict, studies: dict) -> None:
-    """Print Tables 7, 8 and 10 (and draw Fig. 9) beside the paper's."""
+def report(args, built: list, grasps: list, stored_per_hand: Counter, chosen: dict, studies: dict) -> None:
+    """Print the grasps per hand, Tables 7, 8 and 10 (and draw Fig. 9) beside the paper's."""
+    print(f"Grasps per hand: those counted (in force closure on their {args.closure}) of those stored, their median "
+          "number of point contacts, and each metric's median")
+    print(f"{'hand':22}{'counted':>17}{'contacts':>9}" + "".join(f"{m:>9}" for m in METRICS))
+    for hand, stored in stored_per_hand.items():
+        own = [g for g in grasps if g.hand == hand]
+        medians = [np.nanmedian([g.metrics.get(m, np.nan) for g in own]) if own and any(m in g.metrics for g in own)
+                   else np.nan for m in METRICS]
+        contacts = np.median([len(g.point_contacts) for g in own]) if own else np.nan
+        print(f"{hand:22}{f'{len(own)} of {stored}':>17}{contacts:>9.1f}" + "".join(f"{v:>9.3g}" for v in medians))
     table = {m: np.array([g.metrics.get(m, np.nan) for g in grasps]) for m in METRICS}
 
     pairs = sorted({(g.hand, g.object) for g in grasps})
@@ -201,7 +210,7 @@ def report(args, built: list, grasps: list, chosen: dict, studies: dict) -> None
     print(f"\n1. Variability over {len(grasps)} force-closure grasps ({len(pairs)} hand-object pairs); "
           "paper's values in brackets (882,000 grasps); median, p10 and p90 with a 95 % bootstrap interval over "
           "the pairs, * where it holds the paper's value")
-    print(f"{'metric':8}{'median':>32}{'p10':>32}{'p90':>32}{'mean':>18}{'sd':>18}{'n':>6}")
+    print(f"{'metric':8}{'median':>37}{'p10':>37}{'p90':>37}{'mean':>18}{'sd':>18}{'n':>6}")
     ours, cells_covered, cells = {}, 0, 0
     for metric in METRICS:
         values = table[metric][np.isfinite(table[metric])]
@@ -219,8 +228,8 @@ def report(args, built: list, grasps: list, chosen: dict, studies: dict) -> None
             hit = covered(interval[:, k], paper[index])
             cells_covered, cells = cells_covered + hit, cells + 1
             value = (stats.median, stats.p10, stats.p90)[k]
-            line += f"{value:>9.4f} [{paper[index]:>6.3f}] {interval[0, k]:>6.3f}-{interval[1, k]:<6.3f}{'*' if hit else ' '}"
-        line += "".join(f"{a:>9.4f} [{b:>6.3f}]" for a, b in ((stats.mean, paper[1]), (stats.sd, paper[2])))
+            line += f"{value:>9.4g} [{paper[index]:>6.4g}] {interval[0, k]:>7.3g} to {interval[1, k]:<7.3g}{'*' if hit else ' '}"
+        line += "".join(f"{a:>9.4g} [{b:>6.4g}]" for a, b in ((stats.mean, paper[1]), (stats.sd, paper[2])))
         print(line + f"{stats.count:>6}")
     print(f"   Table 7: {cells_covered} of {cells} cells (median, p10, p90) within our interval")
 
