@@ -122,7 +122,7 @@ def main() -> None:
                              "the contact patches (patches: every grasp the database stores)")
     parser.add_argument("--paper", action="store_true",
                         help="the paper's sizes: " + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in PAPER_SIZES.items())
-                        + " (default --db seed001_paper.db)")
+                        + " (in place of any of those given; default --db seed001_paper.db)")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
     add_ray_option(parser)
     args = parser.parse_args()
