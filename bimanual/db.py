@@ -311,11 +311,9 @@ class GraspDatabase:
         row_of, column_of = {g: k for k, g in enumerate(left_ids)}, {g: k for k, g in enumerate(right_ids)}
         result = np.zeros((len(left_ids), len(right_ids)), dtype=bool)
         found = 0
-        for start in range(0, len(left_ids), 500):          # SQLite's limit on bound variables
-            chunk = left_ids[start:start + 500]
+        for chunk, marks in _id_chunks(left_ids):
             rows = self.connection.execute(
-                f"SELECT left_grasp, right_grasp, hands_collide FROM pairs WHERE left_grasp IN "
-                f"({','.join('?' * len(chunk))})", chunk)
+                f"SELECT left_grasp, right_grasp, hands_collide FROM pairs WHERE left_grasp IN ({marks})", chunk)
             for left, right, collide in rows:
                 if right in column_of:
                     result[row_of[left], column_of[right]] = bool(collide)
@@ -338,11 +336,8 @@ class GraspDatabase:
         """{grasp id: {TQ_MQ, TQ_GQ (None: infinite), TQ_SA, TQ_NP, Q_p, Q_g, Q_i}} of the stored
         transfer qualities (for this second hand and parameters; else the latest of each grasp)."""
         found = {}
-        ids = [int(i) for i in grasp_ids]
-        for start in range(0, len(ids), 500):             # SQLite's limit on bound variables
-            chunk = ids[start:start + 500]
-            query = f"SELECT grasp, tq_mq, tq_gq, tq_sa, tq_np, q_p, q_g, q_i FROM transfer WHERE grasp IN " \
-                    f"({','.join('?' * len(chunk))})"
+        for chunk, marks in _id_chunks(grasp_ids):
+            query = f"SELECT grasp, tq_mq, tq_gq, tq_sa, tq_np, q_p, q_g, q_i FROM transfer WHERE grasp IN ({marks})"
             arguments = list(chunk)
             if second_hand is not None:
                 query += " AND second_hand = ? AND parameters = ?"
@@ -368,11 +363,10 @@ class GraspDatabase:
         ``parameters``; the references not studied yet are left out."""
         if not self.connection.execute("SELECT 1 FROM sqlite_master WHERE name = 'variants'").fetchone():
             return {}                                # a database from before studies were stored
-        key, ids, found = json.dumps(parameters, sort_keys=True), [int(i) for i in reference_ids], {}
-        for start in range(0, len(ids), 500):             # SQLite's limit on bound variables
-            chunk = ids[start:start + 500]
+        key, found = json.dumps(parameters, sort_keys=True), {}
+        for chunk, marks in _id_chunks(reference_ids):
             rows = self.connection.execute(f"SELECT reference, study FROM variants WHERE parameters = ? AND reference "
-                                           f"IN ({','.join('?' * len(chunk))})", [key, *chunk])
+                                           f"IN ({marks})", [key, *chunk])
             found.update((reference, json.loads(study)) for reference, study in rows)
         return found
 
@@ -393,6 +387,15 @@ class GraspDatabase:
 
     def pairs(self) -> list[tuple[str, str, int]]:
         return self.connection.execute("SELECT hand, object, COUNT(*) FROM grasps GROUP BY hand, object").fetchall()
+
+
+def _id_chunks(ids, size: int = 500):
+    """The ids (ints) in chunks of at most ``size`` (SQLite's limit on bound variables), each
+    with its "?,?,..." placeholders."""
+    ids = [int(i) for i in ids]
+    for start in range(0, len(ids), size):
+        chunk = ids[start:start + size]
+        yield chunk, ",".join("?" * len(chunk))
 
 
 def point_contact_records(contacts) -> list[dict]:

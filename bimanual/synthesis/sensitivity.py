@@ -12,6 +12,7 @@ paper's printed (1 / n_v) sqrt(sum (x_i - x_0)^2) beside it), SI the mean over t
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -106,13 +107,13 @@ def sensitivity_study(hand, target, target_body, references: list, variations: i
 _STUDY: dict = {}
 
 
-def _setup_study(approach: dict, seed: int, parent_pid: int | None = None) -> None:
+def _setup_study(approach, seed: int, parent_pid: int | None = None) -> None:
     from bimanual.workers import exit_with_parent
 
     if parent_pid is not None:
         exit_with_parent(parent_pid)
     _STUDY.clear()
-    _STUDY.update(approach={k: tuple(v) if isinstance(v, list) else v for k, v in approach.items()}, seed=seed)
+    _STUDY.update(approach=approach, seed=seed)
 
 
 def _pair_context(hand_name: str, object_spec) -> dict:
@@ -120,15 +121,14 @@ def _pair_context(hand_name: str, object_spec) -> dict:
     per worker for the pair its last task was of."""
     from bimanual.geometry.objects import resolve_object
     from bimanual.kinematics.hands import hand_model
-    from bimanual.synthesis.approach import ApproachParameters, HypothesisSet
+    from bimanual.synthesis.approach import HypothesisSet
     from bimanual.synthesis.grasps import open_hand_area
 
     key = (hand_name, json.dumps(object_spec, sort_keys=True))
     if _STUDY.get("key") != key:
         hand, target = hand_model(hand_name), resolve_object(object_spec)
         _STUDY.update(key=key, hand=hand, target=target, body=target.collision_body(), area=open_hand_area(hand),
-                      hypotheses=HypothesisSet(target.mesh, hand.spec, ApproachParameters(**_STUDY["approach"]),
-                                               _STUDY["seed"]))
+                      hypotheses=HypothesisSet(target.mesh, hand.spec, _STUDY["approach"], _STUDY["seed"]))
     return _STUDY
 
 
@@ -157,9 +157,6 @@ def study_references(db_path: str, references: list, object_specs: dict, approac
     ``cluster``; each result is stored in the database as it arrives, and those stored
     before (with as many variants or more) are read back: a killed study continues.
     ``object_specs``: {object name: its spec (bimanual.geometry.objects.resolve_object)}."""
-    import os
-    from dataclasses import asdict
-
     from bimanual.db import GraspDatabase
     from bimanual.workers import batch_results
 
@@ -173,8 +170,7 @@ def study_references(db_path: str, references: list, object_specs: dict, approac
             progress.update_to(len(references) - len(missing))
         if missing:
             tasks = [(g.hand, object_specs[g.object], g.hypothesis, variations) for g in missing]
-            approach_values = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(approach).items()}
-            with batch_results(_setup_study, (approach_values, seed), _run_reference, tasks,
+            with batch_results(_setup_study, (approach, seed), _run_reference, tasks,
                                max(1, workers or os.cpu_count() or 1), "sensitivity", cluster) as results:
                 for grasp, result in zip(missing, results):
                     database.store_variants(grasp.id, key, result)
