@@ -47,7 +47,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bimanual.cli.common import add_ray_option, ray_cluster  # noqa: E402
 from bimanual.db import GraspDatabase  # noqa: E402
-from bimanual.errors import InvalidInputError  # noqa: E402
+from bimanual.errors import BimanualError, InvalidInputError  # noqa: E402
 from bimanual.geometry.objects import catalogue, resolve_object  # noqa: E402
 from bimanual.grasp.analysis import (  # noqa: E402
     correlation_matrices,
@@ -130,8 +130,11 @@ def main() -> None:
         vars(args).update(PAPER_SIZES)
     args.db = args.db or ("seed001_paper.db" if args.paper else
                           "seed001.db" if args.alpha_sampling == "grid" else "seed001_uniform.db")
-    with ray_cluster(args) as cluster:
-        built, grasps, stored_per_hand, chosen, studies = build_and_study(args, cluster)
+    try:
+        with ray_cluster(args) as cluster:
+            built, grasps, stored_per_hand, chosen, studies = build_and_study(args, cluster)
+    except BimanualError as error:                             # one line, the database as it was
+        sys.exit(f"reproduce_characterisation: {error}")
     report(args, built, grasps, stored_per_hand, chosen, studies)
 
 
@@ -155,6 +158,8 @@ def build_and_study(args, cluster) -> tuple:
                 built.append((hand, name))
             except InvalidInputError as error:                # the hand cannot grasp this object
                 print(f"skipped {hand} on {name}: {error}")
+    if not built:
+        raise InvalidInputError("no hand could grasp any of the objects (the reasons are above)")
     with GraspDatabase(args.db, create=False) as database:
         stored = [g for g in database.grasps() if (g.hand, g.object) in built]
     grasps = [g for g in stored if counts(g.metrics, args.closure)]
